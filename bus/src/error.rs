@@ -1,0 +1,33 @@
+//! Everything that can end a participant's run early.
+
+use imp_schemas::StopReason;
+
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("invalid run id {0:?}: use 1-64 characters from [A-Za-z0-9_-]")]
+    InvalidRunId(String),
+    /// An iceoryx2 call failed; `what` says which one and on which service.
+    #[error("iceoryx2: {what}")]
+    Iceoryx { what: String },
+    #[error("refused by the orchestrator: {0}")]
+    Refused(String),
+    #[error("timed out: {0}")]
+    Timeout(String),
+    #[error("no message from the orchestrator for {silent_ms} ms; assuming it is gone")]
+    OrchestratorLost { silent_ms: u64 },
+    #[error("the orchestrator stopped the run ({0:?})")]
+    Stopped(StopReason),
+    #[error("termination requested by signal")]
+    Terminated,
+    #[error("protocol violation: {0}")]
+    Protocol(String),
+}
+
+impl BusError {
+    /// Wraps an iceoryx2 error with what we were doing.
+    pub fn iceoryx(context: impl core::fmt::Display, error: impl core::fmt::Debug) -> BusError {
+        BusError::Iceoryx {
+            what: format!("{context}: {error:?}"),
+        }
+    }
+}

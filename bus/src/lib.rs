@@ -1,0 +1,37 @@
+//! Participant-side runtime of the co-simulation bus, shared by the `plant` and `controller`
+//! binaries and the orchestrator's multi-process runner.
+//!
+//! * [`names`]: one iceoryx2 service per channel under `imp/<run-id>/`, so runs never collide.
+//! * [`services`]: the quality-of-service of every channel, in one place for creator and opener.
+//! * [`participant`]: connect handshake, Start/Stop, heartbeat watchdog, per-tick send/receive.
+//! * [`wait`]: how a participant waits (spin, spin-yield, sleep-then-spin, iceoryx2 events).
+//! * `cli` (feature `cli`): the command-line flags every participant binary shares.
+//! * [`clock`]: CLOCK_MONOTONIC timestamps, comparable across processes.
+//!
+//! The wire protocol itself is specified in `docs/protocol.md`.
+
+#[cfg(feature = "cli")]
+pub mod cli;
+pub mod clock;
+mod error;
+pub mod names;
+pub mod participant;
+pub mod services;
+pub mod wait;
+
+pub use error::BusError;
+pub use names::{Channel, RunId};
+pub use participant::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};
+pub use wait::{WaitSettings, WaitStrategy};
+
+/// The orchestrator sends a control message (at least a heartbeat) this often.
+pub const HEARTBEAT_PERIOD: core::time::Duration = core::time::Duration::from_millis(100);
+
+/// A participant that hears nothing from the orchestrator for this long stops on its own.
+pub const ORCHESTRATOR_SILENCE_LIMIT: core::time::Duration = core::time::Duration::from_secs(2);
+
+/// iceoryx2 warns about every missing config file; keep its log to errors unless the user asks
+/// for more with `IOX2_LOG_LEVEL`.
+pub fn init_iceoryx_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+}

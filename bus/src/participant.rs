@@ -1,0 +1,339 @@
+//! A plant or controller process's view of one run: join (handshake), wait for Start, exchange
+//! one sample per tick, wait for Stop. Control traffic and the orchestrator watchdog are handled
+//! inside every wait, so a vanished orchestrator ends the participant within
+//! [`crate::ORCHESTRATOR_SILENCE_LIMIT`].
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use imp_schemas::{
+    CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample, StopReason,
+    HELLO_MAGIC, SCHEMA_VERSION,
+};
+
+use crate::clock::monotonic_ns;
+use crate::services::{
+    publisher_blocking_on_full_buffer, Access, EventService, HandshakeServices, LoopServices,
+    PubSub, LOOP_BUFFER_SAMPLES,
+};
+use crate::wait::{WaitSettings, WaitStrategy, Waiter};
+use crate::{BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+
+/// Control traffic, the watchdog and signals are checked this often while waiting.
+const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
+/// Sleep between polls when nothing is time critical (before Start, after the last tick).
+const IDLE_POLL: Duration = Duration::from_millis(1);
+/// A participant re-sends its hello this often until it gets a verdict.
+const HELLO_RETRY: Duration = Duration::from_millis(200);
+/// Longest single block on an event listener, so housekeeping still runs on time.
+const EVENT_WAIT_SLICE: Duration = Duration::from_millis(1);
+
+/// How to join a run.
+#[derive(Debug, Clone)]
+pub struct JoinOptions {
+    pub run_id: RunId,
+    /// Shown in the orchestrator's log and in refusal messages.
+    pub name: String,
+    /// How long to wait for the run's services to appear and for the verdict.
+    pub join_timeout: Duration,
+    pub wait: WaitSettings,
+}
+
+/// One admitted participant, publishing `Out` and consuming `In` once per tick.
+pub struct Participant<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy + 'static> {
+    node: Node<ipc::Service>,
+    settings: WaitSettings,
+    waiter: Waiter,
+    control: Subscriber<ipc::Service, ControlSample, ()>,
+    output: Publisher<ipc::Service, Out, ()>,
+    output_ready: Notifier<ipc::Service>,
+    input: Subscriber<ipc::Service, In, ()>,
+    input_ready: Option<Listener<ipc::Service>>,
+    last_heard_ns: u64,
+    next_housekeeping_ns: u64,
+    // Ports reference their services, but keeping the factories makes the lifetime explicit.
+    _services: LoopServices,
+}
+
+/// The plant's side: publishes states, consumes commands.
+pub type PlantParticipant = Participant<StateSample, CommandSample>;
+/// The controller's side: publishes commands, consumes states.
+pub type ControllerParticipant = Participant<CommandSample, StateSample>;
+
+impl PlantParticipant {
+    pub fn join_as_plant(options: &JoinOptions) -> Result<Self, BusError> {
+        Participant::join(options, Role::Plant, |s| (&s.state, &s.state_ready), |s| {
+            (&s.command, &s.command_ready)
+        })
+    }
+}
+
+impl ControllerParticipant {
+    pub fn join_as_controller(options: &JoinOptions) -> Result<Self, BusError> {
+        Participant::join(options, Role::Controller, |s| (&s.command, &s.command_ready), |s| {
+            (&s.state, &s.state_ready)
+        })
+    }
+}
+
+type Endpoint<'a, T> = (&'a PubSub<T>, &'a EventService);
+
+impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy + 'static>
+    Participant<Out, In>
+{
+    fn join(
+        options: &JoinOptions,
+        role: Role,
+        output_of: impl Fn(&LoopServices) -> Endpoint<'_, Out>,
+        input_of: impl Fn(&LoopServices) -> Endpoint<'_, In>,
+    ) -> Result<Self, BusError> {
+        crate::init_iceoryx_logging();
+        crate::clock::request_precise_sleep();
+        let node_name = NodeName::new(&format!("imp-{}", role.as_str()))
+            .map_err(|e| BusError::iceoryx("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .create::<ipc::Service>()
+            .map_err(|e| BusError::iceoryx("create node", e))?;
+        say_hello(&node, options, role)?;
+
+        let services = LoopServices::new(&node, &options.run_id, Access::Open)?;
+        let control = services
+            .control
+            .subscriber_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx("control subscriber", e))?;
+        let (input_service, input_events) = input_of(&services);
+        let input_ready = match options.wait.strategy {
+            Some(WaitStrategy::Event) => Some(
+                input_events
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| BusError::iceoryx("input listener", e))?,
+            ),
+            _ => None,
+        };
+        let input = input_service
+            .subscriber_builder()
+            .buffer_size(LOOP_BUFFER_SAMPLES)
+            .create()
+            .map_err(|e| BusError::iceoryx("input subscriber", e))?;
+        let (output_service, output_events) = output_of(&services);
+        let output_ready = output_events
+            .notifier_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx("output notifier", e))?;
+        let output = publisher_blocking_on_full_buffer(output_service, ORCHESTRATOR_SILENCE_LIMIT)?;
+        let now = monotonic_ns();
+        Ok(Participant {
+            node,
+            settings: options.wait,
+            waiter: Waiter::new(options.wait, imp_schemas::Pacing::Afap),
+            control,
+            output,
+            output_ready,
+            input,
+            input_ready,
+            last_heard_ns: now,
+            next_housekeeping_ns: now,
+            _services: services,
+        })
+    }
+
+    /// Blocks until the orchestrator sends Start; resolves the wait strategy for its pacing.
+    pub fn wait_for_start(&mut self) -> Result<StartParams, BusError> {
+        loop {
+            if let Some(start) = self.housekeeping(monotonic_ns())? {
+                self.waiter = Waiter::new(self.settings, start.pacing);
+                return Ok(start);
+            }
+            self.idle()?;
+        }
+    }
+
+    /// The strategy in force (known after Start).
+    pub fn wait_strategy(&self) -> WaitStrategy {
+        self.waiter.strategy
+    }
+
+    /// Publishes one sample and wakes a reader that blocks on events.
+    pub fn send(&mut self, sample: Out) -> Result<(), BusError> {
+        self.output.send_copy(sample).map_err(|e| {
+            BusError::iceoryx(
+                "send (a reader stopped draining its buffer, or the run was torn down)",
+                e,
+            )
+        })?;
+        self.output_ready
+            .notify()
+            .map_err(|e| BusError::iceoryx("notify", e))?;
+        Ok(())
+    }
+
+    /// Waits for the next input sample.
+    pub fn receive(&mut self) -> Result<In, BusError> {
+        let mut polls = 0;
+        loop {
+            let now = monotonic_ns();
+            if now >= self.next_housekeeping_ns && self.housekeeping(now)?.is_some() {
+                return Err(BusError::Protocol("a second Start during the run".into()));
+            }
+            if let Some(sample) = self
+                .input
+                .receive()
+                .map_err(|e| BusError::iceoryx("receive", e))?
+            {
+                return Ok(*sample);
+            }
+            match &self.input_ready {
+                Some(listener) => {
+                    listener
+                        .timed_wait(|_| {}, EVENT_WAIT_SLICE)
+                        .map_err(|e| BusError::iceoryx("event wait", e))?;
+                }
+                None => self.waiter.backoff(polls),
+            }
+            polls = polls.saturating_add(1);
+        }
+    }
+
+    /// Returns at `deadline_ns` (tick start in realtime pacing).
+    pub fn wait_until(&mut self, deadline_ns: u64) -> Result<(), BusError> {
+        if self.housekeeping(monotonic_ns())?.is_some() {
+            return Err(BusError::Protocol("a second Start during the run".into()));
+        }
+        self.waiter.until(deadline_ns);
+        Ok(())
+    }
+
+    /// Sleeps (if the strategy sleeps) until just before `expected_ns`, when the next input is
+    /// due; the following [`Participant::receive`] then only spins briefly.
+    pub fn nap_before(&self, expected_ns: u64) {
+        self.waiter.nap_before(expected_ns);
+    }
+
+    /// After the last tick: waits for the orchestrator's Stop and returns its reason.
+    pub fn await_stop(&mut self) -> Result<StopReason, BusError> {
+        loop {
+            match self.housekeeping(monotonic_ns()) {
+                Err(BusError::Stopped(reason)) => return Ok(reason),
+                Err(e) => return Err(e),
+                Ok(Some(_)) => return Err(BusError::Protocol("Start after the last tick".into())),
+                Ok(None) => self.idle()?,
+            }
+        }
+    }
+
+    fn idle(&self) -> Result<(), BusError> {
+        self.node.wait(IDLE_POLL).map_err(|_| BusError::Terminated)
+    }
+
+    /// Drains control messages (a Start is returned, a Stop becomes [`BusError::Stopped`]),
+    /// runs the orchestrator watchdog and notices termination signals.
+    fn housekeeping(&mut self, now: u64) -> Result<Option<StartParams>, BusError> {
+        self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
+        let mut start = None;
+        while let Some(sample) = self
+            .control
+            .receive()
+            .map_err(|e| BusError::iceoryx("receive control", e))?
+        {
+            self.last_heard_ns = monotonic_ns();
+            if sample.schema_version != SCHEMA_VERSION {
+                return Err(BusError::Protocol(format!(
+                    "control message of schema v{}, expected v{SCHEMA_VERSION}",
+                    sample.schema_version
+                )));
+            }
+            match sample.kind() {
+                Some(ControlKind::Start) => start = sample.start_params(),
+                Some(ControlKind::Stop) => {
+                    return Err(BusError::Stopped(StopReason::from_wire(sample.stop_reason)))
+                }
+                Some(ControlKind::Heartbeat) => {}
+                None => {
+                    return Err(BusError::Protocol(format!(
+                        "unknown control kind {}",
+                        sample.kind
+                    )))
+                }
+            }
+        }
+        let silent_ns = now.saturating_sub(self.last_heard_ns);
+        if silent_ns > ORCHESTRATOR_SILENCE_LIMIT.as_nanos() as u64 {
+            return Err(BusError::OrchestratorLost {
+                silent_ms: silent_ns / 1_000_000,
+            });
+        }
+        self.node
+            .wait(Duration::ZERO)
+            .map_err(|_| BusError::Terminated)?;
+        Ok(start)
+    }
+}
+
+/// Handshake: send [`Hello`] until the orchestrator's [`imp_schemas::Verdict`] for our nonce
+/// arrives. Uses only the frozen layouts, so a schema mismatch gets a readable refusal.
+fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Result<(), BusError> {
+    let run = &options.run_id;
+    let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
+    let services = loop {
+        match HandshakeServices::new(node, run, Access::Open) {
+            Ok(services) => break services,
+            Err(e) if monotonic_ns() >= deadline_ns => {
+                return Err(BusError::Timeout(format!(
+                    "run {run} did not appear within {:?} ({e})",
+                    options.join_timeout
+                )))
+            }
+            Err(_) => node.wait(Duration::from_millis(10)).map_err(|_| BusError::Terminated)?,
+        }
+    };
+    let verdicts = services
+        .verdict
+        .subscriber_builder()
+        .create()
+        .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
+    let hellos = services
+        .hello
+        .publisher_builder()
+        .create()
+        .map_err(|e| BusError::iceoryx("hello publisher", e))?;
+    let nonce = monotonic_ns() ^ (u64::from(std::process::id()) << 40);
+    let hello = Hello::new(role, std::process::id(), nonce, &options.name);
+    let mut next_hello_ns = 0;
+    loop {
+        let now = monotonic_ns();
+        if now >= next_hello_ns {
+            hellos
+                .send_copy(hello)
+                .map_err(|e| BusError::iceoryx("send hello", e))?;
+            next_hello_ns = now + HELLO_RETRY.as_nanos() as u64;
+        }
+        while let Some(verdict) = verdicts
+            .receive()
+            .map_err(|e| BusError::iceoryx("receive verdict", e))?
+        {
+            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
+                return match verdict.is_accepted() {
+                    true => Ok(()),
+                    false => Err(BusError::Refused(verdict.message())),
+                };
+            }
+        }
+        if now >= deadline_ns {
+            return Err(BusError::Timeout(format!(
+                "no verdict from the orchestrator of run {run} within {:?}",
+                options.join_timeout
+            )));
+        }
+        node.wait(Duration::from_millis(1)).map_err(|_| BusError::Terminated)?;
+    }
+}
+
+const _: () = assert!(HEARTBEAT_PERIOD.as_nanos() * 4 < ORCHESTRATOR_SILENCE_LIMIT.as_nanos());

@@ -1,0 +1,169 @@
+//! The iceoryx2 services of one run and their quality of service.
+//!
+//! The orchestrator creates every service (so it alone decides the QoS); participants open them
+//! without requirements. State and command are lossless: no safe overflow, and publishers block
+//! (bounded, see [`publisher_blocking_on_full_buffer`]) instead of dropping when a buffer is full.
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::BackpressureAction;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
+
+use crate::{BusError, Channel, RunId};
+
+pub type PubSub<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+pub type EventService = event::PortFactory<ipc::Service>;
+
+/// Depth of the orchestrator's state and command buffers: at 1 ms between drains this absorbs
+/// ~4 MHz of ticks before the plant is held back (it never loses a sample).
+pub const TRACE_BUFFER_SAMPLES: usize = 4096;
+
+/// Depth of a participant's input buffer: lock-step keeps at most two samples in flight (the
+/// last tick's and the final state).
+pub const LOOP_BUFFER_SAMPLES: usize = 4;
+
+/// At most this many participants may say hello to one run (refused ones included).
+pub const MAX_HELLO_SENDERS: usize = 8;
+
+/// Whether to create a service (orchestrator) or open an existing one (participants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    Create,
+    Open,
+}
+
+struct PubSubQos {
+    publishers: usize,
+    subscribers: usize,
+    buffer: usize,
+    /// `true` = newest sample evicts the oldest when a buffer is full (control traffic only).
+    safe_overflow: bool,
+}
+
+const HELLO_QOS: PubSubQos = PubSubQos {
+    publishers: MAX_HELLO_SENDERS,
+    subscribers: 1,
+    buffer: 16,
+    safe_overflow: true,
+};
+const VERDICT_QOS: PubSubQos = PubSubQos {
+    publishers: 1,
+    subscribers: MAX_HELLO_SENDERS,
+    buffer: 4,
+    safe_overflow: true,
+};
+const CONTROL_QOS: PubSubQos = PubSubQos {
+    publishers: 1,
+    subscribers: 2,
+    buffer: 16,
+    safe_overflow: true,
+};
+/// Plant or controller publishes; the other participant and the trace collector subscribe.
+const LOOP_QOS: PubSubQos = PubSubQos {
+    publishers: 1,
+    subscribers: 2,
+    buffer: TRACE_BUFFER_SAMPLES,
+    safe_overflow: false,
+};
+
+fn pubsub<T: Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+    channel: Channel,
+    access: Access,
+    qos: &PubSubQos,
+) -> Result<PubSub<T>, BusError> {
+    let name = run.service_name(channel)?;
+    let builder = node.service_builder(&name).publish_subscribe::<T>();
+    let context = || format!("{access:?} service {}", run.service_name_text(channel));
+    match access {
+        Access::Open => builder.open().map_err(|e| BusError::iceoryx(context(), e)),
+        Access::Create => builder
+            .max_publishers(qos.publishers)
+            .max_subscribers(qos.subscribers)
+            .subscriber_max_buffer_size(qos.buffer)
+            .history_size(0)
+            .enable_safe_overflow(qos.safe_overflow)
+            .create()
+            .map_err(|e| BusError::iceoryx(context(), e)),
+    }
+}
+
+fn events(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+    channel: Channel,
+    access: Access,
+) -> Result<EventService, BusError> {
+    let name = run.service_name(channel)?;
+    let builder = node.service_builder(&name).event();
+    let context = || format!("{access:?} event service {}", run.service_name_text(channel));
+    match access {
+        Access::Open => builder.open().map_err(|e| BusError::iceoryx(context(), e)),
+        Access::Create => builder
+            .max_notifiers(1)
+            .max_listeners(2)
+            .create()
+            .map_err(|e| BusError::iceoryx(context(), e)),
+    }
+}
+
+/// The two frozen-layout services used before a participant is admitted.
+pub struct HandshakeServices {
+    pub hello: PubSub<Hello>,
+    pub verdict: PubSub<Verdict>,
+}
+
+impl HandshakeServices {
+    pub fn new(node: &Node<ipc::Service>, run: &RunId, access: Access) -> Result<Self, BusError> {
+        Ok(HandshakeServices {
+            hello: pubsub(node, run, Channel::Hello, access, &HELLO_QOS)?,
+            verdict: pubsub(node, run, Channel::Verdict, access, &VERDICT_QOS)?,
+        })
+    }
+}
+
+/// The services of the running loop.
+pub struct LoopServices {
+    pub control: PubSub<ControlSample>,
+    pub state: PubSub<StateSample>,
+    pub command: PubSub<CommandSample>,
+    pub state_ready: EventService,
+    pub command_ready: EventService,
+}
+
+impl LoopServices {
+    pub fn new(node: &Node<ipc::Service>, run: &RunId, access: Access) -> Result<Self, BusError> {
+        Ok(LoopServices {
+            control: pubsub(node, run, Channel::Control, access, &CONTROL_QOS)?,
+            state: pubsub(node, run, Channel::State, access, &LOOP_QOS)?,
+            command: pubsub(node, run, Channel::Command, access, &LOOP_QOS)?,
+            state_ready: events(node, run, Channel::StateReady, access)?,
+            command_ready: events(node, run, Channel::CommandReady, access)?,
+        })
+    }
+}
+
+/// A lossless publisher: when a subscriber's buffer is full it waits for it to drain, but gives
+/// up after `give_up_after` so a vanished reader cannot block the sender forever.
+pub fn publisher_blocking_on_full_buffer<T: Debug + ZeroCopySend>(
+    service: &PubSub<T>,
+    give_up_after: Duration,
+) -> Result<Publisher<ipc::Service, T, ()>, BusError> {
+    service
+        .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(move |info| {
+            if info.elapsed_time < give_up_after {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardDataAndFail
+            }
+        })
+        .create()
+        .map_err(|e| BusError::iceoryx(format!("publisher on {}", service.name()), e))
+}

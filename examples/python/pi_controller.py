@@ -1,0 +1,324 @@
+#!/usr/bin/env python3
+"""External PI controller for the IMP co-simulation bus, using the official iceoryx2 package.
+
+It implements docs/protocol.md from scratch (no code of ours): payload structs, handshake, Start,
+one command per state sample, Stop, and the orchestrator watchdog.
+
+    pip install iceoryx2==0.10.0
+    orchestrator run scenario.toml --external-controller --run-id demo   # [controller] kind = "external"
+    python3 examples/python/pi_controller.py --run-id demo --kp 0.12 --ki 0.8
+
+The control law is the discrete PI of section 5.4.2.2 at the bus step, in the plant's
+nondimensional time (dt_nd = dt_s / tau_s from the Start message):
+    u_k = Kp e_k + I_k,   I_{k+1} = I_k + Ki dt_nd e_k   (e_k = r_k - y_k),
+with u_k clamped to the command saturation and the integrator frozen while saturated in the
+direction of e_k (conditional-integration anti-windup).
+"""
+
+import argparse
+import ctypes
+import os
+import sys
+import time
+
+import iceoryx2 as iox2
+
+SCHEMA_VERSION = 1
+HELLO_MAGIC = int.from_bytes(b"IMPHELLO", "little")
+ROLE_CONTROLLER = 2
+KIND_START, KIND_STOP, KIND_HEARTBEAT = 1, 2, 3
+STOP_REASONS = {1: "completed", 2: "interrupted", 3: "participant lost", 4: "stalled", 5: "error"}
+PACING_REALTIME = 1
+FLAG_FINAL = 1
+ORCHESTRATOR_SILENCE_LIMIT_NS = 2_000_000_000
+HELLO_RETRY_NS = 200_000_000
+CONTROL_CHECK_NS = 1_000_000
+# In realtime pacing, sleep until this long before a state sample is due, then poll.
+WAKE_MARGIN_NS = 300_000
+
+
+class Hello(ctypes.Structure):
+    """imp::Hello (72 bytes, frozen)."""
+
+    _fields_ = [
+        ("magic", ctypes.c_uint64),
+        ("schema_version", ctypes.c_uint32),
+        ("role", ctypes.c_uint32),
+        ("pid", ctypes.c_uint32),
+        ("state_size", ctypes.c_uint32),
+        ("command_size", ctypes.c_uint32),
+        ("control_size", ctypes.c_uint32),
+        ("nonce", ctypes.c_uint64),
+        ("name", ctypes.c_uint8 * 32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "imp::Hello"
+
+
+class Verdict(ctypes.Structure):
+    """imp::Verdict (144 bytes, frozen)."""
+
+    _fields_ = [
+        ("magic", ctypes.c_uint64),
+        ("nonce", ctypes.c_uint64),
+        ("accepted", ctypes.c_uint32),
+        ("schema_version", ctypes.c_uint32),
+        ("message", ctypes.c_uint8 * 120),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "imp::Verdict"
+
+
+class ControlSample(ctypes.Structure):
+    """imp::ControlSample (80 bytes)."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),
+        ("kind", ctypes.c_uint32),
+        ("steps", ctypes.c_uint64),
+        ("dt_s", ctypes.c_double),
+        ("tau_s", ctypes.c_double),
+        ("epoch_ns", ctypes.c_uint64),
+        ("command_min", ctypes.c_double),
+        ("command_max", ctypes.c_double),
+        ("pacing", ctypes.c_uint32),
+        ("transport_delay_ticks", ctypes.c_uint32),
+        ("stop_reason", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("sent_ns", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "imp::ControlSample"
+
+
+class StateSample(ctypes.Structure):
+    """imp::StateSample (120 bytes)."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),
+        ("flags", ctypes.c_uint32),
+        ("tick", ctypes.c_uint64),
+        ("t_s", ctypes.c_double),
+        ("reference", ctypes.c_double),
+        ("velocity", ctypes.c_double),
+        ("pressure", ctypes.c_double),
+        ("valve_area", ctypes.c_double),
+        ("position", ctypes.c_double),
+        ("disturbance", ctypes.c_double),
+        ("shaft_torque_nm", ctypes.c_double),
+        ("hydraulic_power_w", ctypes.c_double),
+        ("pump_efficiency", ctypes.c_double),
+        ("published_ns", ctypes.c_uint64),
+        ("prev_command_received_ns", ctypes.c_uint64),
+        ("prev_loop_latency_ns", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "imp::StateSample"
+
+
+class CommandSample(ctypes.Structure):
+    """imp::CommandSample (32 bytes)."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("tick", ctypes.c_uint64),
+        ("command", ctypes.c_double),
+        ("published_ns", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "imp::CommandSample"
+
+
+class RunEnded(Exception):
+    """The orchestrator stopped the run, or vanished."""
+
+
+class Pi:
+    """Discrete PI with conditional-integration anti-windup (see module docstring)."""
+
+    def __init__(self, kp: float, ki: float, dt_nd: float, low: float, high: float):
+        self.kp, self.ki, self.dt_nd = kp, ki, dt_nd
+        self.low, self.high = low, high
+        self.integral = 0.0
+
+    def step(self, reference: float, velocity: float) -> float:
+        error = reference - velocity
+        unclamped = self.kp * error + self.integral
+        command = min(max(unclamped, self.low), self.high)
+        pushing_further = (unclamped > self.high and error > 0) or (unclamped < self.low and error < 0)
+        if not pushing_further:
+            self.integral += self.ki * self.dt_nd * error
+        return command
+
+
+def service(node, run_id: str, channel: str):
+    return node.service_builder(iox2.ServiceName.new(f"imp/{run_id}/{channel}"))
+
+
+def open_handshake_services(node, run_id: str, timeout_s: float):
+    """Opens hello and verdict, waiting for the orchestrator to create them."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            hello = service(node, run_id, "hello").publish_subscribe(Hello).open()
+            verdict = service(node, run_id, "verdict").publish_subscribe(Verdict).open()
+            return hello, verdict
+        except iox2.PublishSubscribeOpenError as error:
+            if time.monotonic() > deadline:
+                sys.exit(f"pi_controller: run {run_id} did not appear within {timeout_s} s ({error})")
+            time.sleep(0.01)
+
+
+def join(node, run_id: str, name: str, timeout_s: float) -> None:
+    """Handshake (protocol section 4); exits with the orchestrator's message when refused."""
+    hello_service, verdict_service = open_handshake_services(node, run_id, timeout_s)
+    verdicts = verdict_service.subscriber_builder().create()
+    hellos = hello_service.publisher_builder().create()
+    nonce = int.from_bytes(os.urandom(8), "little")
+    hello = Hello(
+        magic=HELLO_MAGIC,
+        schema_version=SCHEMA_VERSION,
+        role=ROLE_CONTROLLER,
+        pid=os.getpid(),
+        state_size=ctypes.sizeof(StateSample),
+        command_size=ctypes.sizeof(CommandSample),
+        control_size=ctypes.sizeof(ControlSample),
+        nonce=nonce,
+    )
+    hello.name[: len(name.encode()[:32])] = name.encode()[:32]
+    deadline = time.monotonic_ns() + int(timeout_s * 1e9)
+    next_hello = 0
+    while time.monotonic_ns() < deadline:
+        if time.monotonic_ns() >= next_hello:
+            hellos.send_copy(hello)
+            next_hello = time.monotonic_ns() + HELLO_RETRY_NS
+        sample = verdicts.receive()
+        while sample is not None:
+            verdict = sample.payload().contents
+            if verdict.magic == HELLO_MAGIC and verdict.nonce == nonce:
+                if verdict.accepted != 1:
+                    message = bytes(verdict.message).split(b"\0")[0].decode(errors="replace")
+                    sys.exit(f"pi_controller: refused by the orchestrator: {message}")
+                return
+            sample = verdicts.receive()
+        time.sleep(0.001)
+    sys.exit(f"pi_controller: no verdict from run {run_id} within {timeout_s} s")
+
+
+class Control:
+    """The control channel: Start, Stop, heartbeats, and the orchestrator watchdog."""
+
+    def __init__(self, subscriber):
+        self.subscriber = subscriber
+        self.last_heard_ns = time.monotonic_ns()
+        self.next_check_ns = 0
+
+    def poll(self):
+        """Returns a Start message if one arrived; raises RunEnded on Stop or silence."""
+        now = time.monotonic_ns()
+        self.next_check_ns = now + CONTROL_CHECK_NS
+        start = None
+        sample = self.subscriber.receive()
+        while sample is not None:
+            message = sample.payload().contents
+            self.last_heard_ns = now
+            if message.schema_version != SCHEMA_VERSION:
+                raise RunEnded(f"control message of schema v{message.schema_version}")
+            if message.kind == KIND_STOP:
+                raise RunEnded(f"stopped by the orchestrator ({STOP_REASONS.get(message.stop_reason, 'unknown')})")
+            if message.kind == KIND_START:
+                start = ControlSample.from_buffer_copy(message)
+            sample = self.subscriber.receive()
+        if now - self.last_heard_ns > ORCHESTRATOR_SILENCE_LIMIT_NS:
+            raise RunEnded("no message from the orchestrator for 2 s; assuming it is gone")
+        return start
+
+    def poll_if_due(self) -> None:
+        if time.monotonic_ns() >= self.next_check_ns and self.poll() is not None:
+            raise RunEnded("a second Start during the run")
+
+
+def receive_state(states, control: Control, due_ns: int) -> StateSample:
+    """Waits for the next state sample: sleeps until shortly before it is due, then polls."""
+    wake_ns = due_ns - WAKE_MARGIN_NS
+    while True:
+        control.poll_if_due()
+        sample = states.receive()
+        if sample is not None:
+            return StateSample.from_buffer_copy(sample.payload().contents)
+        now = time.monotonic_ns()
+        time.sleep(min((wake_ns - now) * 1e-9, 0.001) if now < wake_ns else 0)
+
+
+def run(args) -> int:
+    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+    node = iox2.NodeBuilder.new().name(iox2.NodeName.new("imp-python-pi")).create(iox2.ServiceType.Ipc)
+    join(node, args.run_id, args.name, args.join_timeout_s)
+
+    # Every port right after admission, so the orchestrator can send Start (protocol section 4).
+    control = Control(service(node, args.run_id, "control").publish_subscribe(ControlSample).open().subscriber_builder().create())
+    states = service(node, args.run_id, "state").publish_subscribe(StateSample).open().subscriber_builder().buffer_size(4).create()
+    command_ready = service(node, args.run_id, "command_ready").event().open().notifier_builder().create()
+    commands = (
+        service(node, args.run_id, "command")
+        .publish_subscribe(CommandSample)
+        .open()
+        .publisher_builder()
+        .backpressure_strategy(iox2.BackpressureStrategy.RetryUntilDelivered)
+        .create()
+    )
+
+    try:
+        start = None
+        while start is None:
+            start = control.poll()
+            time.sleep(0.001)
+        pi = Pi(args.kp, args.ki, start.dt_s / start.tau_s, start.command_min, start.command_max)
+        dt_ns = round(start.dt_s * 1e9)
+        realtime = start.pacing == PACING_REALTIME
+        print(f"pi_controller: run {args.run_id}: {start.steps} ticks of {start.dt_s} s, kp {args.kp}, ki {args.ki}", file=sys.stderr)
+        for tick in range(start.steps):
+            due_ns = start.epoch_ns + tick * dt_ns if realtime else 0
+            state = receive_state(states, control, due_ns)
+            if state.tick != tick or state.flags & FLAG_FINAL:
+                raise RunEnded(f"protocol: expected state {tick}, got {state.tick} (flags {state.flags})")
+            command = CommandSample(
+                schema_version=SCHEMA_VERSION,
+                tick=tick,
+                command=pi.step(state.reference, state.velocity),
+                published_ns=time.monotonic_ns(),
+            )
+            commands.send_copy(command)
+            command_ready.notify()
+        while True:
+            control.poll()
+            time.sleep(0.001)
+    except RunEnded as ended:
+        reason = str(ended)
+        print(f"pi_controller: {reason}", file=sys.stderr)
+        return 0 if reason.endswith("(completed)") else 1
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--run-id", required=True, help="run to join (services imp/<run-id>/...)")
+    parser.add_argument("--kp", type=float, default=0.12, help="proportional gain (default: §5.4.2.2)")
+    parser.add_argument("--ki", type=float, default=0.8, help="integral gain [1/tau] (default: §5.4.2.2)")
+    parser.add_argument("--name", default="python-pi", help="name shown by the orchestrator")
+    parser.add_argument("--join-timeout-s", type=float, default=30.0, help="how long to wait for the run [s]")
+    return run(parser.parse_args())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+//! Turns the drained state and command samples into trace rows (in tick order, nothing lost,
+//! nothing reordered) and into the latency, jitter and deadline statistics.
+
+use std::collections::VecDeque;
+
+use hdrhistogram::Histogram;
+use imp_plant::PlantOutput;
+use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
+
+use super::report::Percentiles;
+use super::BusRunError;
+use crate::trace::{TraceRow, TraceWriter};
+
+pub struct Collector {
+    start: StartParams,
+    /// States (and commands) whose partner has not been drained yet; the orchestrator drains
+    /// the two services one after the other, so either may be ahead by a few ticks.
+    states: VecDeque<StateSample>,
+    commands: VecDeque<CommandSample>,
+    next_state_tick: u64,
+    next_command_tick: u64,
+    rows_written: u64,
+    first_published_ns: Option<u64>,
+    final_published_ns: Option<u64>,
+    latency_ns: Histogram<u64>,
+    jitter_ns: Histogram<u64>,
+    deadline_misses: u64,
+}
+
+/// Statistics of a completed run.
+pub struct Collected {
+    pub ticks_per_s: f64,
+    pub latency_ns: Percentiles,
+    pub jitter_ns: Option<Percentiles>,
+    pub deadline_misses: u64,
+}
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new(3).expect("3 significant digits is a valid histogram precision")
+}
+
+impl Collector {
+    pub fn new(start: StartParams) -> Collector {
+        Collector {
+            start,
+            states: VecDeque::new(),
+            commands: VecDeque::new(),
+            next_state_tick: 0,
+            next_command_tick: 0,
+            rows_written: 0,
+            first_published_ns: None,
+            final_published_ns: None,
+            latency_ns: histogram(),
+            jitter_ns: histogram(),
+            deadline_misses: 0,
+        }
+    }
+
+    /// Ticks whose trace row is written.
+    pub fn rows_written(&self) -> u64 {
+        self.rows_written
+    }
+
+    /// Every row written and the plant's final sample seen.
+    pub fn complete(&self) -> bool {
+        self.rows_written == self.start.steps && self.final_published_ns.is_some()
+    }
+
+    pub fn on_state(&mut self, state: StateSample, trace: &mut TraceWriter) -> Result<(), BusRunError> {
+        let expected_final = self.next_state_tick == self.start.steps;
+        if state.tick != self.next_state_tick || state.is_final() != expected_final {
+            return Err(BusRunError::Protocol(format!(
+                "expected state {} (final: {expected_final}), got state {} (flags {:#x})",
+                self.next_state_tick, state.tick, state.flags
+            )));
+        }
+        self.next_state_tick += 1;
+        if state.tick > 0 {
+            self.record_previous_tick(&state);
+        }
+        if state.is_final() {
+            self.final_published_ns = Some(state.published_ns);
+            return Ok(());
+        }
+        self.first_published_ns.get_or_insert(state.published_ns);
+        if self.start.pacing == Pacing::Realtime {
+            let late_ns = state.published_ns.saturating_sub(self.start.tick_start_ns(state.tick));
+            self.jitter_ns.saturating_record(late_ns);
+        }
+        self.states.push_back(state);
+        self.write_rows(trace)
+    }
+
+    pub fn on_command(&mut self, command: CommandSample, trace: &mut TraceWriter) -> Result<(), BusRunError> {
+        if command.tick != self.next_command_tick || command.tick >= self.start.steps {
+            return Err(BusRunError::Protocol(format!(
+                "expected command {}, got command {}",
+                self.next_command_tick, command.tick
+            )));
+        }
+        if !command.command.is_finite() {
+            return Err(BusRunError::NonFiniteCommand {
+                tick: command.tick,
+                command: command.command,
+            });
+        }
+        self.next_command_tick += 1;
+        self.commands.push_back(command);
+        self.write_rows(trace)
+    }
+
+    /// A state at tick k carries the plant's timing of tick k-1.
+    fn record_previous_tick(&mut self, state: &StateSample) {
+        self.latency_ns.saturating_record(state.prev_loop_latency_ns);
+        let deadline_ns = self.start.tick_start_ns(state.tick);
+        if self.start.pacing == Pacing::Realtime && state.prev_command_received_ns > deadline_ns {
+            self.deadline_misses += 1;
+        }
+    }
+
+    fn write_rows(&mut self, trace: &mut TraceWriter) -> Result<(), BusRunError> {
+        while !self.states.is_empty() && !self.commands.is_empty() {
+            let (state, command) = (self.states.pop_front().unwrap(), self.commands.pop_front().unwrap());
+            trace.push(TraceRow::new(&plant_output(&state), command.command))?;
+            self.rows_written += 1;
+        }
+        Ok(())
+    }
+
+    pub fn finish(&self) -> Collected {
+        let span_ns = self.final_published_ns.unwrap_or(0).saturating_sub(self.first_published_ns.unwrap_or(0));
+        Collected {
+            ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
+            latency_ns: Percentiles::of(&self.latency_ns),
+            jitter_ns: (self.start.pacing == Pacing::Realtime).then(|| Percentiles::of(&self.jitter_ns)),
+            deadline_misses: self.deadline_misses,
+        }
+    }
+}
+
+/// The plant outputs exactly as they crossed the wire.
+fn plant_output(state: &StateSample) -> PlantOutput {
+    PlantOutput {
+        tick: state.tick,
+        t_s: state.t_s,
+        reference: state.reference,
+        velocity: state.velocity,
+        pressure: state.pressure,
+        valve_area: state.valve_area,
+        position: state.position,
+        disturbance: state.disturbance,
+        shaft_torque_nm: state.shaft_torque_nm,
+        hydraulic_power_w: state.hydraulic_power_w,
+        pump_efficiency: state.pump_efficiency,
+    }
+}

@@ -1,0 +1,55 @@
+//! The single-process runner: the same plant and controller libraries as the bus participants,
+//! called in the same order (docs/architecture.md, "Tick semantics"), with no IPC at all.
+//! It is the reference that multi-process runs are compared against, byte for byte.
+
+use crate::scenario::Scenario;
+use crate::trace::{TraceRow, TraceWriter};
+use imp_controller::Measurement;
+use imp_plant::Plant;
+
+/// Why a run could not start or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("plant: {0}")]
+    Plant(#[from] imp_plant::PlantConfigError),
+    #[error("controller: {0}")]
+    Controller(#[from] imp_controller::ControllerConfigError),
+    #[error("controller returned a non-finite command {command} at tick {tick}")]
+    NonFiniteCommand { tick: u64, command: f64 },
+    #[error("writing the trace: {0}")]
+    Trace(#[from] std::io::Error),
+}
+
+/// Builds plant and controller exactly as the bus participants do.
+pub fn build_loop(
+    scenario: &Scenario,
+) -> Result<(Plant, Box<dyn imp_controller::Controller>), RunError> {
+    let dt_s = scenario.dt_s();
+    let mut plant = Plant::new(&scenario.plant_config(), dt_s)?;
+    plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
+    let dt_nd = dt_s / plant.time_constant_s();
+    let controller = imp_controller::build(&scenario.controller, dt_nd, plant.command_saturation())?;
+    Ok((plant, controller))
+}
+
+/// Runs every tick of `scenario` in this process, pushing one row per tick into `trace`.
+pub fn run_in_process(scenario: &Scenario, trace: &mut TraceWriter) -> Result<(), RunError> {
+    let (mut plant, mut controller) = build_loop(scenario)?;
+    for _ in 0..scenario.steps() {
+        let output = plant.output();
+        let command = controller.step(&Measurement {
+            tick: output.tick,
+            reference: output.reference,
+            velocity: output.velocity,
+        });
+        if !command.is_finite() {
+            return Err(RunError::NonFiniteCommand {
+                tick: output.tick,
+                command,
+            });
+        }
+        trace.push(TraceRow::new(&output, command))?;
+        plant.step(command);
+    }
+    Ok(())
+}

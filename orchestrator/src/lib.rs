@@ -1,0 +1,13 @@
+//! Runs IMP velocity-loop scenarios: in one process ([`inprocess`]) or with plant and controller
+//! as separate processes over iceoryx2. The only crate that knows plant, controller and bus.
+
+pub mod bus;
+pub mod cli;
+pub mod inprocess;
+pub mod metrics;
+pub mod plot;
+pub mod scenario;
+pub mod summary;
+pub mod trace;
+pub mod rate_study;
+pub mod sampling;

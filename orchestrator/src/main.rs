@@ -1,0 +1,4 @@
+//! `orchestrator`: see `imp_orchestrator::cli`.
+fn main() -> std::process::ExitCode {
+    imp_orchestrator::cli::main()
+}

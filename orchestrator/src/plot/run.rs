@@ -1,0 +1,180 @@
+//! One recorded run as the time plots need it: its trace channels and what `summary.json`
+//! says about it.
+
+use super::PlotError;
+use std::path::{Path, PathBuf};
+
+/// Plant fidelity: it decides the units of the physical channels (README, trace table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Fidelity {
+    /// Every channel nondimensional.
+    Linear,
+    /// Pressure [Pa], valve area [m²], loop signals in m/s.
+    Nonlinear,
+}
+
+impl Fidelity {
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Fidelity::Linear => "linear",
+            Fidelity::Nonlinear => "nonlinear",
+        }
+    }
+}
+
+/// The trace columns that are plotted, one `Vec` per column, plus the run's metadata.
+#[derive(Debug, Clone)]
+pub(crate) struct Run {
+    /// Scenario name from `summary.json`, else the run directory's name.
+    pub label: String,
+    /// Controller kind from `summary.json`, if there is one.
+    pub controller: Option<String>,
+    pub fidelity: Fidelity,
+    /// First instant with a non-zero disturbance (the metrics' definition).
+    pub disturbance_onset_s: Option<f64>,
+    pub t_s: Vec<f64>,
+    pub reference: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub pressure: Vec<f64>,
+    pub valve_area: Vec<f64>,
+    pub command: Vec<f64>,
+}
+
+/// The fields of `summary.json` the plots use; all optional so partial summaries still plot.
+#[derive(Debug, Default)]
+struct SummaryInfo {
+    scenario: Option<String>,
+    controller: Option<String>,
+    fidelity: Option<Fidelity>,
+    disturbance_onset_s: Option<f64>,
+}
+
+impl Run {
+    /// Reads `dir/trace.csv` and, if present, `dir/summary.json`.
+    pub(crate) fn load(dir: &Path) -> Result<Run, PlotError> {
+        let summary = read_summary(&dir.join("summary.json"))?;
+        let trace_path = dir.join("trace.csv");
+        let columns = read_columns(
+            &trace_path,
+            &[
+                "t_s",
+                "reference",
+                "velocity",
+                "pressure",
+                "valve_area",
+                "command",
+                "disturbance",
+                "shaft_torque_nm",
+            ],
+        )?;
+        let [t_s, reference, velocity, pressure, valve_area, command, disturbance, torque] =
+            columns;
+        if t_s.is_empty() {
+            return Err(PlotError::Empty(format!(
+                "{} has no rows",
+                trace_path.display()
+            )));
+        }
+        let trace_onset = disturbance.iter().position(|&f| f != 0.0).map(|i| t_s[i]);
+        // The trace itself tells the fidelity: only the nonlinear plant models the shaft torque.
+        let trace_fidelity = if torque.iter().all(|v| v.is_nan()) {
+            Fidelity::Linear
+        } else {
+            Fidelity::Nonlinear
+        };
+        Ok(Run {
+            label: summary.scenario.unwrap_or_else(|| directory_name(dir)),
+            controller: summary.controller,
+            fidelity: summary.fidelity.unwrap_or(trace_fidelity),
+            disturbance_onset_s: summary.disturbance_onset_s.or(trace_onset),
+            t_s,
+            reference,
+            velocity,
+            pressure,
+            valve_area,
+            command,
+        })
+    }
+}
+
+fn directory_name(dir: &Path) -> String {
+    dir.canonicalize()
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .file_name()
+        .map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+}
+
+fn read_summary(path: &Path) -> Result<SummaryInfo, PlotError> {
+    if !path.exists() {
+        return Ok(SummaryInfo::default());
+    }
+    let value = read_json(path)?;
+    let text_field = |key: &str| value.get(key).and_then(|v| v.as_str()).map(str::to_owned);
+    Ok(SummaryInfo {
+        scenario: text_field("scenario"),
+        controller: text_field("controller"),
+        fidelity: match text_field("fidelity").as_deref() {
+            Some("linear") => Some(Fidelity::Linear),
+            Some("nonlinear") => Some(Fidelity::Nonlinear),
+            _ => None,
+        },
+        disturbance_onset_s: value.get("disturbance_onset_s").and_then(|v| v.as_f64()),
+    })
+}
+
+/// Parses a JSON file (`summary.json`).
+pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value, PlotError> {
+    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| PlotError::Parse {
+        path: path.to_path_buf(),
+        line: e.line(),
+        message: e.to_string(),
+    })
+}
+
+/// Reads the named columns of a CSV file with a header row, in the order asked for.
+/// Columns are found by name, so extra or reordered columns do no harm.
+pub(crate) fn read_columns<const N: usize>(
+    path: &Path,
+    names: &[&str; N],
+) -> Result<[Vec<f64>; N], PlotError> {
+    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let parse_error = |line: usize, message: String| PlotError::Parse {
+        path: PathBuf::from(path),
+        line,
+        message,
+    };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let mut indices = [0; N];
+    for (index, name) in indices.iter_mut().zip(names) {
+        *index = header
+            .iter()
+            .position(|h| h.trim() == *name)
+            .ok_or_else(|| parse_error(1, format!("no column `{name}`")))?;
+    }
+    let mut columns: [Vec<f64>; N] = std::array::from_fn(|_| Vec::new());
+    for (number, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let fields: Vec<&str> = line.split(',').collect();
+        for (column, &index) in columns.iter_mut().zip(&indices) {
+            let field = fields.get(index).map_or("", |f| f.trim());
+            let value = field.parse().map_err(|_| {
+                parse_error(
+                    number + 2,
+                    format!("`{field}` in column {} is not a number", header[index]),
+                )
+            })?;
+            column.push(value);
+        }
+    }
+    Ok(columns)
+}

@@ -1,0 +1,97 @@
+//! Which bus rate reproduces a scenario's continuous-time response?
+//!
+//! The dissertation's controllers are continuous-time designs; on the bus they are sampled at the
+//! bus step. The plant itself is integrated with its own fine internal step whatever the bus rate,
+//! so the only thing the rate changes is the controller's sampling. We therefore run the scenario
+//! in-process at rates 1 kHz · 2^i and compare each velocity trace, at its own ticks, with the
+//! run at a reference rate `2^m` times faster (ticks coincide exactly because the ratio is an
+//! integer). The required rate is the slowest one whose maximum velocity deviation is within a
+//! tolerance of the reference response's peak.
+
+use crate::inprocess::{run_in_process, RunError};
+use crate::scenario::Scenario;
+use crate::trace::TraceWriter;
+
+/// Deviation (relative to the reference run's peak |v|) accepted as "reproduced".
+pub const REPRODUCTION_TOLERANCE: f64 = 0.01;
+
+/// One rate of a study.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RatePoint {
+    pub rate_hz: f64,
+    /// max_k |v_rate(t_k) − v_reference(t_k)| / max |v_reference|; infinite if the run diverged.
+    pub relative_deviation: f64,
+}
+
+/// Velocity at every tick of `scenario` run at `rate_hz`.
+fn velocities(scenario: &Scenario, rate_hz: f64) -> Result<Vec<f64>, RunError> {
+    let mut s = scenario.clone();
+    s.bus.rate_hz = rate_hz;
+    let mut trace = TraceWriter::in_memory();
+    run_in_process(&s, &mut trace)?;
+    Ok(trace.rows().iter().map(|r| r.velocity).collect())
+}
+
+/// Runs the study over `base_rate_hz · 2^i`, i = 0..count, against `base_rate_hz · 2^(count+extra)`.
+pub fn rate_study(
+    scenario: &Scenario,
+    base_rate_hz: f64,
+    count: u32,
+    reference_octaves_above: u32,
+) -> Result<Vec<RatePoint>, RunError> {
+    let reference_exponent = count - 1 + reference_octaves_above;
+    let reference = velocities(scenario, base_rate_hz * f64::from(1u32 << reference_exponent))?;
+    let peak = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    (0..count)
+        .map(|i| {
+            let rate_hz = base_rate_hz * f64::from(1u32 << i);
+            let stride = 1usize << (reference_exponent - i);
+            let deviation = match velocities(scenario, rate_hz) {
+                // A sampled loop that blows up to a non-finite command has not reproduced anything.
+                Err(RunError::NonFiniteCommand { .. }) => f64::INFINITY,
+                Err(e) => return Err(e),
+                Ok(coarse) => coarse
+                    .iter()
+                    .zip(reference.iter().step_by(stride))
+                    .map(|(v, v_ref)| (v - v_ref).abs())
+                    .fold(0.0f64, |m, d| if d.is_nan() { f64::INFINITY } else { m.max(d) }),
+            };
+            Ok(RatePoint {
+                rate_hz,
+                relative_deviation: deviation / peak,
+            })
+        })
+        .collect()
+}
+
+/// Slowest rate from which on every faster rate of the study stays within `tolerance`.
+pub fn required_rate(points: &[RatePoint], tolerance: f64) -> Option<f64> {
+    let first_bad_from_top = points
+        .iter()
+        .rposition(|p| !(p.relative_deviation <= tolerance));
+    match first_bad_from_top {
+        None => points.first().map(|p| p.rate_hz),
+        Some(i) => points.get(i + 1).map(|p| p.rate_hz),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(rate_hz: f64, relative_deviation: f64) -> RatePoint {
+        RatePoint {
+            rate_hz,
+            relative_deviation,
+        }
+    }
+
+    #[test]
+    fn required_rate_is_the_start_of_the_last_good_run() {
+        let points = [point(1e3, 0.5), point(2e3, 0.005), point(4e3, 0.02), point(8e3, 0.004), point(16e3, 0.001)];
+        assert_eq!(required_rate(&points, 0.01), Some(8e3));
+        assert_eq!(required_rate(&points[..1], 0.01), None);
+        assert_eq!(required_rate(&[point(1e3, 0.0)], 0.01), Some(1e3));
+        assert_eq!(required_rate(&[point(1e3, f64::INFINITY), point(2e3, f64::NAN)], 0.01), None);
+    }
+}

@@ -1,0 +1,273 @@
+//! Scenario files (TOML): what to simulate and how to run it.
+//!
+//! ```toml
+//! duration_s = 0.625            # run length [s]
+//! [plant]      # fidelity and model parameters (imp_plant), defaults = dissertation tables
+//! [valve]      # kind = "none" | "slow" | "fast" | "custom"
+//! [reference]  # kind = "step" | "ramp" | "sine" | "chirp" | "none"  (nondimensional v̂)
+//! [disturbance]# same kinds (nondimensional F̂); default step 0.75 at 5 τ
+//! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external"
+//! [bus]        # rate_hz, pacing, wait, transport delay, timeouts
+//! ```
+//!
+//! Every table rejects unknown keys. Errors name the key and the line.
+
+use imp_controller::ControllerConfig;
+use imp_plant::{PlantConfig, Signal, ValveConfig};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// Default run length: ten plant time constants (10 · 0.0625 s), the span of Figs. 6.17-6.27.
+pub const DEFAULT_DURATION_S: f64 = 0.625;
+
+/// A parsed, validated scenario.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Free text shown in summaries.
+    #[serde(default)]
+    pub description: String,
+    /// Run length [s].
+    #[serde(default = "default_duration_s")]
+    pub duration_s: f64,
+    /// `[plant]`: fidelity, model parameters, integrator step. Its valve and signals are the
+    /// scenario's own tables, merged in by [`Scenario::plant_config`].
+    #[serde(default)]
+    pub plant: PlantConfig,
+    #[serde(default)]
+    pub valve: ValveConfig,
+    #[serde(default = "Signal::default_reference")]
+    pub reference: Signal,
+    #[serde(default = "Signal::default_disturbance")]
+    pub disturbance: Signal,
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    #[serde(default)]
+    pub bus: BusConfig,
+}
+
+fn default_duration_s() -> f64 {
+    DEFAULT_DURATION_S
+}
+
+/// How ticks are scheduled against the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Pacing {
+    /// Tick k starts at epoch + k·dt (monotonic clock).
+    #[default]
+    Realtime,
+    /// As fast as possible.
+    Afap,
+}
+
+impl fmt::Display for Pacing {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Pacing::Realtime => "realtime",
+            Pacing::Afap => "afap",
+        })
+    }
+}
+
+/// The `[bus]` table.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BusConfig {
+    /// Communication rate [Hz]; one tick = one plant step + one controller step.
+    pub rate_hz: f64,
+    pub pacing: Pacing,
+    /// Extra delay on the command path, in whole ticks.
+    pub transport_delay_ticks: u64,
+    /// Extra delay on the command path [s], rounded to the nearest whole tick; added to
+    /// `transport_delay_ticks`.
+    pub transport_delay_s: f64,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            pacing: Pacing::Realtime,
+            transport_delay_ticks: 0,
+            transport_delay_s: 0.0,
+        }
+    }
+}
+
+/// A scenario that cannot be run, with the key and line at fault when known.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}:{line}: invalid `{key}`: {message}", line = line.map_or("?".into(), |l| l.to_string()))]
+    Invalid {
+        path: String,
+        key: String,
+        line: Option<usize>,
+        message: String,
+    },
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates scenario text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        scenario.validate().map_err(|(key, message)| ScenarioError::Invalid {
+            path: origin.to_string(),
+            line: line_of_key(text, &key),
+            key,
+            message,
+        })?;
+        Ok(scenario)
+    }
+
+    /// Re-validates after programmatic changes (command-line overrides, sweeps).
+    pub fn check(&self, origin: &str) -> Result<(), ScenarioError> {
+        self.validate().map_err(|(key, message)| ScenarioError::Invalid {
+            path: origin.to_string(),
+            line: None,
+            key,
+            message,
+        })
+    }
+
+    /// Physical and numerical sanity, as (dotted key, message).
+    fn validate(&self) -> Result<(), (String, String)> {
+        let bus = &self.bus;
+        if !(bus.rate_hz.is_finite() && bus.rate_hz > 0.0) {
+            return Err(("bus.rate_hz".into(), format!("must be a positive rate in Hz, got {}", bus.rate_hz)));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(("duration_s".into(), format!("must be a positive time in s, got {}", self.duration_s)));
+        }
+        let ticks = self.duration_s * bus.rate_hz;
+        if ticks >= u64::MAX as f64 {
+            return Err((
+                "duration_s".into(),
+                format!("{} s at {} Hz is {ticks:e} ticks, more than the u64 tick counter holds", self.duration_s, bus.rate_hz),
+            ));
+        }
+        if ticks.round() < 1.0 {
+            return Err(("duration_s".into(), format!("{} s at {} Hz is less than one tick", self.duration_s, bus.rate_hz)));
+        }
+        if !(bus.transport_delay_s.is_finite() && bus.transport_delay_s >= 0.0) {
+            return Err(("bus.transport_delay_s".into(), format!("must be ≥ 0 s, got {}", bus.transport_delay_s)));
+        }
+        self.plant_config()
+            .validate()
+            .map_err(|e| (e.key().to_string(), e.to_string()))?;
+        self.controller.validate().map_err(|e| {
+            let key = e.key().map_or("controller".to_string(), |k| format!("controller.{k}"));
+            (key, e.to_string())
+        })?;
+        Ok(())
+    }
+
+    /// Bus step [s].
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.bus.rate_hz
+    }
+
+    /// Number of ticks in the run (validated to fit a u64 and be ≥ 1).
+    pub fn steps(&self) -> u64 {
+        (self.duration_s * self.bus.rate_hz).round() as u64
+    }
+
+    /// Total transport delay on the command path, in ticks.
+    pub fn transport_delay_ticks(&self) -> u64 {
+        self.bus.transport_delay_ticks + (self.bus.transport_delay_s * self.bus.rate_hz).round() as u64
+    }
+
+    /// Everything the plant library needs.
+    pub fn plant_config(&self) -> PlantConfig {
+        PlantConfig {
+            valve: self.valve.clone(),
+            reference: self.reference.clone(),
+            disturbance: self.disturbance.clone(),
+            ..self.plant.clone()
+        }
+    }
+}
+
+/// 1-based line of a dotted key (`valve.damping_ratio`) in TOML text, if it is written there.
+fn line_of_key(text: &str, dotted_key: &str) -> Option<usize> {
+    let doc = toml_edit::ImDocument::parse(text).ok()?;
+    let mut item = doc.as_item();
+    for part in dotted_key.split('.') {
+        item = item.get(part)?;
+    }
+    let span = item.span()?;
+    Some(text[..span.start].matches('\n').count() + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_the_default_scenario() {
+        let s = Scenario::parse("", "test").unwrap();
+        assert_eq!(s.bus.rate_hz, 1000.0);
+        assert_eq!(s.steps(), 625);
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let err = Scenario::parse("duration_s = 1.0\n[bus]\nrate_hz = 1000.0\nspeed = 3\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("speed"), "{err}");
+        assert!(err.contains("line 4"), "{err}");
+    }
+
+    #[test]
+    fn wrong_type_is_named_with_its_line() {
+        let err = Scenario::parse("\nduration_s = \"long\"\n", "t.toml").unwrap_err().to_string();
+        assert!(err.contains("duration_s"), "{err}");
+        assert!(err.contains("line 2"), "{err}");
+    }
+
+    #[test]
+    fn negative_rate_is_refused_with_key_and_line() {
+        let err = Scenario::parse("[bus]\n\nrate_hz = -5.0\n", "t.toml").unwrap_err();
+        match err {
+            ScenarioError::Invalid { key, line, .. } => {
+                assert_eq!(key, "bus.rate_hz");
+                assert_eq!(line, Some(3));
+            }
+            other => panic!("unexpected {other}"),
+        }
+    }
+
+    #[test]
+    fn tick_counter_overflow_is_refused() {
+        let err = Scenario::parse("duration_s = 1e300\n", "t.toml").unwrap_err();
+        assert!(err.to_string().contains("u64"), "{err}");
+    }
+
+    #[test]
+    fn transport_delay_in_seconds_rounds_to_ticks() {
+        let s = Scenario::parse("[bus]\nrate_hz = 1000.0\ntransport_delay_s = 0.0026\ntransport_delay_ticks = 1\n", "t")
+            .unwrap();
+        assert_eq!(s.transport_delay_ticks(), 4);
+    }
+}

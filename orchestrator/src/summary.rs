@@ -1,0 +1,69 @@
+//! `summary.json`: what a run did and how well the loop performed.
+
+use crate::metrics::{response_metrics, ResponseMetrics};
+use crate::scenario::Scenario;
+use crate::trace::TraceRow;
+use serde::Serialize;
+use std::path::Path;
+
+/// How the run ended.
+#[derive(Debug, Clone, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RunStatus {
+    Completed,
+    Failed,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub description: String,
+    /// `in_process`, `realtime` or `afap`.
+    pub mode: String,
+    pub fidelity: String,
+    pub controller: String,
+    pub dt_s: f64,
+    pub status: RunStatus,
+    /// Why the run failed (`None` when completed).
+    pub reason: Option<String>,
+    /// Last tick whose row is in the trace.
+    pub last_completed_tick: Option<u64>,
+    #[serde(flatten)]
+    pub metrics: Option<ResponseMetrics>,
+    /// Warnings raised before the run (e.g. bus step too coarse for the controller).
+    pub warnings: Vec<String>,
+    /// Bus figures (latency, jitter, CPU), multi-process runs only.
+    #[serde(flatten)]
+    pub bus: Option<serde_json::Value>,
+}
+
+impl Summary {
+    /// Summary of a (possibly partial) trace.
+    pub fn new(name: &str, scenario: &Scenario, mode: &str, rows: &[TraceRow]) -> Self {
+        Self {
+            scenario: name.to_string(),
+            description: scenario.description.clone(),
+            mode: mode.to_string(),
+            fidelity: scenario.plant.fidelity.to_string(),
+            controller: scenario.controller.kind().to_string(),
+            dt_s: scenario.dt_s(),
+            status: RunStatus::Completed,
+            reason: None,
+            last_completed_tick: rows.last().map(|r| r.tick),
+            metrics: response_metrics(rows, scenario.dt_s()),
+            warnings: Vec::new(),
+            bus: None,
+        }
+    }
+
+    pub fn failed(mut self, reason: impl Into<String>) -> Self {
+        self.status = RunStatus::Failed;
+        self.reason = Some(reason.into());
+        self
+    }
+
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(path, text + "\n")
+    }
+}

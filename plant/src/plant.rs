@@ -1,0 +1,207 @@
+//! The bus participant's physics: holds a command over one bus step and integrates.
+
+use crate::config::{check, Fidelity, LinearParams, PlantConfig, PlantConfigError};
+use crate::cylinder::Cylinder;
+use crate::delay::{DeadTime, DelayLine};
+use crate::integrator::rk4;
+use crate::linear_model::LinearModel;
+use crate::signal::Signal;
+use crate::valve::Valve;
+
+/// One row of plant outputs. Loop signals (`reference`, `velocity`) are nondimensional for both
+/// fidelities; physical channels are nondimensional for `linear`, SI for `nonlinear`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantOutput {
+    pub tick: u64,
+    pub t_s: f64,
+    /// r̂(t_k).
+    pub reference: f64,
+    /// v̂ = v/v_r.
+    pub velocity: f64,
+    /// P̂_d or P_d [Pa].
+    pub pressure: f64,
+    /// Â_v or A_v [m²].
+    pub valve_area: f64,
+    /// ŷ = y/(v_r τ) or y [m].
+    pub position: f64,
+    /// F̂ or F [N].
+    pub disturbance: f64,
+    /// Nonlinear only (NaN for linear): shaft torque [N·m], eq 3.31.
+    pub shaft_torque_nm: f64,
+    /// Nonlinear only: P_d Q_d [W].
+    pub hydraulic_power_w: f64,
+    /// Nonlinear only: overall efficiency [-], eq 3.32.
+    pub pump_efficiency: f64,
+}
+
+/// State layout: [P, v, y, valve spool x, dx/dt].
+const PRESSURE: usize = 0;
+const VELOCITY: usize = 1;
+const POSITION: usize = 2;
+const SPOOL: usize = 3;
+const SPOOL_RATE: usize = 4;
+
+pub struct Plant {
+    cylinder: Cylinder,
+    groups: LinearParams,
+    valve: Valve,
+    state: [f64; 5],
+    tick: u64,
+    bus_step_s: f64,
+    internal_step_s: f64,
+    transport: DelayLine,
+    transport_ticks: usize,
+    dead_time: DeadTime,
+    reference: Signal,
+    disturbance: Signal,
+}
+
+impl Plant {
+    /// `bus_step_s`: communication step; the internal RK4 step is chosen independently.
+    pub fn new(config: &PlantConfig, bus_step_s: f64) -> Result<Plant, PlantConfigError> {
+        config.validate()?;
+        check::positive("bus step (s)", bus_step_s)?;
+        let groups = config.groups();
+        let tau = groups.time_constant_s;
+        let valve = config.valve.resolve(tau)?;
+        let cylinder = match config.fidelity {
+            Fidelity::Linear => Cylinder::linear(groups),
+            Fidelity::Nonlinear => Cylinder::nonlinear(config.nonlinear),
+        };
+        Ok(Plant {
+            cylinder,
+            groups,
+            valve,
+            state: [0.0; 5],
+            tick: 0,
+            bus_step_s,
+            internal_step_s: config
+                .max_internal_step_s
+                .unwrap_or_else(|| default_internal_step_s(&groups, &valve)),
+            transport: DelayLine::new(0),
+            transport_ticks: 0,
+            dead_time: DeadTime::new(valve.dead_time_s, bus_step_s),
+            reference: config.reference.with_default_start(0.0),
+            disturbance: config.disturbance.with_default_start(5.0 * tau),
+        })
+    }
+
+    /// Time scale τ [s] that maps plant time to the controllers' nondimensional time.
+    pub fn time_constant_s(&self) -> f64 {
+        self.groups.time_constant_s
+    }
+
+    /// Upper bound on the RK4 step actually used [s].
+    pub fn internal_step_s(&self) -> f64 {
+        self.internal_step_s
+    }
+
+    fn t_s(&self) -> f64 {
+        self.tick as f64 * self.bus_step_s
+    }
+
+    /// Outputs at the current tick (before the command of this tick is applied).
+    pub fn output(&self) -> PlantOutput {
+        let t_s = self.t_s();
+        let area_hat = Valve::area(self.state[SPOOL]);
+        let power = self.cylinder.power_outputs(self.state[PRESSURE], area_hat);
+        PlantOutput {
+            tick: self.tick,
+            t_s,
+            reference: self.reference.value_at(t_s),
+            velocity: self.cylinder.velocity_hat(self.state[VELOCITY]),
+            pressure: self.state[PRESSURE],
+            valve_area: self.cylinder.valve_area(area_hat),
+            position: self.state[POSITION],
+            disturbance: self.cylinder.disturbance(self.disturbance.value_at(t_s)),
+            shaft_torque_nm: power.shaft_torque_nm,
+            hydraulic_power_w: power.hydraulic_power_w,
+            pump_efficiency: power.pump_efficiency,
+        }
+    }
+
+    /// Hold `command` (nondimensional valve command) over one bus step and integrate.
+    pub fn step(&mut self, command: f64) {
+        self.transport.push(command);
+        let at_valve = self.transport.lagged(self.transport_ticks);
+        let mut t_s = self.t_s();
+        for segment in self.dead_time.push(at_valve) {
+            let duration_s = segment.step_fraction * self.bus_step_s;
+            self.integrate(t_s, duration_s, segment.command);
+            t_s += duration_s;
+        }
+        self.tick += 1;
+    }
+
+    /// Integrates over one segment with the delayed valve command held at `command`; the
+    /// disturbance is evaluated at every RK4 stage time, and the segment is split where the
+    /// disturbance switches on so that no RK4 step straddles its jump (which would cost the
+    /// method its order: first-order error in the step size).
+    fn integrate(&mut self, t0_s: f64, duration_s: f64, command: f64) {
+        if duration_s <= 0.0 {
+            return;
+        }
+        let t1_s = t0_s + duration_s;
+        match self.disturbance.switch_on_s() {
+            Some(jump_s) if jump_s > t0_s && jump_s < t1_s => {
+                self.integrate_smooth(t0_s, jump_s - t0_s, command);
+                self.integrate_smooth(jump_s, t1_s - jump_s, command);
+            }
+            _ => self.integrate_smooth(t0_s, duration_s, command),
+        }
+    }
+
+    /// RK4 over the half-open piece [t0, t0 + duration) on which the disturbance is smooth: the
+    /// last stage, at the piece end, sees the disturbance's left limit there.
+    fn integrate_smooth(&mut self, t0_s: f64, duration_s: f64, command: f64) {
+        let end_s = t0_s + duration_s;
+        let Plant {
+            cylinder,
+            valve,
+            state,
+            disturbance,
+            internal_step_s,
+            ..
+        } = self;
+        if valve.lag.is_none() {
+            state[SPOOL] = valve.static_gain * command;
+            state[SPOOL_RATE] = 0.0;
+        }
+        rk4(state, t0_s, duration_s, *internal_step_s, |t, x| {
+            let [dp, dv, dy] = cylinder.derivative(
+                [x[PRESSURE], x[VELOCITY], x[POSITION]],
+                Valve::area(x[SPOOL]),
+                disturbance.value_at(if t < end_s { t } else { end_s.next_down() }),
+            );
+            let (dx, dx_rate) = valve.derivative(x[SPOOL], x[SPOOL_RATE], command);
+            [dp, dv, dy, dx, dx_rate]
+        });
+    }
+
+    /// Command range that maps onto the valve-area saturation [0, A_max] (for anti-windup).
+    pub fn command_saturation(&self) -> (f64, f64) {
+        self.valve.command_saturation()
+    }
+
+    /// Extra transport delay on the command path, in whole bus ticks (deterministic FIFO,
+    /// refilled with zeros: call before the run).
+    pub fn set_transport_delay_ticks(&mut self, ticks: usize) {
+        self.transport = DelayLine::new(ticks);
+        self.transport_ticks = ticks;
+    }
+
+    /// Linearisation (nondimensional, valve dead time as 1st-order Padé): continuous (A, B, C)
+    /// from command to velocity.
+    pub fn linear_model(&self) -> LinearModel {
+        LinearModel::new(&self.groups, &self.valve)
+    }
+}
+
+/// h_max = 0.1/ω_max, ω_max [rad/s] the fastest of the valve ω_n and the open-loop plant
+/// eigenvalue magnitudes: |λ h| ≤ 0.1, far inside RK4's stability region (|λ h| < 2.78) and
+/// with a per-step error of order (λh)⁵/120 ≈ 1e-7.
+fn default_internal_step_s(groups: &LinearParams, valve: &Valve) -> f64 {
+    let plant_rate = groups.fastest_open_loop_rate() / groups.time_constant_s;
+    let valve_rate = valve.lag.map_or(0.0, |lag| lag.natural_frequency_rad_s);
+    0.1 / plant_rate.max(valve_rate)
+}

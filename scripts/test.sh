@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Runs every test of the project on a fresh machine: installs what the tests need (the Python
+# iceoryx2 binding for the external-controller test), builds all binaries, runs the suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+python3 -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
+
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --release -- -D warnings
+# End-to-end tests spawn the plant, controller and orchestrator binaries from target/release.
+cargo build --workspace --release --bins
+cargo test --workspace --release
