@@ -19,7 +19,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.get(1).map(String::as_str) == Some("pong") {
         return pong(&RunId::new(&args[2])?, args[3].parse()?);
     }
-    let strategy: WaitStrategy = args.get(1).map_or(Ok(WaitStrategy::SpinYield), |s| s.parse())?;
+    let strategy: WaitStrategy = args
+        .get(1)
+        .map_or(Ok(WaitStrategy::SpinYield), |s| s.parse())?;
     let rounds: u64 = args.get(2).map_or(Ok(20_000), |s| s.parse())?;
     ping(strategy, rounds)
 }

@@ -22,7 +22,7 @@ pub mod wait;
 pub use error::BusError;
 pub use names::{Channel, RunId};
 pub use participant::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};
-pub use wait::{WaitSettings, WaitStrategy};
+pub use wait::{WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
 
 /// The orchestrator sends a control message (at least a heartbeat) this often.
 pub const HEARTBEAT_PERIOD: core::time::Duration = core::time::Duration::from_millis(100);

@@ -88,7 +88,10 @@ mod tests {
     fn names_are_prefixed_by_the_run() {
         let run = RunId::new("abc-1").unwrap();
         assert_eq!(run.service_name_text(Channel::State), "imp/abc-1/state");
-        assert_eq!(run.service_name_text(Channel::CommandReady), "imp/abc-1/command_ready");
+        assert_eq!(
+            run.service_name_text(Channel::CommandReady),
+            "imp/abc-1/command_ready"
+        );
     }
 
     #[test]

@@ -45,7 +45,10 @@ pub struct JoinOptions {
 }
 
 /// One admitted participant, publishing `Out` and consuming `In` once per tick.
-pub struct Participant<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy + 'static> {
+pub struct Participant<
+    Out: Debug + ZeroCopySend + Copy + 'static,
+    In: Debug + ZeroCopySend + Copy + 'static,
+> {
     node: Node<ipc::Service>,
     settings: WaitSettings,
     waiter: Waiter,
@@ -67,17 +70,23 @@ pub type ControllerParticipant = Participant<CommandSample, StateSample>;
 
 impl PlantParticipant {
     pub fn join_as_plant(options: &JoinOptions) -> Result<Self, BusError> {
-        Participant::join(options, Role::Plant, |s| (&s.state, &s.state_ready), |s| {
-            (&s.command, &s.command_ready)
-        })
+        Participant::join(
+            options,
+            Role::Plant,
+            |s| (&s.state, &s.state_ready),
+            |s| (&s.command, &s.command_ready),
+        )
     }
 }
 
 impl ControllerParticipant {
     pub fn join_as_controller(options: &JoinOptions) -> Result<Self, BusError> {
-        Participant::join(options, Role::Controller, |s| (&s.command, &s.command_ready), |s| {
-            (&s.state, &s.state_ready)
-        })
+        Participant::join(
+            options,
+            Role::Controller,
+            |s| (&s.command, &s.command_ready),
+            |s| (&s.state, &s.state_ready),
+        )
     }
 }
 
@@ -179,10 +188,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     pub fn receive(&mut self) -> Result<In, BusError> {
         let mut polls = 0;
         loop {
-            let now = monotonic_ns();
-            if now >= self.next_housekeeping_ns && self.housekeeping(now)?.is_some() {
-                return Err(BusError::Protocol("a second Start during the run".into()));
-            }
+            self.housekeeping_if_due()?;
             if let Some(sample) = self
                 .input
                 .receive()
@@ -204,9 +210,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
 
     /// Returns at `deadline_ns` (tick start in realtime pacing).
     pub fn wait_until(&mut self, deadline_ns: u64) -> Result<(), BusError> {
-        if self.housekeeping(monotonic_ns())?.is_some() {
-            return Err(BusError::Protocol("a second Start during the run".into()));
-        }
+        self.housekeeping_if_due()?;
         self.waiter.until(deadline_ns);
         Ok(())
     }
@@ -227,6 +231,16 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
                 Ok(None) => self.idle()?,
             }
         }
+    }
+
+    /// Housekeeping at most every [`HOUSEKEEPING_PERIOD_NS`], so the per-tick cost is one
+    /// clock read.
+    fn housekeeping_if_due(&mut self) -> Result<(), BusError> {
+        let now = monotonic_ns();
+        if now >= self.next_housekeeping_ns && self.housekeeping(now)?.is_some() {
+            return Err(BusError::Protocol("a second Start during the run".into()));
+        }
+        Ok(())
     }
 
     fn idle(&self) -> Result<(), BusError> {
@@ -291,7 +305,9 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
                     options.join_timeout
                 )))
             }
-            Err(_) => node.wait(Duration::from_millis(10)).map_err(|_| BusError::Terminated)?,
+            Err(_) => node
+                .wait(Duration::from_millis(10))
+                .map_err(|_| BusError::Terminated)?,
         }
     };
     let verdicts = services
@@ -332,7 +348,8 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
                 options.join_timeout
             )));
         }
-        node.wait(Duration::from_millis(1)).map_err(|_| BusError::Terminated)?;
+        node.wait(Duration::from_millis(1))
+            .map_err(|_| BusError::Terminated)?;
     }
 }
 

@@ -101,7 +101,12 @@ fn events(
 ) -> Result<EventService, BusError> {
     let name = run.service_name(channel)?;
     let builder = node.service_builder(&name).event();
-    let context = || format!("{access:?} event service {}", run.service_name_text(channel));
+    let context = || {
+        format!(
+            "{access:?} event service {}",
+            run.service_name_text(channel)
+        )
+    };
     match access {
         Access::Open => builder.open().map_err(|e| BusError::iceoryx(context(), e)),
         Access::Create => builder

@@ -12,7 +12,11 @@ use imp_controller::{ControllerConfig, Measurement};
 use imp_schemas::{CommandSample, Pacing, StopReason, SCHEMA_VERSION};
 
 #[derive(Parser, Debug)]
-#[command(name = "controller", version, about = "IMP controller as a co-simulation bus participant (started by the orchestrator).")]
+#[command(
+    name = "controller",
+    version,
+    about = "IMP controller as a co-simulation bus participant (started by the orchestrator)."
+)]
 struct Cli {
     #[command(flatten)]
     bus: ParticipantArgs,
@@ -37,8 +41,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: &Cli) -> anyhow::Result<StopReason> {
-    let config: ControllerConfig =
-        serde_json::from_str(&cli.config).context("parsing --config")?;
+    let config: ControllerConfig = serde_json::from_str(&cli.config).context("parsing --config")?;
     let mut bus = ControllerParticipant::join_as_controller(&cli.bus.join_options("controller")?)?;
     let start = bus.wait_for_start()?;
     // Same expression as the in-process runner, so the discretisation is bit-identical.

@@ -1,12 +1,15 @@
 //! Command line of the `orchestrator` binary. The binary only calls [`main`].
 
-use crate::inprocess::run_in_process;
+use crate::bus::{run_multi_process, BusOptions, BusReport, Percentiles, WaitSettings, WaitStrategy};
+use crate::inprocess::{run_in_process, sampling_report};
+use crate::rate_study::{rate_study, required_rate, REPRODUCTION_TOLERANCE};
 use crate::scenario::{Pacing, Scenario, ScenarioError};
 use crate::summary::Summary;
 use crate::trace::TraceWriter;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 /// The scenario run when `orchestrator run` gets no file: the slow (real) valve with the PI
 /// controller of §5.4.2.2, 1 kHz realtime, 3 s. See scenarios/default.toml.
@@ -28,6 +31,24 @@ pub enum Command {
     Run(RunArgs),
     /// Fit the §6.2 flow and torque coefficients to Appendix B and print them beside Table 6.1.
     Identify,
+    /// Find the bus rate a scenario needs to reproduce its continuous-time response: runs it
+    /// in-process at base·2^i Hz and compares each velocity trace with a much faster run.
+    Rates(RatesArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RatesArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Slowest rate tried [Hz].
+    #[arg(long, default_value_t = 1000.0)]
+    pub base_hz: f64,
+    /// Number of rates tried (each twice the previous).
+    #[arg(long, default_value_t = 10)]
+    pub count: u32,
+    /// The reference run is this many octaves above the fastest rate tried.
+    #[arg(long, default_value_t = 2)]
+    pub reference_octaves: u32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -49,6 +70,45 @@ pub struct RunArgs {
     /// Override the scenario's duration [s].
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Spawn no controller: wait for an external process that speaks docs/protocol.md
+    /// (same as `[controller] kind = "external"`).
+    #[arg(long)]
+    pub external_controller: bool,
+    /// How long to wait for an external controller to attach [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub attach_timeout_s: f64,
+    /// Services live under imp/<RUN_ID>/ [default: a fresh id, printed].
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Wait strategy of the participants: spin, spin-yield, sleep-spin, event
+    /// [default: sleep-spin for realtime, spin-yield for afap].
+    #[arg(long)]
+    pub wait: Option<WaitStrategy>,
+    /// How long before a deadline a sleeping strategy wakes up to spin [µs].
+    #[arg(long, default_value_t = imp_bus::wait::DEFAULT_SPIN_MARGIN_US)]
+    pub spin_margin_us: u64,
+    /// Directory with the `plant` and `controller` binaries [default: next to this executable].
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// Abort a multi-process run when no tick completes for this long [s].
+    #[arg(long, default_value_t = 5.0)]
+    pub stall_timeout_s: f64,
+}
+
+impl RunArgs {
+    fn bus_options(&self) -> BusOptions {
+        BusOptions {
+            run_id: self.run_id.clone(),
+            wait: WaitSettings {
+                strategy: self.wait,
+                spin_margin_us: self.spin_margin_us,
+            },
+            external_controller: self.external_controller,
+            attach_timeout: Duration::from_secs_f64(self.attach_timeout_s),
+            bin_dir: self.bin_dir.clone(),
+            stall_timeout: Duration::from_secs_f64(self.stall_timeout_s),
+        }
+    }
 }
 
 /// Entry point of the binary.
@@ -59,6 +119,34 @@ pub fn main() -> ExitCode {
         Command::Identify => {
             println!("{}", imp_plant::identification::report());
             ExitCode::SUCCESS
+        }
+        Command::Rates(args) => rates(args),
+    }
+}
+
+fn rates(args: RatesArgs) -> ExitCode {
+    let scenario = match Scenario::load(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_BAD_INPUT);
+        }
+    };
+    match rate_study(&scenario, args.base_hz, args.count, args.reference_octaves) {
+        Ok(points) => {
+            println!("{:>12}  {:>30}", "rate [Hz]", "max deviation / peak (v, P, A)");
+            for p in &points {
+                println!("{:>12.0}  {:>30.3e}", p.rate_hz, p.relative_deviation);
+            }
+            match required_rate(&points, REPRODUCTION_TOLERANCE) {
+                Some(rate) => println!("required rate (deviation ≤ {REPRODUCTION_TOLERANCE}): {rate:.0} Hz"),
+                None => println!("no rate tried reproduces the response within {REPRODUCTION_TOLERANCE}"),
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
 }
@@ -111,9 +199,27 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let outcome = run_in_process(&scenario, &mut trace);
+    let sampling = sampling_report(&scenario).ok();
+    for warning in sampling.iter().flat_map(|r| &r.warnings) {
+        eprintln!("warning: {warning}");
+    }
+    let (mode, outcome, bus_report) = if args.in_process {
+        ("in_process".to_string(), run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()), None)
+    } else {
+        match run_multi_process(&scenario, &args.bus_options(), &mut trace) {
+            Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
+            Err(e) => (scenario.bus.pacing.to_string(), Err(e.to_string()), None),
+        }
+    };
     let flushed = trace.finish();
-    let mut summary = Summary::new(&name, &scenario, "in_process", trace.rows());
+    let mut summary = Summary::new(&name, &scenario, &mode, trace.rows());
+    summary.sampling = sampling;
+    summary.bus = bus_report.as_ref().map(|r| {
+        let mut value = serde_json::to_value(r).expect("bus report serialises");
+        // `mode` is already a summary field.
+        value.as_object_mut().map(|fields| fields.remove("mode"));
+        value
+    });
     let code = match (outcome, flushed) {
         (Ok(()), Ok(())) => ExitCode::SUCCESS,
         (Err(e), _) => {
@@ -132,7 +238,43 @@ fn run(args: RunArgs) -> ExitCode {
         return ExitCode::FAILURE;
     }
     print_summary(&summary, &out_dir);
+    if let Some(report) = &bus_report {
+        print_bus_report(report);
+    }
     code
+}
+
+fn print_bus_report(report: &BusReport) {
+    let us = |ns: u64| ns as f64 / 1e3;
+    println!(
+        "  bus: {} ticks, {:.0} ticks/s, wait {}, deadline misses {}",
+        report.ticks, report.ticks_per_s, report.wait_strategy, report.deadline_misses
+    );
+    println!("  {:<22}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}", "[µs]", "p50", "p90", "p99", "p99.9", "max", "mean");
+    let line = |name: &str, p: &Percentiles| {
+        println!(
+            "  {name:<22}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}",
+            us(p.p50),
+            us(p.p90),
+            us(p.p99),
+            us(p.p999),
+            us(p.max),
+            p.mean / 1e3
+        )
+    };
+    line("loop latency", &report.latency_ns);
+    if let Some(jitter) = &report.jitter_ns {
+        line("tick-start jitter", jitter);
+    }
+    let cpu = &report.cpu_s;
+    let show = |v: Option<f64>| v.map_or("n/a".to_string(), |s| format!("{s:.3} s"));
+    println!(
+        "  CPU: plant {}, controller {}, orchestrator {:.3} s",
+        show(cpu.plant),
+        show(cpu.controller),
+        cpu.orchestrator
+    );
+    println!("  {}", report.table_line());
 }
 
 fn print_summary(summary: &Summary, out_dir: &Path) {

@@ -32,6 +32,17 @@ pub fn build_loop(
     Ok((plant, controller))
 }
 
+/// The sampling check of [`crate::sampling`] for the loop this scenario builds.
+pub fn sampling_report(scenario: &Scenario) -> Result<crate::sampling::SamplingReport, RunError> {
+    let (plant, controller) = build_loop(scenario)?;
+    Ok(crate::sampling::check_sampling(
+        &plant.linear_model(),
+        &scenario.controller,
+        controller.as_ref(),
+        scenario.dt_s(),
+    ))
+}
+
 /// Runs every tick of `scenario` in this process, pushing one row per tick into `trace`.
 pub fn run_in_process(scenario: &Scenario, trace: &mut TraceWriter) -> Result<(), RunError> {
     let (mut plant, mut controller) = build_loop(scenario)?;

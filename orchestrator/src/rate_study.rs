@@ -3,10 +3,12 @@
 //! The dissertation's controllers are continuous-time designs; on the bus they are sampled at the
 //! bus step. The plant itself is integrated with its own fine internal step whatever the bus rate,
 //! so the only thing the rate changes is the controller's sampling. We therefore run the scenario
-//! in-process at rates 1 kHz · 2^i and compare each velocity trace, at its own ticks, with the
-//! run at a reference rate `2^m` times faster (ticks coincide exactly because the ratio is an
-//! integer). The required rate is the slowest one whose maximum velocity deviation is within a
-//! tolerance of the reference response's peak.
+//! in-process at rates 1 kHz · 2^i and compare each trace, at its own ticks, with the run at a
+//! reference rate `2^m` times faster (ticks coincide exactly because the ratio is an integer).
+//! Velocity alone is not enough: a sampled loop that chatters between the valve limits can
+//! average out to the right velocity, so velocity, pressure and valve area are compared, each
+//! relative to its own peak in the reference run. The required rate is the slowest one from
+//! which on the largest of these deviations stays within a tolerance.
 
 use crate::inprocess::{run_in_process, RunError};
 use crate::scenario::Scenario;
@@ -19,17 +21,21 @@ pub const REPRODUCTION_TOLERANCE: f64 = 0.01;
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RatePoint {
     pub rate_hz: f64,
-    /// max_k |v_rate(t_k) − v_reference(t_k)| / max |v_reference|; infinite if the run diverged.
+    /// Largest over velocity, pressure and valve area of
+    /// max_k |x_rate(t_k) − x_reference(t_k)| / max |x_reference|; infinite if the run diverged.
     pub relative_deviation: f64,
 }
 
-/// Velocity at every tick of `scenario` run at `rate_hz`.
-fn velocities(scenario: &Scenario, rate_hz: f64) -> Result<Vec<f64>, RunError> {
+/// The compared channels at one tick: velocity, pressure, valve area.
+type Channels = [f64; 3];
+
+/// Channels at every tick of `scenario` run at `rate_hz`.
+fn channels(scenario: &Scenario, rate_hz: f64) -> Result<Vec<Channels>, RunError> {
     let mut s = scenario.clone();
     s.bus.rate_hz = rate_hz;
     let mut trace = TraceWriter::in_memory();
     run_in_process(&s, &mut trace)?;
-    Ok(trace.rows().iter().map(|r| r.velocity).collect())
+    Ok(trace.rows().iter().map(|r| [r.velocity, r.pressure, r.valve_area]).collect())
 }
 
 /// Runs the study over `base_rate_hz · 2^i`, i = 0..count, against `base_rate_hz · 2^(count+extra)`.
@@ -40,25 +46,30 @@ pub fn rate_study(
     reference_octaves_above: u32,
 ) -> Result<Vec<RatePoint>, RunError> {
     let reference_exponent = count - 1 + reference_octaves_above;
-    let reference = velocities(scenario, base_rate_hz * f64::from(1u32 << reference_exponent))?;
-    let peak = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let reference = channels(scenario, base_rate_hz * f64::from(1u32 << reference_exponent))?;
+    let mut peak = [0.0f64; 3];
+    for row in &reference {
+        for (p, x) in peak.iter_mut().zip(row) {
+            *p = p.max(x.abs());
+        }
+    }
     (0..count)
         .map(|i| {
             let rate_hz = base_rate_hz * f64::from(1u32 << i);
             let stride = 1usize << (reference_exponent - i);
-            let deviation = match velocities(scenario, rate_hz) {
+            let relative_deviation = match channels(scenario, rate_hz) {
                 // A sampled loop that blows up to a non-finite command has not reproduced anything.
                 Err(RunError::NonFiniteCommand { .. }) => f64::INFINITY,
                 Err(e) => return Err(e),
                 Ok(coarse) => coarse
                     .iter()
                     .zip(reference.iter().step_by(stride))
-                    .map(|(v, v_ref)| (v - v_ref).abs())
+                    .flat_map(|(row, row_ref)| (0..3).map(move |i| (row[i] - row_ref[i]).abs() / peak[i]))
                     .fold(0.0f64, |m, d| if d.is_nan() { f64::INFINITY } else { m.max(d) }),
             };
             Ok(RatePoint {
                 rate_hz,
-                relative_deviation: deviation / peak,
+                relative_deviation,
             })
         })
         .collect()

@@ -20,6 +20,9 @@ pub const POLE_STEP_BOUND: f64 = 0.5;
 pub struct SamplingReport {
     /// |p| of the fastest continuous closed-loop pole [1/τ].
     pub fastest_pole_per_tau: Option<f64>,
+    /// Largest real part of the continuous closed-loop poles [1/τ] (≥ 0: the continuous design
+    /// itself is unstable on this plant, whatever the bus rate).
+    pub continuous_max_real_part_per_tau: Option<f64>,
     /// |p|·dt̂ for that pole.
     pub pole_step_product: Option<f64>,
     /// Spectral radius of the sampled closed loop (< 1 is stable).
@@ -40,7 +43,15 @@ pub fn check_sampling(
     if let Ok(Some(model)) = continuous_model(config) {
         let a_cl = continuous_closed_loop(plant, &model);
         let fastest = spectral_radius(&a_cl);
+        let max_real = max_real_part(&a_cl);
         report.fastest_pole_per_tau = Some(fastest);
+        report.continuous_max_real_part_per_tau = Some(max_real);
+        if max_real >= 0.0 {
+            report.warnings.push(format!(
+                "the CONTINUOUS closed loop is unstable on this plant (a pole at Re p = {max_real:.3}/τ, linearised, \
+                 valve dead time as Padé): no bus rate will make this loop settle"
+            ));
+        }
         report.pole_step_product = Some(fastest * dt_nd);
         if fastest * dt_nd > POLE_STEP_BOUND {
             report.warnings.push(format!(
@@ -63,6 +74,13 @@ pub fn check_sampling(
         }
     }
     report
+}
+
+fn max_real_part(a: &DMatrix<f64>) -> f64 {
+    a.complex_eigenvalues()
+        .iter()
+        .map(|p| p.re)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {

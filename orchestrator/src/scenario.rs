@@ -3,7 +3,7 @@
 //! ```toml
 //! duration_s = 0.625            # run length [s]
 //! [plant]      # fidelity and model parameters (imp_plant), defaults = dissertation tables
-//! [valve]      # kind = "none" | "slow" | "fast" | "custom"
+//! [valve]      # preset = "none" | "slow" | "fast" | "custom"
 //! [reference]  # kind = "step" | "ramp" | "sine" | "chirp" | "none"  (nondimensional v̂)
 //! [disturbance]# same kinds (nondimensional F̂); default step 0.75 at 5 τ
 //! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external"

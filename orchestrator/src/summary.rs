@@ -1,6 +1,7 @@
 //! `summary.json`: what a run did and how well the loop performed.
 
 use crate::metrics::{response_metrics, ResponseMetrics};
+use crate::sampling::SamplingReport;
 use crate::scenario::Scenario;
 use crate::trace::TraceRow;
 use serde::Serialize;
@@ -30,8 +31,9 @@ pub struct Summary {
     pub last_completed_tick: Option<u64>,
     #[serde(flatten)]
     pub metrics: Option<ResponseMetrics>,
-    /// Warnings raised before the run (e.g. bus step too coarse for the controller).
-    pub warnings: Vec<String>,
+    /// Sampled-loop check done before the run; its `warnings` say when the bus step is too
+    /// coarse for the controller.
+    pub sampling: Option<SamplingReport>,
     /// Bus figures (latency, jitter, CPU), multi-process runs only.
     #[serde(flatten)]
     pub bus: Option<serde_json::Value>,
@@ -51,7 +53,7 @@ impl Summary {
             reason: None,
             last_completed_tick: rows.last().map(|r| r.tick),
             metrics: response_metrics(rows, scenario.dt_s()),
-            warnings: Vec::new(),
+            sampling: None,
             bus: None,
         }
     }

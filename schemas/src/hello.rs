@@ -58,7 +58,7 @@ impl core::fmt::Display for LayoutFingerprint {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(
             f,
-            "schema v{} (state {} B, command {} B, control {} B)",
+            "schema v{} (state/command/control {}/{}/{} B)",
             self.schema_version, self.state_size, self.command_size, self.control_size
         )
     }

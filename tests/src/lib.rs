@@ -13,7 +13,10 @@ use imp_orchestrator::trace::TraceWriter;
 
 /// The workspace root (parent of `tests/`).
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// `target/<profile>/`, where cargo puts the `plant`, `controller`, `orchestrator` and
@@ -23,7 +26,11 @@ pub fn workspace_root() -> PathBuf {
 pub fn binaries_dir() -> PathBuf {
     static BUILD: Once = Once::new();
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/<test>").to_path_buf();
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps/<test>")
+        .to_path_buf();
     BUILD.call_once(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut build = Command::new(cargo);
@@ -73,7 +80,11 @@ pub fn bus_options() -> BusOptions {
 }
 
 /// Runs `scenario` over the bus, writing `trace.csv` into `dir`.
-pub fn run_bus(scenario: &Scenario, options: &BusOptions, dir: &Path) -> Result<BusReport, BusRunError> {
+pub fn run_bus(
+    scenario: &Scenario,
+    options: &BusOptions,
+    dir: &Path,
+) -> Result<BusReport, BusRunError> {
     let mut trace = TraceWriter::create(&dir.join("trace.csv")).expect("trace file");
     let report = run_multi_process(scenario, options, &mut trace);
     trace.finish().expect("trace flushed");
@@ -90,7 +101,9 @@ pub fn run_reference(scenario: &Scenario, dir: &Path) {
 /// Every file iceoryx2 keeps for services and nodes: `/dev/shm/iox2_*` and `/tmp/iceoryx2/**`.
 pub fn iceoryx_files() -> BTreeSet<PathBuf> {
     fn walk(dir: &Path, into: &mut BTreeSet<PathBuf>) {
-        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
         for entry in entries.flatten() {
             let path = entry.path();
             if path.is_dir() {
@@ -103,12 +116,10 @@ pub fn iceoryx_files() -> BTreeSet<PathBuf> {
     let mut files = BTreeSet::new();
     walk(Path::new("/tmp/iceoryx2"), &mut files);
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        files.extend(
-            entries
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("iox2_"))),
-        );
+        files.extend(entries.flatten().map(|e| e.path()).filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("iox2_"))
+        }));
     }
     files
 }
@@ -116,7 +127,9 @@ pub fn iceoryx_files() -> BTreeSet<PathBuf> {
 /// Processes whose executable is one of ours and whose parent is this test process.
 pub fn our_children() -> Vec<u32> {
     let me = std::process::id().to_string();
-    let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
     entries
         .flatten()
         .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
@@ -126,4 +139,25 @@ pub fn our_children() -> Vec<u32> {
             after_name.split_whitespace().nth(1) == Some(me.as_str())
         })
         .collect()
+}
+
+/// A run id no other test (or test run) uses.
+pub fn unique_run_id(label: &str) -> String {
+    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!("test-{label}-{}-{n}", std::process::id())
+}
+
+/// The Python interpreter with the `iceoryx2` package: `$IMP_PYTHON`, the repo's `.venv`, or
+/// `python3`.
+pub fn python() -> PathBuf {
+    if let Some(path) = std::env::var_os("IMP_PYTHON") {
+        return path.into();
+    }
+    let venv = workspace_root().join(".venv/bin/python");
+    if venv.is_file() {
+        venv
+    } else {
+        "python3".into()
+    }
 }

@@ -33,9 +33,18 @@ fn check_all_scenarios(pacing: Pacing) {
         run_reference(&scenario, &reference_dir);
         let bus = std::fs::read(bus_dir.join("trace.csv")).unwrap();
         let reference = std::fs::read(reference_dir.join("trace.csv")).unwrap();
-        assert!(bus == reference, "{} ({pacing}): traces differ", path.display());
+        assert!(
+            bus == reference,
+            "{} ({pacing}): traces differ",
+            path.display()
+        );
         assert_eq!(report.ticks, scenario.steps());
-        eprintln!("{} ({pacing}): {} ticks identical; {}", path.display(), report.ticks, report.table_line());
+        eprintln!(
+            "{} ({pacing}): {} ticks identical; {}",
+            path.display(),
+            report.ticks,
+            report.table_line()
+        );
     }
 }
 

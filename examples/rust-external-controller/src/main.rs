@@ -1,1 +1,299 @@
-fn main() {}
+//! A standalone external controller for the IMP co-simulation bus: a discrete PI at the bus step.
+//!
+//! It depends only on `imp-schemas` (the wire structs) and `iceoryx2`, and implements
+//! docs/protocol.md directly: handshake on `hello`/`verdict`, Start on `control`, one command per
+//! state sample, heartbeat watchdog, Stop.
+//!
+//! ```text
+//! orchestrator run scenario.toml --external-controller --run-id demo
+//! rust-external-controller --run-id demo [--kp 0.12] [--ki 0.8]
+//! ```
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use imp_schemas::{
+    CommandSample, ControlKind, ControlSample, Hello, Pacing, Role, StartParams, StateSample,
+    StopReason, Verdict, HELLO_MAGIC, SCHEMA_VERSION,
+};
+
+/// No control message for this long means the orchestrator is gone (protocol section 7).
+const ORCHESTRATOR_SILENCE_LIMIT: Duration = Duration::from_secs(2);
+/// Check the control channel this often while waiting for a state sample.
+const CONTROL_CHECK: Duration = Duration::from_millis(1);
+
+type Error = Box<dyn std::error::Error>;
+
+/// Command-line settings.
+struct Args {
+    run_id: String,
+    kp: f64,
+    ki: f64,
+    join_timeout: Duration,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut args = Args {
+        run_id: String::new(),
+        kp: 0.12,
+        ki: 0.8,
+        join_timeout: Duration::from_secs(30),
+    };
+    let mut words = std::env::args().skip(1);
+    while let Some(flag) = words.next() {
+        let mut value = || words.next().ok_or(format!("{flag} needs a value"));
+        let number = |text: String| text.parse::<f64>().map_err(|e| format!("{flag}: {e}"));
+        match flag.as_str() {
+            "--run-id" => args.run_id = value()?,
+            "--kp" => args.kp = number(value()?)?,
+            "--ki" => args.ki = number(value()?)?,
+            "--join-timeout-s" => args.join_timeout = Duration::from_secs_f64(number(value()?)?),
+            _ => return Err(format!("unknown argument {flag}\nusage: rust-external-controller --run-id ID [--kp KP] [--ki KI] [--join-timeout-s S]")),
+        }
+    }
+    if args.run_id.is_empty() {
+        return Err("--run-id is required".into());
+    }
+    Ok(args)
+}
+
+/// Discrete PI u_k = Kp e_k + I_k, I_{k+1} = I_k + Ki dt_nd e_k, clamped to the saturation with
+/// the integrator frozen while the clamp is pushed further (conditional integration).
+struct Pi {
+    kp: f64,
+    ki_dt: f64,
+    saturation: (f64, f64),
+    integral: f64,
+}
+
+impl Pi {
+    fn step(&mut self, reference: f64, velocity: f64) -> f64 {
+        let error = reference - velocity;
+        let unclamped = self.kp * error + self.integral;
+        let (low, high) = self.saturation;
+        let pushing_further = (unclamped > high && error > 0.0) || (unclamped < low && error < 0.0);
+        if !pushing_further {
+            self.integral += self.ki_dt * error;
+        }
+        unclamped.clamp(low, high)
+    }
+}
+
+/// How the run ended from our side.
+enum Ended {
+    Stopped(StopReason),
+    OrchestratorGone,
+}
+
+fn service_name(run_id: &str, channel: &str) -> Result<ServiceName, Error> {
+    Ok(ServiceName::new(&format!("imp/{run_id}/{channel}"))?)
+}
+
+/// Handshake (protocol section 4): hello until the verdict for our nonce arrives.
+fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
+    let started = Instant::now();
+    let open =
+        |channel: &str| service_name(&args.run_id, channel).map(|name| node.service_builder(&name));
+    let (hello_service, verdict_service) = loop {
+        let hello = open("hello")?.publish_subscribe::<Hello>().open();
+        let verdict = open("verdict")?.publish_subscribe::<Verdict>().open();
+        match (hello, verdict) {
+            (Ok(hello), Ok(verdict)) => break (hello, verdict),
+            _ if started.elapsed() > args.join_timeout => {
+                return Err(format!(
+                    "run {} did not appear within {:?}",
+                    args.run_id, args.join_timeout
+                )
+                .into())
+            }
+            _ => std::thread::sleep(Duration::from_millis(10)),
+        }
+    };
+    let verdicts = verdict_service.subscriber_builder().create()?;
+    let hellos = hello_service.publisher_builder().create()?;
+    let nonce = started.elapsed().as_nanos() as u64
+        ^ (u64::from(std::process::id()) << 32)
+        ^ 0x9E37_79B9_7F4A_7C15;
+    let hello = Hello::new(
+        Role::Controller,
+        std::process::id(),
+        nonce,
+        "rust-external-pi",
+    );
+    let mut last_hello: Option<Instant> = None;
+    while started.elapsed() < args.join_timeout {
+        if last_hello.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
+            hellos.send_copy(hello)?;
+            last_hello = Some(Instant::now());
+        }
+        while let Some(verdict) = verdicts.receive()? {
+            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
+                return match verdict.is_accepted() {
+                    true => Ok(()),
+                    false => {
+                        Err(format!("refused by the orchestrator: {}", verdict.message()).into())
+                    }
+                };
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Err(format!(
+        "no verdict from run {} within {:?}",
+        args.run_id, args.join_timeout
+    )
+    .into())
+}
+
+/// The control channel and the orchestrator watchdog.
+struct Control {
+    subscriber: Subscriber<ipc::Service, ControlSample, ()>,
+    last_heard: Instant,
+}
+
+impl Control {
+    /// Drains control messages: `Ok(Some(start))` on Start, `Err(ended)` on Stop or silence.
+    fn poll(&mut self) -> Result<Result<Option<StartParams>, Ended>, Error> {
+        let mut start = None;
+        while let Some(message) = self.subscriber.receive()? {
+            self.last_heard = Instant::now();
+            if message.schema_version != SCHEMA_VERSION {
+                return Err(
+                    format!("control message of schema v{}", message.schema_version).into(),
+                );
+            }
+            match message.kind() {
+                Some(ControlKind::Stop) => {
+                    return Ok(Err(Ended::Stopped(StopReason::from_wire(
+                        message.stop_reason,
+                    ))))
+                }
+                Some(ControlKind::Start) => start = message.start_params(),
+                Some(ControlKind::Heartbeat) | None => {}
+            }
+        }
+        if self.last_heard.elapsed() > ORCHESTRATOR_SILENCE_LIMIT {
+            return Ok(Err(Ended::OrchestratorGone));
+        }
+        Ok(Ok(start))
+    }
+}
+
+fn run(args: &Args) -> Result<Ended, Error> {
+    set_log_level_from_env_or(LogLevel::Error);
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("imp-rust-external-pi")?)
+        .create::<ipc::Service>()?;
+    join(&node, args)?;
+
+    // Every port right after admission, so the orchestrator can send Start.
+    let open =
+        |channel: &str| service_name(&args.run_id, channel).map(|name| node.service_builder(&name));
+    let mut control = Control {
+        subscriber: open("control")?
+            .publish_subscribe::<ControlSample>()
+            .open()?
+            .subscriber_builder()
+            .create()?,
+        last_heard: Instant::now(),
+    };
+    let states = open("state")?
+        .publish_subscribe::<StateSample>()
+        .open()?
+        .subscriber_builder()
+        .buffer_size(4)
+        .create()?;
+    let command_ready = open("command_ready")?
+        .event()
+        .open()?
+        .notifier_builder()
+        .create()?;
+    let commands = open("command")?
+        .publish_subscribe::<CommandSample>()
+        .open()?
+        .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .create()?;
+
+    let start = loop {
+        match control.poll()? {
+            Err(ended) => return Ok(ended),
+            Ok(Some(start)) => break start,
+            Ok(None) => std::thread::sleep(Duration::from_millis(1)),
+        }
+    };
+    let mut pi = Pi {
+        kp: args.kp,
+        ki_dt: args.ki * (start.dt_s / start.tau_s),
+        saturation: start.command_saturation,
+        integral: 0.0,
+    };
+    for tick in 0..start.steps {
+        let mut last_check = Instant::now();
+        let state = loop {
+            if let Some(sample) = states.receive()? {
+                break *sample;
+            }
+            if last_check.elapsed() > CONTROL_CHECK {
+                if let Err(ended) = control.poll()? {
+                    return Ok(ended);
+                }
+                last_check = Instant::now();
+            }
+            // Realtime ticks are ≥ 100 µs apart: yield instead of burning the core.
+            if start.pacing == Pacing::Realtime {
+                std::thread::yield_now();
+            }
+        };
+        if state.tick != tick || state.is_final() {
+            return Err(format!(
+                "expected state {tick}, got {} (flags {:#x})",
+                state.tick, state.flags
+            )
+            .into());
+        }
+        commands.send_copy(CommandSample {
+            schema_version: SCHEMA_VERSION,
+            reserved: 0,
+            tick,
+            command: pi.step(state.reference, state.velocity),
+            published_ns: 0,
+        })?;
+        command_ready.notify()?;
+    }
+    loop {
+        if let Err(ended) = control.poll()? {
+            return Ok(ended);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+fn main() -> ExitCode {
+    let args = match parse_args() {
+        Ok(args) => args,
+        Err(message) => {
+            eprintln!("rust-external-controller: {message}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&args) {
+        Ok(Ended::Stopped(StopReason::Completed)) => ExitCode::SUCCESS,
+        Ok(Ended::Stopped(reason)) => {
+            eprintln!("rust-external-controller: run stopped ({reason:?})");
+            ExitCode::FAILURE
+        }
+        Ok(Ended::OrchestratorGone) => {
+            eprintln!(
+                "rust-external-controller: no message from the orchestrator for 2 s; exiting"
+            );
+            ExitCode::FAILURE
+        }
+        Err(e) => {
+            eprintln!("rust-external-controller: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -75,7 +75,10 @@ impl Admission {
         };
         let ours = LayoutFingerprint::current();
         if hello.layout() != ours {
-            return refuse(format!("built against {}, run speaks {ours}", hello.layout()));
+            return refuse(format!(
+                "built against {}, run speaks {ours}",
+                hello.layout()
+            ));
         }
         let Some(role) = Role::from_wire(hello.role) else {
             return refuse(format!("unknown role {}", hello.role));
@@ -106,7 +109,11 @@ impl Admission {
             name: hello.name(),
             pid: hello.pid,
         });
-        Verdict::new(hello.nonce, true, &format!("welcome to run {}", self.run_id))
+        Verdict::new(
+            hello.nonce,
+            true,
+            &format!("welcome to run {}", self.run_id),
+        )
     }
 }
 
@@ -121,14 +128,30 @@ mod tests {
     #[test]
     fn admits_the_spawned_plant_and_the_first_external_controller_only() {
         let mut admission = Admission::new("r", Expect::Pid(10), Expect::Anyone);
-        assert!(!admission.answer(&hello(Role::Plant, 11, 1)).unwrap().is_accepted());
-        assert!(admission.answer(&hello(Role::Plant, 10, 2)).unwrap().is_accepted());
-        assert!(admission.answer(&hello(Role::Controller, 20, 3)).unwrap().is_accepted());
+        assert!(!admission
+            .answer(&hello(Role::Plant, 11, 1))
+            .unwrap()
+            .is_accepted());
+        assert!(admission
+            .answer(&hello(Role::Plant, 10, 2))
+            .unwrap()
+            .is_accepted());
+        assert!(admission
+            .answer(&hello(Role::Controller, 20, 3))
+            .unwrap()
+            .is_accepted());
         let second = admission.answer(&hello(Role::Controller, 21, 4)).unwrap();
         assert!(!second.is_accepted());
-        assert!(second.message().contains("already attached"), "{}", second.message());
+        assert!(
+            second.message().contains("already attached"),
+            "{}",
+            second.message()
+        );
         // A re-sent hello gets the same (positive) answer, not "already attached".
-        assert!(admission.answer(&hello(Role::Controller, 20, 3)).unwrap().is_accepted());
+        assert!(admission
+            .answer(&hello(Role::Controller, 20, 3))
+            .unwrap()
+            .is_accepted());
         assert!(admission.complete());
         assert_eq!(admission.admitted(Role::Controller).unwrap().pid, 20);
     }
@@ -141,6 +164,9 @@ mod tests {
         let verdict = admission.answer(&stale).unwrap();
         assert!(!verdict.is_accepted());
         let message = verdict.message();
-        assert!(message.contains("v999") && message.contains("v1"), "{message}");
+        assert!(
+            message.contains("v999") && message.contains("v1"),
+            "{message}"
+        );
     }
 }

@@ -35,8 +35,10 @@ pub struct Collected {
     pub deadline_misses: u64,
 }
 
+/// Durations up to a minute at 3 significant digits; longer ones saturate (and are a failure
+/// the stall watchdog reports anyway).
 fn histogram() -> Histogram<u64> {
-    Histogram::new(3).expect("3 significant digits is a valid histogram precision")
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid histogram bounds")
 }
 
 impl Collector {
@@ -66,7 +68,11 @@ impl Collector {
         self.rows_written == self.start.steps && self.final_published_ns.is_some()
     }
 
-    pub fn on_state(&mut self, state: StateSample, trace: &mut TraceWriter) -> Result<(), BusRunError> {
+    pub fn on_state(
+        &mut self,
+        state: StateSample,
+        trace: &mut TraceWriter,
+    ) -> Result<(), BusRunError> {
         let expected_final = self.next_state_tick == self.start.steps;
         if state.tick != self.next_state_tick || state.is_final() != expected_final {
             return Err(BusRunError::Protocol(format!(
@@ -84,14 +90,20 @@ impl Collector {
         }
         self.first_published_ns.get_or_insert(state.published_ns);
         if self.start.pacing == Pacing::Realtime {
-            let late_ns = state.published_ns.saturating_sub(self.start.tick_start_ns(state.tick));
+            let late_ns = state
+                .published_ns
+                .saturating_sub(self.start.tick_start_ns(state.tick));
             self.jitter_ns.saturating_record(late_ns);
         }
         self.states.push_back(state);
         self.write_rows(trace)
     }
 
-    pub fn on_command(&mut self, command: CommandSample, trace: &mut TraceWriter) -> Result<(), BusRunError> {
+    pub fn on_command(
+        &mut self,
+        command: CommandSample,
+        trace: &mut TraceWriter,
+    ) -> Result<(), BusRunError> {
         if command.tick != self.next_command_tick || command.tick >= self.start.steps {
             return Err(BusRunError::Protocol(format!(
                 "expected command {}, got command {}",
@@ -111,7 +123,8 @@ impl Collector {
 
     /// A state at tick k carries the plant's timing of tick k-1.
     fn record_previous_tick(&mut self, state: &StateSample) {
-        self.latency_ns.saturating_record(state.prev_loop_latency_ns);
+        self.latency_ns
+            .saturating_record(state.prev_loop_latency_ns);
         let deadline_ns = self.start.tick_start_ns(state.tick);
         if self.start.pacing == Pacing::Realtime && state.prev_command_received_ns > deadline_ns {
             self.deadline_misses += 1;
@@ -120,7 +133,10 @@ impl Collector {
 
     fn write_rows(&mut self, trace: &mut TraceWriter) -> Result<(), BusRunError> {
         while !self.states.is_empty() && !self.commands.is_empty() {
-            let (state, command) = (self.states.pop_front().unwrap(), self.commands.pop_front().unwrap());
+            let (state, command) = (
+                self.states.pop_front().unwrap(),
+                self.commands.pop_front().unwrap(),
+            );
             trace.push(TraceRow::new(&plant_output(&state), command.command))?;
             self.rows_written += 1;
         }
@@ -128,11 +144,15 @@ impl Collector {
     }
 
     pub fn finish(&self) -> Collected {
-        let span_ns = self.final_published_ns.unwrap_or(0).saturating_sub(self.first_published_ns.unwrap_or(0));
+        let span_ns = self
+            .final_published_ns
+            .unwrap_or(0)
+            .saturating_sub(self.first_published_ns.unwrap_or(0));
         Collected {
             ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
             latency_ns: Percentiles::of(&self.latency_ns),
-            jitter_ns: (self.start.pacing == Pacing::Realtime).then(|| Percentiles::of(&self.jitter_ns)),
+            jitter_ns: (self.start.pacing == Pacing::Realtime)
+                .then(|| Percentiles::of(&self.jitter_ns)),
             deadline_misses: self.deadline_misses,
         }
     }

@@ -18,7 +18,11 @@ pub fn locate_binary(name: &str, dir: Option<&Path>) -> Result<PathBuf, BusRunEr
         Some(dir) => vec![dir.join(name)],
         None => {
             let exe = std::env::current_exe().map_err(|e| BusRunError::Spawn(e.to_string()))?;
-            exe.ancestors().skip(1).take(2).map(|d| d.join(name)).collect()
+            exe.ancestors()
+                .skip(1)
+                .take(2)
+                .map(|d| d.join(name))
+                .collect()
         }
     };
     candidates
@@ -75,8 +79,9 @@ impl ParticipantProcess {
                 Ok(None) => None,
                 Err(e) => Some(format!("{} cannot be watched: {e}", self.name)),
             },
-            None => (!pid_alive(self.pid))
-                .then(|| format!("{} (pid {}) is gone", self.name, self.pid)),
+            None => {
+                (!pid_alive(self.pid)).then(|| format!("{} (pid {}) is gone", self.name, self.pid))
+            }
         }
     }
 
@@ -89,11 +94,16 @@ impl ParticipantProcess {
             match child.try_wait() {
                 Ok(Some(status)) if status.success() => return None,
                 Ok(Some(status)) => return Some(format!("{} exited ({status})", self.name)),
-                Ok(None) if Instant::now() < give_up => std::thread::sleep(Duration::from_millis(2)),
+                Ok(None) if Instant::now() < give_up => {
+                    std::thread::sleep(Duration::from_millis(2))
+                }
                 Ok(None) | Err(_) => {
                     let _ = child.kill();
                     let _ = child.wait();
-                    return Some(format!("{} did not exit after Stop and was killed", self.name));
+                    return Some(format!(
+                        "{} did not exit after Stop and was killed",
+                        self.name
+                    ));
                 }
             }
         }

@@ -11,7 +11,8 @@ use imp_bus::{RunId, WaitSettings, HEARTBEAT_PERIOD};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
 use imp_schemas::{
-    CommandSample, ControlSample, Hello, Pacing, Role, StartParams, StateSample, StopReason, Verdict,
+    CommandSample, ControlSample, Hello, Pacing, Role, StartParams, StateSample, StopReason,
+    Verdict,
 };
 
 use super::admission::{Admission, Expect};
@@ -44,8 +45,8 @@ pub fn run(
     let plant = Plant::new(&plant_config, dt_s)?;
     let tau_s = plant.time_constant_s();
     let valve_dead_time_s = plant_config.valve.resolve(tau_s)?.dead_time_s;
-    let external = options.external_controller
-        || matches!(scenario.controller, ControllerConfig::External(_));
+    let external =
+        options.external_controller || matches!(scenario.controller, ControllerConfig::External(_));
     let run_id = match &options.run_id {
         Some(id) => RunId::new(id)?,
         None => RunId::generate(),
@@ -81,7 +82,11 @@ pub fn run(
     Ok(BusReport {
         mode: scenario.bus.pacing.to_string(),
         run_id: run_id.to_string(),
-        wait_strategy: if external { format!("{wait_strategy} (plant), external controller") } else { wait_strategy },
+        wait_strategy: if external {
+            format!("{wait_strategy} (plant), external controller")
+        } else {
+            wait_strategy
+        },
         ticks: start.steps,
         ticks_per_s: collected.ticks_per_s,
         dead_time: DeadTime::new(valve_dead_time_s, dt_s, &collected.latency_ns),
@@ -117,16 +122,39 @@ fn ice<E: std::fmt::Debug>(context: &str) -> impl FnOnce(E) -> BusRunError + '_ 
 impl Session {
     fn open(run_id: &RunId) -> Result<Session, BusRunError> {
         let node = NodeBuilder::new()
-                .name(&NodeName::new("imp-orchestrator").map_err(ice("node name"))?)
-                .create::<ipc::Service>().map_err(ice("create node"))?;
+            .name(&NodeName::new("imp-orchestrator").map_err(ice("node name"))?)
+            .create::<ipc::Service>()
+            .map_err(ice("create node"))?;
         let handshake = HandshakeServices::new(&node, run_id, Access::Create)?;
         let services = LoopServices::new(&node, run_id, Access::Create)?;
         Ok(Session {
-            hellos: handshake.hello.subscriber_builder().create().map_err(ice("hello subscriber"))?,
-            verdicts: handshake.verdict.publisher_builder().create().map_err(ice("verdict publisher"))?,
-            control: services.control.publisher_builder().create().map_err(ice("control publisher"))?,
-            states: services.state.subscriber_builder().buffer_size(TRACE_BUFFER_SAMPLES).create().map_err(ice("state subscriber"))?,
-            commands: services.command.subscriber_builder().buffer_size(TRACE_BUFFER_SAMPLES).create().map_err(ice("command subscriber"))?,
+            hellos: handshake
+                .hello
+                .subscriber_builder()
+                .create()
+                .map_err(ice("hello subscriber"))?,
+            verdicts: handshake
+                .verdict
+                .publisher_builder()
+                .create()
+                .map_err(ice("verdict publisher"))?,
+            control: services
+                .control
+                .publisher_builder()
+                .create()
+                .map_err(ice("control publisher"))?,
+            states: services
+                .state
+                .subscriber_builder()
+                .buffer_size(TRACE_BUFFER_SAMPLES)
+                .create()
+                .map_err(ice("state subscriber"))?,
+            commands: services
+                .command
+                .subscriber_builder()
+                .buffer_size(TRACE_BUFFER_SAMPLES)
+                .create()
+                .map_err(ice("command subscriber"))?,
             run_id: run_id.clone(),
             node,
             services,
@@ -157,7 +185,7 @@ impl Session {
                 "orchestrator: run {}: waiting up to {:?} for an external controller on imp/{}/* (docs/protocol.md)",
                 self.run_id, options.attach_timeout, self.run_id
             );
-            options.attach_timeout.max(SPAWN_ADMISSION_TIMEOUT)
+            options.attach_timeout
         } else {
             SPAWN_ADMISSION_TIMEOUT
         };
@@ -168,16 +196,27 @@ impl Session {
             Pacing::Realtime => now + START_LEAD_NS,
             Pacing::Afap => now,
         };
-        self.control.send_copy(ControlSample::start(&start, now)).map_err(ice("send Start"))?;
+        self.control
+            .send_copy(ControlSample::start(&start, now))
+            .map_err(ice("send Start"))?;
         let mut collector = Collector::new(start);
         self.collect(&mut collector, trace, options.stall_timeout)?;
         let cpu = self.cpu_seconds();
         Ok((collector.finish(), cpu))
     }
 
-    fn spawn(&mut self, role: Role, options: &BusOptions, config_json: &str) -> Result<Expect, BusRunError> {
+    fn spawn(
+        &mut self,
+        role: Role,
+        options: &BusOptions,
+        config_json: &str,
+    ) -> Result<Expect, BusRunError> {
         let binary = locate_binary(role.as_str(), options.bin_dir.as_deref())?;
-        let process = ParticipantProcess::spawn(role, &binary, &participant_args(&self.run_id, &options.wait, config_json))?;
+        let process = ParticipantProcess::spawn(
+            role,
+            &binary,
+            &participant_args(&self.run_id, &options.wait, config_json),
+        )?;
         let pid = process.pid;
         self.processes.push(process);
         Ok(Expect::Pid(pid))
@@ -197,7 +236,11 @@ impl Session {
                 return Err(BusRunError::Timeout(format!(
                     "run {}: no {} joined within {timeout:?}",
                     self.run_id,
-                    if missing.is_empty() { "complete set of ports".to_string() } else { missing.join(" or ") }
+                    if missing.is_empty() {
+                        "complete set of ports".to_string()
+                    } else {
+                        missing.join(" or ")
+                    }
                 )));
             }
             self.node.wait(POLL).map_err(|_| BusRunError::Interrupted)?;
@@ -212,11 +255,21 @@ impl Session {
             && state.number_of_subscribers() == 2
             && command.number_of_publishers() == 1
             && command.number_of_subscribers() == 2
-            && self.services.control.dynamic_config().number_of_subscribers() == 2
+            && self
+                .services
+                .control
+                .dynamic_config()
+                .number_of_subscribers()
+                == 2
     }
 
     /// Drains the trace buffers until every tick is in, supervising in between.
-    fn collect(&mut self, collector: &mut Collector, trace: &mut TraceWriter, stall_timeout: Duration) -> Result<(), BusRunError> {
+    fn collect(
+        &mut self,
+        collector: &mut Collector,
+        trace: &mut TraceWriter,
+        stall_timeout: Duration,
+    ) -> Result<(), BusRunError> {
         let mut progress = (collector.rows_written(), monotonic_ns());
         loop {
             while let Some(state) = self.states.receive().map_err(ice("receive state"))? {
@@ -243,13 +296,19 @@ impl Session {
     /// Answers hellos, sends heartbeats, notices participants that died.
     fn serve(&mut self) -> Result<(), BusRunError> {
         while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
-            let Some(verdict) = self.admission.answer(&hello) else { continue };
-            self.verdicts.send_copy(verdict).map_err(ice("send verdict"))?;
+            let Some(verdict) = self.admission.answer(&hello) else {
+                continue;
+            };
+            self.verdicts
+                .send_copy(verdict)
+                .map_err(ice("send verdict"))?;
             self.attach_if_external(&hello);
         }
         let now = monotonic_ns();
         if now >= self.next_heartbeat_ns {
-            self.control.send_copy(ControlSample::heartbeat(now)).map_err(ice("send heartbeat"))?;
+            self.control
+                .send_copy(ControlSample::heartbeat(now))
+                .map_err(ice("send heartbeat"))?;
             self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
         }
         for process in &mut self.processes {
@@ -262,17 +321,35 @@ impl Session {
 
     /// An admitted participant we did not spawn is watched from now on.
     fn attach_if_external(&mut self, hello: &Hello) {
-        let Some(role) = Role::from_wire(hello.role) else { return };
-        let Some(admitted) = self.admission.admitted(role) else { return };
+        let Some(role) = Role::from_wire(hello.role) else {
+            return;
+        };
+        let Some(admitted) = self.admission.admitted(role) else {
+            return;
+        };
         let known = self.processes.iter().any(|p| p.pid == admitted.pid);
         if admitted.pid == hello.pid && !known {
-            eprintln!("orchestrator: external {} {:?} (pid {}) attached", role.as_str(), admitted.name, admitted.pid);
-            self.processes.push(ParticipantProcess::attached(role, admitted.name.clone(), admitted.pid));
+            eprintln!(
+                "orchestrator: external {} {:?} (pid {}) attached",
+                role.as_str(),
+                admitted.name,
+                admitted.pid
+            );
+            self.processes.push(ParticipantProcess::attached(
+                role,
+                admitted.name.clone(),
+                admitted.pid,
+            ));
         }
     }
 
     fn cpu_seconds(&self) -> CpuSeconds {
-        let of = |role: Role| self.processes.iter().find(|p| p.role == role).and_then(|p| cpu_s(p.pid));
+        let of = |role: Role| {
+            self.processes
+                .iter()
+                .find(|p| p.role == role)
+                .and_then(|p| cpu_s(p.pid))
+        };
         CpuSeconds {
             plant: of(Role::Plant),
             controller: of(Role::Controller),
@@ -282,10 +359,18 @@ impl Session {
 
     /// Sends Stop and reaps the spawned participants; returns what went wrong on their side.
     fn stop(&mut self, reason: StopReason) -> Vec<String> {
-        if let Err(e) = self.control.send_copy(ControlSample::stop(reason, monotonic_ns())) {
+        if let Err(e) = self
+            .control
+            .send_copy(ControlSample::stop(reason, monotonic_ns()))
+        {
             eprintln!("orchestrator: cannot send Stop ({e:?}); participants will time out");
         }
-        let problems = self.processes.iter_mut().filter(|p| p.is_spawned()).filter_map(|p| p.reap()).collect();
+        let problems = self
+            .processes
+            .iter_mut()
+            .filter(|p| p.is_spawned())
+            .filter_map(|p| p.reap())
+            .collect();
         self.processes.clear();
         problems
     }

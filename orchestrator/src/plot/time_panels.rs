@@ -12,6 +12,37 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::ops::Range;
 
+/// At most this many points per drawn line: about two per pixel column keeps every visible
+/// feature, and a 125 000-tick run still makes an SVG of a few hundred kB.
+const MAX_LINE_POINTS: usize = 2000;
+
+/// `points` thinned by largest-triangle-three-buckets: one point per bucket, the one that spans
+/// the largest triangle with its neighbours, so peaks survive. (A min/max envelope would zigzag,
+/// and the bitmap backend draws sharp reversals of thick lines as long miter spikes.)
+fn thinned(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let points: Vec<(f64, f64)> = points.collect();
+    let n = points.len();
+    if n <= MAX_LINE_POINTS {
+        return points;
+    }
+    let buckets = MAX_LINE_POINTS - 2;
+    let bound = |i: usize| (1 + i * (n - 2) / buckets).min(n - 1);
+    let mut kept = vec![points[0]];
+    for i in 0..buckets {
+        let next = &points[bound(i + 1)..bound(i + 2).max(bound(i + 1) + 1).min(n)];
+        let (cx, cy) = next.iter().fold((0.0, 0.0), |(x, y), p| (x + p.0, y + p.1));
+        let (cx, cy) = (cx / next.len() as f64, cy / next.len() as f64);
+        let (ax, ay) = kept[kept.len() - 1];
+        let area = |p: &&(f64, f64)| ((ax - cx) * (p.1 - ay) - (ax - p.0) * (cy - ay)).abs();
+        let bucket = &points[bound(i)..bound(i + 1)];
+        if let Some(best) = bucket.iter().max_by(|a, b| area(a).total_cmp(&area(b))) {
+            kept.push(*best);
+        }
+    }
+    kept.push(points[n - 1]);
+    kept
+}
+
 /// One plotted trace channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Channel {
@@ -150,7 +181,7 @@ impl<'a> TimePanels<'a> {
         if channel == Channel::Velocity {
             for (index, (run, _)) in self.runs.iter().enumerate() {
                 let series = chart.draw_series(DashedLineSeries::new(
-                    run.t_s.iter().copied().zip(run.reference.iter().copied()),
+                    thinned(run.t_s.iter().copied().zip(run.reference.iter().copied())),
                     8,
                     5,
                     style::REFERENCE.stroke_width(1),
@@ -169,7 +200,8 @@ impl<'a> TimePanels<'a> {
                 .iter()
                 .zip(channel.values(run))
                 .map(|(&t, &v)| (t, v * scale));
-            let series = chart.draw_series(LineSeries::new(points, colour.stroke_width(2)))?;
+            let series =
+                chart.draw_series(LineSeries::new(thinned(points), colour.stroke_width(2)))?;
             if channel == Channel::Velocity {
                 series.label(name.as_str()).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2))
@@ -209,5 +241,22 @@ impl Figure for TimePanels<'_> {
             self.draw_panel(area, channel, index + 1 == Channel::ALL.len())?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_short_lines_and_the_peaks_of_long_ones() {
+        let short: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, 0.0)).collect();
+        assert_eq!(thinned(short.iter().copied()), short);
+        let spike_at = 77_777;
+        let long = (0..125_000).map(|i| (i as f64, if i == spike_at { 5.0 } else { 0.0 }));
+        let thin = thinned(long);
+        assert!(thin.len() <= MAX_LINE_POINTS);
+        assert!(thin.contains(&(spike_at as f64, 5.0)));
+        assert!(thin.windows(2).all(|w| w[0].0 < w[1].0), "time order is kept");
     }
 }
