@@ -1,6 +1,8 @@
 //! Command line of the `orchestrator` binary. The binary only calls [`main`].
 
-use crate::bus::{run_multi_process, BusOptions, BusReport, Percentiles, WaitSettings, WaitStrategy};
+use crate::bus::{
+    run_multi_process, BusOptions, BusReport, Percentiles, WaitSettings, WaitStrategy,
+};
 use crate::inprocess::{run_in_process, sampling_report};
 use crate::rate_study::{rate_study, required_rate, REPRODUCTION_TOLERANCE};
 use crate::scenario::{Pacing, Scenario, ScenarioError};
@@ -19,7 +21,11 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/default.toml");
 pub const EXIT_BAD_INPUT: u8 = 2;
 
 #[derive(Parser, Debug)]
-#[command(name = "orchestrator", version, about = "Runs IMP velocity-loop co-simulations: plant and controller as separate processes over iceoryx2, or in one process.")]
+#[command(
+    name = "orchestrator",
+    version,
+    about = "Runs IMP velocity-loop co-simulations: plant and controller as separate processes over iceoryx2, or in one process."
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -134,13 +140,20 @@ fn rates(args: RatesArgs) -> ExitCode {
     };
     match rate_study(&scenario, args.base_hz, args.count, args.reference_octaves) {
         Ok(points) => {
-            println!("{:>12}  {:>30}", "rate [Hz]", "max deviation / peak (v, P, A)");
+            println!(
+                "{:>12}  {:>30}",
+                "rate [Hz]", "max deviation / peak (v, P, A)"
+            );
             for p in &points {
                 println!("{:>12.0}  {:>30.3e}", p.rate_hz, p.relative_deviation);
             }
             match required_rate(&points, REPRODUCTION_TOLERANCE) {
-                Some(rate) => println!("required rate (deviation ≤ {REPRODUCTION_TOLERANCE}): {rate:.0} Hz"),
-                None => println!("no rate tried reproduces the response within {REPRODUCTION_TOLERANCE}"),
+                Some(rate) => {
+                    println!("required rate (deviation ≤ {REPRODUCTION_TOLERANCE}): {rate:.0} Hz")
+                }
+                None => println!(
+                    "no rate tried reproduces the response within {REPRODUCTION_TOLERANCE}"
+                ),
             }
             ExitCode::SUCCESS
         }
@@ -159,10 +172,16 @@ pub fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError
                 path: path.display().to_string(),
                 source,
             })?;
-            let name = path.file_stem().map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+            let name = path
+                .file_stem()
+                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
             (name, text, path.display().to_string())
         }
-        None => ("default".to_string(), DEFAULT_SCENARIO.to_string(), "scenarios/default.toml (built in)".to_string()),
+        None => (
+            "default".to_string(),
+            DEFAULT_SCENARIO.to_string(),
+            "scenarios/default.toml (built in)".to_string(),
+        ),
     };
     let mut scenario = Scenario::parse(&text, &origin)?;
     if let Some(pacing) = args.pacing {
@@ -187,7 +206,10 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(EXIT_BAD_INPUT);
         }
     };
-    let out_dir = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&name));
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&name));
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         eprintln!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::FAILURE;
@@ -195,7 +217,10 @@ fn run(args: RunArgs) -> ExitCode {
     let mut trace = match TraceWriter::create(&out_dir.join("trace.csv")) {
         Ok(t) => t,
         Err(e) => {
-            eprintln!("error: cannot write {}: {e}", out_dir.join("trace.csv").display());
+            eprintln!(
+                "error: cannot write {}: {e}",
+                out_dir.join("trace.csv").display()
+            );
             return ExitCode::FAILURE;
         }
     };
@@ -204,7 +229,11 @@ fn run(args: RunArgs) -> ExitCode {
         eprintln!("warning: {warning}");
     }
     let (mode, outcome, bus_report) = if args.in_process {
-        ("in_process".to_string(), run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()), None)
+        (
+            "in_process".to_string(),
+            run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()),
+            None,
+        )
     } else {
         match run_multi_process(&scenario, &args.bus_options(), &mut trace) {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
@@ -250,7 +279,10 @@ fn print_bus_report(report: &BusReport) {
         "  bus: {} ticks, {:.0} ticks/s, wait {}, deadline misses {}",
         report.ticks, report.ticks_per_s, report.wait_strategy, report.deadline_misses
     );
-    println!("  {:<22}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}", "[µs]", "p50", "p90", "p99", "p99.9", "max", "mean");
+    println!(
+        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
+        "[µs]", "p50", "p90", "p99", "p99.9", "max", "mean"
+    );
     let line = |name: &str, p: &Percentiles| {
         println!(
             "  {name:<22}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}",
@@ -278,7 +310,10 @@ fn print_bus_report(report: &BusReport) {
 }
 
 fn print_summary(summary: &Summary, out_dir: &Path) {
-    println!("scenario {} ({}, {}, {}), dt = {} s", summary.scenario, summary.mode, summary.fidelity, summary.controller, summary.dt_s);
+    println!(
+        "scenario {} ({}, {}, {}), dt = {} s",
+        summary.scenario, summary.mode, summary.fidelity, summary.controller, summary.dt_s
+    );
     if let Some(m) = &summary.metrics {
         println!(
             "  overshoot {:.2} %  settling {}  steady-state error {:.4}  final velocity {:.5}  IAE {:.5}  steps {}",

@@ -28,7 +28,8 @@ pub fn build_loop(
     let mut plant = Plant::new(&scenario.plant_config(), dt_s)?;
     plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
     let dt_nd = dt_s / plant.time_constant_s();
-    let controller = imp_controller::build(&scenario.controller, dt_nd, plant.command_saturation())?;
+    let controller =
+        imp_controller::build(&scenario.controller, dt_nd, plant.command_saturation())?;
     Ok((plant, controller))
 }
 

@@ -113,7 +113,9 @@ mod tests {
         // no overshoot, IAE = 0.8 T for a run much longer than T.
         let dt = 1e-5;
         let big_t = 0.1;
-        let rows = trace(dt, 200_000, |t| (0.8, 0.8 * (1.0 - (-t / big_t).exp()), 0.0));
+        let rows = trace(dt, 200_000, |t| {
+            (0.8, 0.8 * (1.0 - (-t / big_t).exp()), 0.0)
+        });
         let m = response_metrics(&rows, dt).unwrap();
         let v_end = 0.8 * (1.0 - (-2.0f64 / big_t).exp());
         // band is 2 % of the final value, which is v_end, so solve 0.8 e^{-t/T} = 0.02 v_end + (0.8 - v_end)
@@ -144,7 +146,11 @@ mod tests {
         let m = response_metrics(&rows, dt).unwrap();
         let zeta: f64 = 0.2;
         let expected_os = 100.0 * (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
-        assert!((m.overshoot_pct - expected_os).abs() < 0.5, "{}", m.overshoot_pct);
+        assert!(
+            (m.overshoot_pct - expected_os).abs() < 0.5,
+            "{}",
+            m.overshoot_pct
+        );
         assert!((m.steady_state_error - 0.1).abs() < 1e-3);
         assert_eq!(m.final_velocity, 0.5);
         assert!((m.disturbance_onset_s.unwrap() - 1.0).abs() < 1.5 * dt);

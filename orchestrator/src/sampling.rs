@@ -95,7 +95,10 @@ fn spectral_radius(a: &DMatrix<f64>) -> f64 {
 
 /// Closed loop with r = 0: ẋ = A x + B u, ż = A_c z + B_c,y y, y = C x,
 /// u = C_c z + D_c,y y − K_d ẏ, where ẏ = C A x + C B u (the ideal derivative of PD/PID).
-fn continuous_closed_loop(plant: &LinearModel, model: &imp_controller::ContinuousModel) -> DMatrix<f64> {
+fn continuous_closed_loop(
+    plant: &LinearModel,
+    model: &imp_controller::ContinuousModel,
+) -> DMatrix<f64> {
     let (a, b, c) = (&plant.a, &plant.b, &plant.c);
     let ss = &model.state_space;
     let kd = model.measurement_derivative_gain;
@@ -117,7 +120,11 @@ fn continuous_closed_loop(plant: &LinearModel, model: &imp_controller::Continuou
 
 /// Sampled loop with r = 0: plant under zero-order hold (exact), controller
 /// z⁺ = Φ_c z + Γ_c,y y, u = H_c z + J_c,y y.
-fn sampled_closed_loop(plant: &LinearModel, controller: &imp_controller::StateSpace, dt_nd: f64) -> DMatrix<f64> {
+fn sampled_closed_loop(
+    plant: &LinearModel,
+    controller: &imp_controller::StateSpace,
+    dt_nd: f64,
+) -> DMatrix<f64> {
     let n = plant.a.nrows();
     // exp([[A, B], [0, 0]]·dt) = [[Φ, Γ], [0, 1]]
     let mut augmented = DMatrix::zeros(n + 1, n + 1);
@@ -131,8 +138,10 @@ fn sampled_closed_loop(plant: &LinearModel, controller: &imp_controller::StateSp
     let j_y = controller.d[(0, 1)];
     let gamma_y = controller.b.column(1);
     let mut a_cl = DMatrix::zeros(n + m, n + m);
-    a_cl.view_mut((0, 0), (n, n)).copy_from(&(&phi + &gamma * c * j_y));
-    a_cl.view_mut((0, n), (n, m)).copy_from(&(&gamma * &controller.c));
+    a_cl.view_mut((0, 0), (n, n))
+        .copy_from(&(&phi + &gamma * c * j_y));
+    a_cl.view_mut((0, n), (n, m))
+        .copy_from(&(&gamma * &controller.c));
     a_cl.view_mut((n, 0), (m, n)).copy_from(&(gamma_y * c));
     a_cl.view_mut((n, n), (m, m)).copy_from(&controller.a);
     a_cl
@@ -155,7 +164,8 @@ mod tests {
     fn report_for(config: &ControllerConfig, dt_s: f64) -> SamplingReport {
         let plant = no_valve_plant();
         let tau = plant.time_constant_s();
-        let controller = imp_controller::build(config, dt_s / tau, plant.command_saturation()).unwrap();
+        let controller =
+            imp_controller::build(config, dt_s / tau, plant.command_saturation()).unwrap();
         check_sampling(&plant.linear_model(), config, controller.as_ref(), dt_s)
     }
 
@@ -163,7 +173,8 @@ mod tests {
     fn pd_closed_loop_pole_matches_the_characteristic_polynomial_of_eq_5_19() {
         // Eq. 5.19 with Table 5.1, η_a = 1, K_p = 100.76, K_d = 11:
         // s² + (b̂/m̂ + ξ1 K_d/m̂ + 1) s + (b̂ + ξ1 K_p + ξ2)/m̂; its larger root by the quadratic formula.
-        let (m, b, xi1, xi2, kp, kd): (f64, f64, f64, f64, f64, f64) = (0.09, 0.2, 10.0, 10.0, 100.76, 11.0);
+        let (m, b, xi1, xi2, kp, kd): (f64, f64, f64, f64, f64, f64) =
+            (0.09, 0.2, 10.0, 10.0, 100.76, 11.0);
         let a1 = b / m + xi1 * kd / m + 1.0;
         let a2 = (b + xi1 * kp + xi2) / m;
         let fastest = (a1 + (a1 * a1 - 4.0 * a2).sqrt()) / 2.0;

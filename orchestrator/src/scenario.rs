@@ -131,52 +131,75 @@ impl Scenario {
             path: origin.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        scenario.validate().map_err(|(key, message)| ScenarioError::Invalid {
-            path: origin.to_string(),
-            line: line_of_key(text, &key),
-            key,
-            message,
-        })?;
+        scenario
+            .validate()
+            .map_err(|(key, message)| ScenarioError::Invalid {
+                path: origin.to_string(),
+                line: line_of_key(text, &key),
+                key,
+                message,
+            })?;
         Ok(scenario)
     }
 
     /// Re-validates after programmatic changes (command-line overrides, sweeps).
     pub fn check(&self, origin: &str) -> Result<(), ScenarioError> {
-        self.validate().map_err(|(key, message)| ScenarioError::Invalid {
-            path: origin.to_string(),
-            line: None,
-            key,
-            message,
-        })
+        self.validate()
+            .map_err(|(key, message)| ScenarioError::Invalid {
+                path: origin.to_string(),
+                line: None,
+                key,
+                message,
+            })
     }
 
     /// Physical and numerical sanity, as (dotted key, message).
     fn validate(&self) -> Result<(), (String, String)> {
         let bus = &self.bus;
         if !(bus.rate_hz.is_finite() && bus.rate_hz > 0.0) {
-            return Err(("bus.rate_hz".into(), format!("must be a positive rate in Hz, got {}", bus.rate_hz)));
+            return Err((
+                "bus.rate_hz".into(),
+                format!("must be a positive rate in Hz, got {}", bus.rate_hz),
+            ));
         }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return Err(("duration_s".into(), format!("must be a positive time in s, got {}", self.duration_s)));
+            return Err((
+                "duration_s".into(),
+                format!("must be a positive time in s, got {}", self.duration_s),
+            ));
         }
         let ticks = self.duration_s * bus.rate_hz;
         if ticks >= u64::MAX as f64 {
             return Err((
                 "duration_s".into(),
-                format!("{} s at {} Hz is {ticks:e} ticks, more than the u64 tick counter holds", self.duration_s, bus.rate_hz),
+                format!(
+                    "{} s at {} Hz is {ticks:e} ticks, more than the u64 tick counter holds",
+                    self.duration_s, bus.rate_hz
+                ),
             ));
         }
         if ticks.round() < 1.0 {
-            return Err(("duration_s".into(), format!("{} s at {} Hz is less than one tick", self.duration_s, bus.rate_hz)));
+            return Err((
+                "duration_s".into(),
+                format!(
+                    "{} s at {} Hz is less than one tick",
+                    self.duration_s, bus.rate_hz
+                ),
+            ));
         }
         if !(bus.transport_delay_s.is_finite() && bus.transport_delay_s >= 0.0) {
-            return Err(("bus.transport_delay_s".into(), format!("must be ≥ 0 s, got {}", bus.transport_delay_s)));
+            return Err((
+                "bus.transport_delay_s".into(),
+                format!("must be ≥ 0 s, got {}", bus.transport_delay_s),
+            ));
         }
         self.plant_config()
             .validate()
             .map_err(|e| (e.key().to_string(), e.to_string()))?;
         self.controller.validate().map_err(|e| {
-            let key = e.key().map_or("controller".to_string(), |k| format!("controller.{k}"));
+            let key = e
+                .key()
+                .map_or("controller".to_string(), |k| format!("controller.{k}"));
             (key, e.to_string())
         })?;
         Ok(())
@@ -194,13 +217,14 @@ impl Scenario {
 
     /// Total transport delay on the command path, in ticks.
     pub fn transport_delay_ticks(&self) -> u64 {
-        self.bus.transport_delay_ticks + (self.bus.transport_delay_s * self.bus.rate_hz).round() as u64
+        self.bus.transport_delay_ticks
+            + (self.bus.transport_delay_s * self.bus.rate_hz).round() as u64
     }
 
     /// Everything the plant library needs.
     pub fn plant_config(&self) -> PlantConfig {
         PlantConfig {
-            valve: self.valve.clone(),
+            valve: self.valve,
             reference: self.reference.clone(),
             disturbance: self.disturbance.clone(),
             ..self.plant.clone()
@@ -232,16 +256,21 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named_with_its_line() {
-        let err = Scenario::parse("duration_s = 1.0\n[bus]\nrate_hz = 1000.0\nspeed = 3\n", "t.toml")
-            .unwrap_err()
-            .to_string();
+        let err = Scenario::parse(
+            "duration_s = 1.0\n[bus]\nrate_hz = 1000.0\nspeed = 3\n",
+            "t.toml",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("speed"), "{err}");
         assert!(err.contains("line 4"), "{err}");
     }
 
     #[test]
     fn wrong_type_is_named_with_its_line() {
-        let err = Scenario::parse("\nduration_s = \"long\"\n", "t.toml").unwrap_err().to_string();
+        let err = Scenario::parse("\nduration_s = \"long\"\n", "t.toml")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("duration_s"), "{err}");
         assert!(err.contains("line 2"), "{err}");
     }
@@ -266,8 +295,11 @@ mod tests {
 
     #[test]
     fn transport_delay_in_seconds_rounds_to_ticks() {
-        let s = Scenario::parse("[bus]\nrate_hz = 1000.0\ntransport_delay_s = 0.0026\ntransport_delay_ticks = 1\n", "t")
-            .unwrap();
+        let s = Scenario::parse(
+            "[bus]\nrate_hz = 1000.0\ntransport_delay_s = 0.0026\ntransport_delay_ticks = 1\n",
+            "t",
+        )
+        .unwrap();
         assert_eq!(s.transport_delay_ticks(), 4);
     }
 }

@@ -9,7 +9,8 @@ use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
 /// Column names, in order. Units depend on the plant fidelity (see README).
-pub const TRACE_HEADER: &str = "tick,t_s,reference,velocity,pressure,valve_area,command,disturbance,\
+pub const TRACE_HEADER: &str =
+    "tick,t_s,reference,velocity,pressure,valve_area,command,disturbance,\
 position,shaft_torque_nm,hydraulic_power_w,pump_efficiency";
 
 /// One bus tick: plant outputs at `t_s` and the command computed from them.

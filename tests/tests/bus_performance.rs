@@ -8,13 +8,33 @@ use imp_orchestrator::scenario::Pacing;
 use imp_tests::{bus_options, exclusive, run_bus, scenario, workspace_root};
 
 fn measure(pacing: Pacing, rate_hz: f64, duration_s: f64, strategy: Option<WaitStrategy>) {
+    measure_with_margin(
+        pacing,
+        rate_hz,
+        duration_s,
+        strategy,
+        WaitSettings::default().spin_margin_us,
+    );
+}
+
+fn measure_with_margin(
+    pacing: Pacing,
+    rate_hz: f64,
+    duration_s: f64,
+    strategy: Option<WaitStrategy>,
+    spin_margin_us: u64,
+) {
     let _one_at_a_time = exclusive();
-    let mut scenario = scenario(&workspace_root().join("scenarios/pi.toml"), pacing, Some(duration_s));
+    let mut scenario = scenario(
+        &workspace_root().join("scenarios/pi.toml"),
+        pacing,
+        Some(duration_s),
+    );
     scenario.bus.rate_hz = rate_hz;
     let options = BusOptions {
         wait: WaitSettings {
             strategy,
-            ..WaitSettings::default()
+            spin_margin_us,
         },
         ..bus_options()
     };
@@ -22,11 +42,16 @@ fn measure(pacing: Pacing, rate_hz: f64, duration_s: f64, strategy: Option<WaitS
     let report = run_bus(&scenario, &options, dir.path()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(report.ticks, scenario.steps());
     let us = |ns: u64| ns as f64 / 1e3;
-    let jitter = report
-        .jitter_ns
-        .map_or("-".to_string(), |j| format!("p50 {:.1} / p99.9 {:.1} / max {:.1} µs", us(j.p50), us(j.p999), us(j.max)));
+    let jitter = report.jitter_ns.map_or("-".to_string(), |j| {
+        format!(
+            "p50 {:.1} / p99.9 {:.1} / max {:.1} µs",
+            us(j.p50),
+            us(j.p999),
+            us(j.max)
+        )
+    });
     eprintln!(
-        "{pacing} {rate_hz} Hz {}: {} ticks, {:.0} ticks/s | latency p50 {:.1} / p99 {:.1} / p99.9 {:.1} / max {:.1} µs | jitter {jitter} | misses {} | cpu plant {:?} controller {:?} orchestrator {:.2} s",
+        "{pacing} {rate_hz} Hz {} (margin {spin_margin_us} µs): {} ticks, {:.0} ticks/s | latency p50 {:.1} / p99 {:.1} / p99.9 {:.1} / max {:.1} µs | jitter {jitter} | misses {} | cpu plant {:?} controller {:?} orchestrator {:.2} s",
         report.wait_strategy,
         report.ticks,
         report.ticks_per_s,
@@ -45,7 +70,11 @@ fn measure(pacing: Pacing, rate_hz: f64, duration_s: f64, strategy: Option<WaitS
 #[test]
 #[ignore = "timing report; run explicitly (see module docs)"]
 fn realtime_1_khz() {
-    for strategy in [None, Some(WaitStrategy::SpinYield), Some(WaitStrategy::Event)] {
+    for strategy in [
+        None,
+        Some(WaitStrategy::SpinYield),
+        Some(WaitStrategy::Event),
+    ] {
         measure(Pacing::Realtime, 1000.0, 2.0, strategy);
     }
 }
@@ -63,5 +92,21 @@ fn realtime_10_khz() {
 fn afap() {
     for strategy in [None, Some(WaitStrategy::Spin), Some(WaitStrategy::Event)] {
         measure(Pacing::Afap, 1000.0, 20.0, strategy);
+    }
+}
+
+#[test]
+#[ignore = "timing report; run explicitly (see module docs)"]
+fn realtime_sleep_spin_margins() {
+    for rate_hz in [1000.0, 10_000.0] {
+        for margin_us in [10, 30, 100, 300] {
+            measure_with_margin(
+                Pacing::Realtime,
+                rate_hz,
+                2.0,
+                Some(WaitStrategy::SleepSpin),
+                margin_us,
+            );
+        }
     }
 }

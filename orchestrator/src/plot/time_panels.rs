@@ -257,6 +257,9 @@ mod tests {
         let thin = thinned(long);
         assert!(thin.len() <= MAX_LINE_POINTS);
         assert!(thin.contains(&(spike_at as f64, 5.0)));
-        assert!(thin.windows(2).all(|w| w[0].0 < w[1].0), "time order is kept");
+        assert!(
+            thin.windows(2).all(|w| w[0].0 < w[1].0),
+            "time order is kept"
+        );
     }
 }
