@@ -24,6 +24,9 @@ pub struct Summary {
     pub fidelity: String,
     pub controller: String,
     pub dt_s: f64,
+    /// Dead time of the scenario's valve [s]; `None` (null) without a valve. The latency
+    /// picture marks it, since the loop latency matters only next to it.
+    pub valve_dead_time_s: Option<f64>,
     pub status: RunStatus,
     /// Why the run failed (`None` when completed).
     pub reason: Option<String>,
@@ -49,6 +52,7 @@ impl Summary {
             fidelity: scenario.plant.fidelity.to_string(),
             controller: scenario.controller.kind().to_string(),
             dt_s: scenario.dt_s(),
+            valve_dead_time_s: valve_dead_time_s(scenario),
             status: RunStatus::Completed,
             reason: None,
             last_completed_tick: rows.last().map(|r| r.tick),
@@ -68,4 +72,12 @@ impl Summary {
         let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
         std::fs::write(path, text + "\n")
     }
+}
+
+/// The resolved valve's dead time, or `None` when the scenario has no valve (no lag, no dead
+/// time). A scenario that fails to resolve has no valve to speak of either.
+fn valve_dead_time_s(scenario: &Scenario) -> Option<f64> {
+    let plant = scenario.plant_config();
+    let valve = plant.valve.resolve(plant.time_constant_s()).ok()?;
+    (valve.lag.is_some() || valve.dead_time_s > 0.0).then_some(valve.dead_time_s)
 }

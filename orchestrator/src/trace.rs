@@ -4,6 +4,7 @@
 //! they computed or received, and `f64` is printed with Rust's shortest round-trip formatting, so
 //! equal values give equal bytes. That is what makes the byte-for-byte determinism test possible.
 
+use crate::progress::Progress;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
@@ -58,6 +59,7 @@ impl TraceRow {
 pub struct TraceWriter {
     file: Option<BufWriter<File>>,
     rows: Vec<TraceRow>,
+    progress: Option<Progress>,
 }
 
 impl TraceWriter {
@@ -66,6 +68,7 @@ impl TraceWriter {
         Self {
             file: None,
             rows: Vec::new(),
+            progress: None,
         }
     }
 
@@ -76,7 +79,15 @@ impl TraceWriter {
         Ok(Self {
             file: Some(file),
             rows: Vec::new(),
+            progress: None,
         })
+    }
+
+    /// Advances `progress` by one tick per pushed row: both runners push exactly one row per
+    /// completed tick, so this is where their progress is counted.
+    pub fn with_progress(mut self, progress: Progress) -> Self {
+        self.progress = Some(progress);
+        self
     }
 
     pub fn push(&mut self, row: TraceRow) -> io::Result<()> {
@@ -84,6 +95,9 @@ impl TraceWriter {
             write_row(file, &row)?;
         }
         self.rows.push(row);
+        if let Some(progress) = &self.progress {
+            progress.advance(1);
+        }
         Ok(())
     }
 

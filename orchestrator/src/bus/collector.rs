@@ -7,7 +7,7 @@ use hdrhistogram::Histogram;
 use imp_plant::PlantOutput;
 use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
 
-use super::report::Percentiles;
+use super::report::{Percentiles, TickTimings};
 use super::BusRunError;
 use crate::trace::{TraceRow, TraceWriter};
 
@@ -25,6 +25,7 @@ pub struct Collector {
     latency_ns: Histogram<u64>,
     jitter_ns: Histogram<u64>,
     deadline_misses: u64,
+    per_tick: TickTimings,
 }
 
 /// Statistics of a completed run.
@@ -33,6 +34,7 @@ pub struct Collected {
     pub latency_ns: Percentiles,
     pub jitter_ns: Option<Percentiles>,
     pub deadline_misses: u64,
+    pub per_tick: TickTimings,
 }
 
 /// Durations up to a minute at 3 significant digits; longer ones saturate (and are a failure
@@ -55,6 +57,7 @@ impl Collector {
             latency_ns: histogram(),
             jitter_ns: histogram(),
             deadline_misses: 0,
+            per_tick: TickTimings::default(),
         }
     }
 
@@ -94,6 +97,7 @@ impl Collector {
                 .published_ns
                 .saturating_sub(self.start.tick_start_ns(state.tick));
             self.jitter_ns.saturating_record(late_ns);
+            self.per_tick.jitter_ns.push(late_ns);
         }
         self.states.push_back(state);
         self.write_rows(trace)
@@ -125,6 +129,7 @@ impl Collector {
     fn record_previous_tick(&mut self, state: &StateSample) {
         self.latency_ns
             .saturating_record(state.prev_loop_latency_ns);
+        self.per_tick.latency_ns.push(state.prev_loop_latency_ns);
         let deadline_ns = self.start.tick_start_ns(state.tick);
         if self.start.pacing == Pacing::Realtime && state.prev_command_received_ns > deadline_ns {
             self.deadline_misses += 1;
@@ -143,7 +148,7 @@ impl Collector {
         Ok(())
     }
 
-    pub fn finish(&self) -> Collected {
+    pub fn finish(self) -> Collected {
         let span_ns = self
             .final_published_ns
             .unwrap_or(0)
@@ -154,6 +159,7 @@ impl Collector {
             jitter_ns: (self.start.pacing == Pacing::Realtime)
                 .then(|| Percentiles::of(&self.jitter_ns)),
             deadline_misses: self.deadline_misses,
+            per_tick: self.per_tick,
         }
     }
 }

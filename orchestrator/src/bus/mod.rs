@@ -28,7 +28,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 pub use imp_bus::{WaitSettings, WaitStrategy};
-pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
+pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles, TickTimings};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;

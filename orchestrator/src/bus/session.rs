@@ -93,6 +93,7 @@ pub fn run(
         latency_ns: collected.latency_ns,
         jitter_ns: collected.jitter_ns,
         deadline_misses: collected.deadline_misses,
+        per_tick: collected.per_tick,
         cpu_s,
     })
 }

@@ -1,0 +1,97 @@
+//! Progress of a run or a sweep on stderr, counted in bus ticks.
+//!
+//! Both runners push one trace row per completed tick, so the [`crate::trace::TraceWriter`]
+//! advances the bar (see [`crate::trace::TraceWriter::with_progress`]); in-process and
+//! multi-process runs, and the parallel runs of a sweep, share this one type. The bar appears
+//! only once the work has taken longer than [`SHOW_AFTER`] and only when stderr is a terminal,
+//! so short runs, tests and pipes stay quiet; [`Progress::finish`] prints one summary line
+//! either way.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Work that finishes sooner than this never draws a bar.
+pub const SHOW_AFTER: Duration = Duration::from_secs(1);
+
+/// A shared tick counter with a lazily shown bar; clones count into the same bar.
+#[derive(Clone)]
+pub struct Progress {
+    bar: ProgressBar,
+    label: Arc<str>,
+    started: Instant,
+    shown: Arc<AtomicBool>,
+}
+
+impl Progress {
+    /// Progress of `total_ticks` ticks, named `label` in the bar and the summary line.
+    pub fn new(label: impl Into<String>, total_ticks: u64) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total_ticks), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len} ticks  {per_sec}  ETA {eta}  {msg}",
+            )
+            .expect("valid progress template")
+            .progress_chars("=> "),
+        );
+        let label: Arc<str> = label.into().into();
+        bar.set_prefix(label.to_string());
+        Self {
+            bar,
+            label,
+            started: Instant::now(),
+            // A bar that can never be drawn counts as shown, so `advance` stops checking.
+            shown: Arc::new(AtomicBool::new(!std::io::stderr().is_terminal())),
+        }
+    }
+
+    /// `ticks` more ticks are done.
+    pub fn advance(&self, ticks: u64) {
+        self.bar.inc(ticks);
+        if !self.shown.load(Ordering::Relaxed)
+            && self.started.elapsed() > SHOW_AFTER
+            && !self.shown.swap(true, Ordering::Relaxed)
+        {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+    }
+
+    /// Free text after the ETA (e.g. how many runs of a sweep are done).
+    pub fn set_message(&self, message: impl Into<String>) {
+        self.bar.set_message(message.into());
+    }
+
+    /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+        eprintln!("{}", self.summary_line());
+    }
+
+    fn summary_line(&self) -> String {
+        let ticks = self.bar.position();
+        let elapsed_s = self.started.elapsed().as_secs_f64();
+        format!(
+            "{}: {ticks} ticks in {elapsed_s:.2} s ({:.0} ticks/s)",
+            self.label,
+            ticks as f64 / elapsed_s.max(1e-9)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clones_count_into_one_total() {
+        let progress = Progress::new("sweep", 10);
+        let other = progress.clone();
+        progress.advance(3);
+        other.advance(4);
+        let line = progress.summary_line();
+        assert!(line.starts_with("sweep: 7 ticks in "), "{line}");
+        assert!(line.ends_with(" ticks/s)"), "{line}");
+    }
+}
