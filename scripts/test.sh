@@ -4,7 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python3 -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
+# The Python external-controller test runs .venv/bin/python (tests/src/lib.rs, `python()`).
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings

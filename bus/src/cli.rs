@@ -2,6 +2,7 @@
 
 use core::time::Duration;
 
+use crate::realtime::RealtimeSettings;
 use crate::wait::{WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
 use crate::{BusError, JoinOptions, RunId};
 
@@ -26,6 +27,15 @@ pub struct ParticipantArgs {
     /// Name shown in the orchestrator's log [default: the binary's role].
     #[arg(long)]
     pub name: Option<String>,
+    /// Run under SCHED_FIFO with this priority (1-99); reported and ignored when refused.
+    #[arg(long)]
+    pub realtime_priority: Option<i32>,
+    /// mlockall(MCL_CURRENT | MCL_FUTURE); reported and ignored when refused.
+    #[arg(long)]
+    pub lock_memory: bool,
+    /// Pin this process to CPU number CPU; reported and ignored when refused.
+    #[arg(long)]
+    pub cpu: Option<usize>,
 }
 
 fn parse_wait(text: &str) -> Result<WaitChoice, String> {
@@ -36,7 +46,23 @@ fn parse_wait(text: &str) -> Result<WaitChoice, String> {
 }
 
 impl ParticipantArgs {
+    /// The realtime settings asked for on the command line.
+    pub fn realtime(&self) -> RealtimeSettings {
+        RealtimeSettings {
+            priority: self.realtime_priority,
+            lock_memory: self.lock_memory,
+            cpu: self.cpu,
+        }
+    }
+
+    /// The join options. Also applies the requested realtime settings to this process first
+    /// (before any iceoryx2 port exists, so `mlockall` covers them), printing one stderr line
+    /// per setting; a refused setting is reported, never fatal.
     pub fn join_options(&self, default_name: &str) -> Result<JoinOptions, BusError> {
+        let name = self.name.as_deref().unwrap_or(default_name);
+        for applied in self.realtime().apply() {
+            eprintln!("{name}: {applied}");
+        }
         Ok(JoinOptions {
             run_id: RunId::new(&self.run_id)?,
             name: self

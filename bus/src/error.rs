@@ -13,12 +13,12 @@ pub enum BusError {
     Refused(String),
     #[error("timed out: {0}")]
     Timeout(String),
-    #[error("no message from the orchestrator for {silent_ms} ms; assuming it is gone")]
-    OrchestratorLost { silent_ms: u64 },
+    #[error("{0}; assuming it is gone")]
+    OrchestratorLost(String),
     #[error("the orchestrator stopped the run ({0:?})")]
     Stopped(StopReason),
-    #[error("termination requested by signal")]
-    Terminated,
+    #[error("terminated by {}", crate::signals::signal_name(*.0))]
+    Terminated(i32),
     #[error("protocol violation: {0}")]
     Protocol(String),
 }

@@ -7,18 +7,27 @@
 //! * [`wait`]: how a participant waits (spin, spin-yield, sleep-then-spin, iceoryx2 events).
 //! * `cli` (feature `cli`): the command-line flags every participant binary shares.
 //! * [`clock`]: CLOCK_MONOTONIC timestamps, comparable across processes.
+//! * [`realtime`]: optional SCHED_FIFO, mlockall and CPU affinity (reported when refused).
+//! * [`command_gate`]: the policy for bad commands (non-finite, out of range, wrong tick).
+//! * [`orchestrator_watch`]: how a participant notices that the orchestrator is gone.
+//! * [`signals`]: SIGINT/SIGTERM as a polled flag, so they end a run through its shutdown path.
 //!
 //! The wire protocol itself is specified in `docs/protocol.md`.
 
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod clock;
+pub mod command_gate;
 mod error;
 pub mod names;
+pub mod orchestrator_watch;
 pub mod participant;
+pub mod realtime;
 pub mod services;
+pub mod signals;
 pub mod wait;
 
+pub use command_gate::{BadCommandCounts, CommandGate, CommandRejected};
 pub use error::BusError;
 pub use names::{Channel, RunId};
 pub use participant::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};

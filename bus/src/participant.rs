@@ -1,7 +1,7 @@
 //! A plant or controller process's view of one run: join (handshake), wait for Start, exchange
-//! one sample per tick, wait for Stop. Control traffic and the orchestrator watchdog are handled
-//! inside every wait, so a vanished orchestrator ends the participant within
-//! [`crate::ORCHESTRATOR_SILENCE_LIMIT`].
+//! one sample per tick, wait for Stop. Control traffic, the orchestrator watch
+//! ([`crate::orchestrator_watch`]) and termination signals are handled inside every wait, so a
+//! vanished orchestrator or a SIGTERM ends the participant from wherever it waits.
 
 use core::fmt::Debug;
 use core::time::Duration;
@@ -17,12 +17,13 @@ use imp_schemas::{
 };
 
 use crate::clock::monotonic_ns;
+use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
 use crate::services::{
     publisher_blocking_on_full_buffer, Access, EventService, HandshakeServices, LoopServices,
     PubSub, LOOP_BUFFER_SAMPLES,
 };
 use crate::wait::{WaitSettings, WaitStrategy, Waiter};
-use crate::{BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+use crate::{signals, BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
 
 /// Control traffic, the watchdog and signals are checked this often while waiting.
 const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
@@ -49,7 +50,8 @@ pub struct Participant<
     Out: Debug + ZeroCopySend + Copy + 'static,
     In: Debug + ZeroCopySend + Copy + 'static,
 > {
-    node: Node<ipc::Service>,
+    /// Owns the ports below; never used directly after they exist.
+    _node: Node<ipc::Service>,
     settings: WaitSettings,
     waiter: Waiter,
     control: Subscriber<ipc::Service, ControlSample, ()>,
@@ -57,7 +59,7 @@ pub struct Participant<
     output_ready: Notifier<ipc::Service>,
     input: Subscriber<ipc::Service, In, ()>,
     input_ready: Option<Listener<ipc::Service>>,
-    last_heard_ns: u64,
+    orchestrator: OrchestratorWatch,
     next_housekeeping_ns: u64,
     // Ports reference their services, but keeping the factories makes the lifetime explicit.
     _services: LoopServices,
@@ -103,12 +105,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     ) -> Result<Self, BusError> {
         crate::init_iceoryx_logging();
         crate::clock::request_precise_sleep();
-        let node_name = NodeName::new(&format!("imp-{}", role.as_str()))
-            .map_err(|e| BusError::iceoryx("node name", e))?;
-        let node = NodeBuilder::new()
-            .name(&node_name)
-            .create::<ipc::Service>()
-            .map_err(|e| BusError::iceoryx("create node", e))?;
+        let node = signals::create_node(&format!("imp-{}", role.as_str()))?;
         say_hello(&node, options, role)?;
 
         let services = LoopServices::new(&node, &options.run_id, Access::Open)?;
@@ -140,7 +137,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
         let output = publisher_blocking_on_full_buffer(output_service, ORCHESTRATOR_SILENCE_LIMIT)?;
         let now = monotonic_ns();
         Ok(Participant {
-            node,
+            _node: node,
             settings: options.wait,
             waiter: Waiter::new(options.wait, imp_schemas::Pacing::Afap),
             control,
@@ -148,7 +145,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
             output_ready,
             input,
             input_ready,
-            last_heard_ns: now,
+            orchestrator: OrchestratorWatch::new(&services.control, now),
             next_housekeeping_ns: now,
             _services: services,
         })
@@ -184,11 +181,16 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
         Ok(())
     }
 
-    /// Waits for the next input sample.
+    /// Waits for the next input sample. Once it is overdue, also asks whether the orchestrator
+    /// still lives (see [`crate::orchestrator_watch`]).
     pub fn receive(&mut self) -> Result<In, BusError> {
+        let overdue_ns = monotonic_ns() + LIVENESS_CHECK_PERIOD.as_nanos() as u64;
         let mut polls = 0;
         loop {
-            self.housekeeping_if_due()?;
+            let now = self.housekeeping_if_due()?;
+            if now >= overdue_ns {
+                self.orchestrator.check_alive(now)?;
+            }
             if let Some(sample) = self
                 .input
                 .receive()
@@ -234,21 +236,23 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     }
 
     /// Housekeeping at most every [`HOUSEKEEPING_PERIOD_NS`], so the per-tick cost is one
-    /// clock read.
-    fn housekeeping_if_due(&mut self) -> Result<(), BusError> {
+    /// clock read; returns that reading.
+    fn housekeeping_if_due(&mut self) -> Result<u64, BusError> {
         let now = monotonic_ns();
         if now >= self.next_housekeeping_ns && self.housekeeping(now)?.is_some() {
             return Err(BusError::Protocol("a second Start during the run".into()));
         }
-        Ok(())
+        Ok(now)
     }
 
-    fn idle(&self) -> Result<(), BusError> {
-        self.node.wait(IDLE_POLL).map_err(|_| BusError::Terminated)
+    /// Between polls when nothing is time critical: also asks whether the orchestrator lives.
+    fn idle(&mut self) -> Result<(), BusError> {
+        self.orchestrator.check_alive(monotonic_ns())?;
+        pause(IDLE_POLL)
     }
 
     /// Drains control messages (a Start is returned, a Stop becomes [`BusError::Stopped`]),
-    /// runs the orchestrator watchdog and notices termination signals.
+    /// watches the orchestrator and notices termination signals.
     fn housekeeping(&mut self, now: u64) -> Result<Option<StartParams>, BusError> {
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
         let mut start = None;
@@ -257,7 +261,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
             .receive()
             .map_err(|e| BusError::iceoryx("receive control", e))?
         {
-            self.last_heard_ns = monotonic_ns();
+            self.orchestrator.heard(monotonic_ns());
             if sample.schema_version != SCHEMA_VERSION {
                 return Err(BusError::Protocol(format!(
                     "control message of schema v{}, expected v{SCHEMA_VERSION}",
@@ -278,15 +282,8 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
                 }
             }
         }
-        let silent_ns = now.saturating_sub(self.last_heard_ns);
-        if silent_ns > ORCHESTRATOR_SILENCE_LIMIT.as_nanos() as u64 {
-            return Err(BusError::OrchestratorLost {
-                silent_ms: silent_ns / 1_000_000,
-            });
-        }
-        self.node
-            .wait(Duration::ZERO)
-            .map_err(|_| BusError::Terminated)?;
+        self.orchestrator.check_silence(now)?;
+        terminated()?;
         Ok(start)
     }
 }
@@ -305,9 +302,7 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
                     options.join_timeout
                 )))
             }
-            Err(_) => node
-                .wait(Duration::from_millis(10))
-                .map_err(|_| BusError::Terminated)?,
+            Err(_) => pause(Duration::from_millis(10))?,
         }
     };
     let verdicts = services
@@ -348,9 +343,19 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
                 options.join_timeout
             )));
         }
-        node.wait(Duration::from_millis(1))
-            .map_err(|_| BusError::Terminated)?;
+        pause(Duration::from_millis(1))?;
     }
+}
+
+/// `Err(Terminated)` once SIGINT or SIGTERM has arrived.
+fn terminated() -> Result<(), BusError> {
+    signals::termination_signal().map_or(Ok(()), |signal| Err(BusError::Terminated(signal)))
+}
+
+/// Sleeps, then reports a termination signal that arrived meanwhile.
+fn pause(period: Duration) -> Result<(), BusError> {
+    std::thread::sleep(period);
+    terminated()
 }
 
 const _: () = assert!(HEARTBEAT_PERIOD.as_nanos() * 4 < ORCHESTRATOR_SILENCE_LIMIT.as_nanos());

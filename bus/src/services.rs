@@ -154,7 +154,8 @@ impl LoopServices {
 }
 
 /// A lossless publisher: when a subscriber's buffer is full it waits for it to drain, but gives
-/// up after `give_up_after` so a vanished reader cannot block the sender forever.
+/// up after `give_up_after` (or at once after SIGINT/SIGTERM) so a vanished reader cannot block
+/// the sender forever.
 pub fn publisher_blocking_on_full_buffer<T: Debug + ZeroCopySend>(
     service: &PubSub<T>,
     give_up_after: Duration,
@@ -163,7 +164,7 @@ pub fn publisher_blocking_on_full_buffer<T: Debug + ZeroCopySend>(
         .publisher_builder()
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
         .set_backpressure_handler(move |info| {
-            if info.elapsed_time < give_up_after {
+            if info.elapsed_time < give_up_after && crate::signals::termination_signal().is_none() {
                 BackpressureAction::Retry
             } else {
                 BackpressureAction::DiscardDataAndFail

@@ -1,9 +1,12 @@
 //! Command line of the `orchestrator` binary. The binary only calls [`main`].
 
 use crate::bus::{
-    run_multi_process, BusOptions, BusReport, Percentiles, WaitSettings, WaitStrategy,
+    run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, WaitSettings,
+    WaitStrategy,
 };
 use crate::inprocess::{run_in_process, sampling_report};
+use crate::latency_csv::write_latency_csv;
+use crate::progress::Progress;
 use crate::rate_study::{rate_study, required_rate, REPRODUCTION_TOLERANCE};
 use crate::scenario::{Pacing, Scenario, ScenarioError};
 use crate::summary::Summary;
@@ -40,6 +43,17 @@ pub enum Command {
     /// Find the bus rate a scenario needs to reproduce its continuous-time response: runs it
     /// in-process at base·2^i Hz and compares each velocity trace with a much faster run.
     Rates(RatesArgs),
+    /// Latency benchmarks: transport floors, step costs, afap and realtime lock-step; prints the
+    /// table (docs/performance.md) and writes it as JSON.
+    Bench(crate::bench::BenchArgs),
+    /// Plot runs: one run's time panels (and latency histogram), or several runs overlaid.
+    Plot(crate::figure_commands::PlotArgs),
+    /// Draw the steady-state pump maps (Figs. 6.7-6.16): model with Table 6.1 and with our fit,
+    /// Appendix B measurements as markers.
+    PumpMaps(crate::figure_commands::PumpMapsArgs),
+    /// Run scenarios over a grid of one or two parameters; writes sweep.csv and the plot of
+    /// overshoot, settling time and IAE against the first parameter.
+    Sweep(crate::sweep::command::SweepArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -96,9 +110,16 @@ pub struct RunArgs {
     /// Directory with the `plant` and `controller` binaries [default: next to this executable].
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
-    /// Abort a multi-process run when no tick completes for this long [s].
-    #[arg(long, default_value_t = 5.0)]
-    pub stall_timeout_s: f64,
+    /// Abort a multi-process run when no tick completes for this long [s]
+    /// [default: max(0.1, 100·dt); docs/reliability.md].
+    #[arg(long)]
+    pub stall_timeout_s: Option<f64>,
+    /// After the run, write plot.png and plot.svg (and latency.png/.svg for multi-process runs)
+    /// into the output directory, as `orchestrator plot` does.
+    #[arg(long)]
+    pub plot: bool,
+    #[command(flatten)]
+    pub realtime: crate::bench::RealtimeArgs,
 }
 
 impl RunArgs {
@@ -112,7 +133,9 @@ impl RunArgs {
             external_controller: self.external_controller,
             attach_timeout: Duration::from_secs_f64(self.attach_timeout_s),
             bin_dir: self.bin_dir.clone(),
-            stall_timeout: Duration::from_secs_f64(self.stall_timeout_s),
+            stall_timeout: self.stall_timeout_s.map(Duration::from_secs_f64),
+            plant_realtime: self.realtime.plant(),
+            controller_realtime: self.realtime.controller(),
         }
     }
 }
@@ -127,6 +150,10 @@ pub fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Rates(args) => rates(args),
+        Command::Bench(args) => crate::bench::main(args),
+        Command::Plot(args) => crate::figure_commands::plot(args),
+        Command::PumpMaps(args) => crate::figure_commands::pump_maps(args),
+        Command::Sweep(args) => crate::sweep::command::sweep(args),
     }
 }
 
@@ -214,8 +241,9 @@ fn run(args: RunArgs) -> ExitCode {
         eprintln!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::FAILURE;
     }
+    let progress = Progress::new(format!("run {name}"), scenario.steps());
     let mut trace = match TraceWriter::create(&out_dir.join("trace.csv")) {
-        Ok(t) => t,
+        Ok(t) => t.with_progress(progress.clone()),
         Err(e) => {
             eprintln!(
                 "error: cannot write {}: {e}",
@@ -228,6 +256,8 @@ fn run(args: RunArgs) -> ExitCode {
     for warning in sampling.iter().flat_map(|r| &r.warnings) {
         eprintln!("warning: {warning}");
     }
+    // A run ended by SIGINT/SIGTERM exits with 128 + the signal, as the shell would report it.
+    let mut failure_code = ExitCode::FAILURE;
     let (mode, outcome, bus_report) = if args.in_process {
         (
             "in_process".to_string(),
@@ -235,12 +265,23 @@ fn run(args: RunArgs) -> ExitCode {
             None,
         )
     } else {
-        match run_multi_process(&scenario, &args.bus_options(), &mut trace) {
+        match run_multi_process_keeping_figures(&scenario, &args.bus_options(), &mut trace) {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
-            Err(e) => (scenario.bus.pacing.to_string(), Err(e.to_string()), None),
+            Err(failure) => {
+                if let Some(signal) = failure.error.termination_signal() {
+                    failure_code = ExitCode::from(128 + signal as u8);
+                }
+                let figures = failure.figures.map(|report| *report);
+                (
+                    scenario.bus.pacing.to_string(),
+                    Err(failure.error.to_string()),
+                    figures,
+                )
+            }
         }
     };
     let flushed = trace.finish();
+    progress.finish();
     let mut summary = Summary::new(&name, &scenario, &mode, trace.rows());
     summary.sampling = sampling;
     summary.bus = bus_report.as_ref().map(|r| {
@@ -254,7 +295,7 @@ fn run(args: RunArgs) -> ExitCode {
         (Err(e), _) => {
             eprintln!("error: {e}");
             summary = summary.failed(e.to_string());
-            ExitCode::FAILURE
+            failure_code
         }
         (Ok(()), Err(e)) => {
             eprintln!("error: writing trace: {e}");
@@ -269,6 +310,22 @@ fn run(args: RunArgs) -> ExitCode {
     print_summary(&summary, &out_dir);
     if let Some(report) = &bus_report {
         print_bus_report(report);
+        let path = out_dir.join("latency.csv");
+        match write_latency_csv(&path, &report.per_tick) {
+            Ok(()) => println!("  wrote {}", path.display()),
+            Err(e) => eprintln!("error: cannot write {}: {e}", path.display()),
+        }
+    }
+    if args.plot {
+        match crate::figure_commands::plot_run(&out_dir) {
+            Ok(files) => files
+                .iter()
+                .for_each(|f| println!("  wrote {}", f.display())),
+            Err(e) => {
+                eprintln!("error: plot: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
     }
     code
 }

@@ -63,6 +63,11 @@ impl Progress {
         self.bar.set_message(message.into());
     }
 
+    /// Prints `line` to stderr without tearing the bar.
+    pub fn note(&self, line: impl AsRef<str>) {
+        self.bar.suspend(|| eprintln!("{}", line.as_ref()));
+    }
+
     /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr.
     pub fn finish(&self) {
         self.bar.finish_and_clear();

@@ -1,5 +1,6 @@
 //! `plant`: the physics as a bus participant. Joins a run, waits for Start, then per tick k
-//! publishes state k, waits for command k and integrates one bus step (docs/protocol.md).
+//! publishes state k, waits for command k and integrates one bus step (docs/protocol.md). Bad
+//! commands are filtered by `imp_bus::CommandGate` before they reach the physics.
 
 use std::process::ExitCode;
 
@@ -7,7 +8,7 @@ use anyhow::{ensure, Context};
 use clap::Parser;
 use imp_bus::cli::ParticipantArgs;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::{BusError, PlantParticipant};
+use imp_bus::{BusError, CommandGate, PlantParticipant};
 use imp_plant::{Plant, PlantConfig, PlantOutput, Signal, ValveConfig};
 use imp_schemas::{Pacing, StateSample, StopReason, SCHEMA_VERSION, STATE_FLAG_FINAL};
 use serde::Deserialize;
@@ -82,27 +83,29 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     );
     plant.set_transport_delay_ticks(start.transport_delay_ticks as usize);
 
+    // Bad commands never reach the physics (imp_bus::command_gate has the policy).
+    let mut gate = CommandGate::new(start.command_saturation);
     let mut previous = PreviousTick::default();
     for tick in 0..start.steps {
         if start.pacing == Pacing::Realtime {
             bus.wait_until(start.tick_start_ns(tick))?;
         }
         let published_ns = publish(&mut bus, &plant.output(), 0, previous)?;
-        let command = match bus.receive() {
-            Err(BusError::Stopped(reason)) => return Ok(reason),
-            other => other?,
+        let command = loop {
+            let sample = match bus.receive() {
+                Err(BusError::Stopped(reason)) => return Ok(reason),
+                other => other?,
+            };
+            if let Some(command) = gate.admit(&sample)? {
+                break command;
+            }
         };
         let received_ns = monotonic_ns();
-        ensure!(
-            command.tick == tick,
-            "expected command {tick}, got command {}",
-            command.tick
-        );
         previous = PreviousTick {
             command_received_ns: received_ns,
             loop_latency_ns: received_ns - published_ns,
         };
-        plant.step(command.command);
+        plant.step(command);
     }
     publish(&mut bus, &plant.output(), STATE_FLAG_FINAL, previous)?;
     Ok(bus.await_stop()?)

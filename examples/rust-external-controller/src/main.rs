@@ -2,16 +2,21 @@
 //!
 //! It depends only on `imp-schemas` (the wire structs) and `iceoryx2`, and implements
 //! docs/protocol.md directly: handshake on `hello`/`verdict`, Start on `control`, one command per
-//! state sample, heartbeat watchdog, Stop.
+//! state sample, orchestrator watchdog (heartbeat silence and iceoryx2 dead-node detection), Stop.
 //!
 //! ```text
 //! orchestrator run scenario.toml --external-controller --run-id demo
-//! rust-external-controller --run-id demo [--kp 0.12] [--ki 0.8]
+//! rust-external-controller --run-id demo [--kp 0.12] [--ki 0.8] [--misbehave KIND]
 //! ```
+//!
+//! `--misbehave KIND` turns it into the broken controller the fault tests need (see
+//! [`Misbehave`]); the orchestrator's handling of each kind is in docs/reliability.md.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeState;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_schemas::{
@@ -23,6 +28,14 @@ use imp_schemas::{
 const ORCHESTRATOR_SILENCE_LIMIT: Duration = Duration::from_secs(2);
 /// Check the control channel this often while waiting for a state sample.
 const CONTROL_CHECK: Duration = Duration::from_millis(1);
+/// Ask iceoryx2 this often whether the orchestrator's node is still alive (a killed orchestrator
+/// sends no more heartbeats, but this notices it 100 times sooner), and only once a state sample
+/// is this late.
+const LIVENESS_CHECK: Duration = Duration::from_millis(20);
+/// `--misbehave`: the first bad command goes out at this tick, then one every
+/// [`MISBEHAVE_EVERY`] ticks.
+const MISBEHAVE_FROM_TICK: u64 = 100;
+const MISBEHAVE_EVERY: u64 = 50;
 
 type Error = Box<dyn std::error::Error>;
 
@@ -32,7 +45,90 @@ struct Args {
     kp: f64,
     ki: f64,
     join_timeout: Duration,
+    misbehave: Option<Misbehave>,
 }
+
+/// A deliberately broken controller, for the fault tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Misbehave {
+    /// NaN, +inf, -inf in turn instead of the command, on every bad tick.
+    NonFinite,
+    /// NaN instead of every command from the first bad tick on.
+    NonFiniteStream,
+    /// Beyond the saturation by 10 (above and below in turn) on every bad tick.
+    OutOfRange,
+    /// On every bad tick, first the command of two ticks ago, then the right one.
+    Stale,
+    /// On every bad tick, the right command twice.
+    Duplicate,
+    /// On the first bad tick, the command for the next tick instead.
+    Future,
+    /// Says hello with the next schema version: a build against another schema.
+    Schema,
+}
+
+impl Misbehave {
+    const ALL: [(&'static str, Misbehave); 7] = [
+        ("non-finite", Misbehave::NonFinite),
+        ("non-finite-stream", Misbehave::NonFiniteStream),
+        ("out-of-range", Misbehave::OutOfRange),
+        ("stale", Misbehave::Stale),
+        ("duplicate", Misbehave::Duplicate),
+        ("future", Misbehave::Future),
+        ("schema", Misbehave::Schema),
+    ];
+
+    fn parse(text: &str) -> Result<Misbehave, String> {
+        Misbehave::ALL
+            .iter()
+            .find(|(name, _)| *name == text)
+            .map(|(_, kind)| *kind)
+            .ok_or_else(|| format!("unknown --misbehave {text:?}"))
+    }
+
+    /// The (tick, command) samples sent for `tick` in place of the one correct `command`.
+    fn commands(self, tick: u64, command: f64, saturation: (f64, f64)) -> Vec<(u64, f64)> {
+        let bad_tick = tick >= MISBEHAVE_FROM_TICK
+            && (tick - MISBEHAVE_FROM_TICK).is_multiple_of(MISBEHAVE_EVERY);
+        let turn = (tick - MISBEHAVE_FROM_TICK.min(tick)) / MISBEHAVE_EVERY;
+        match self {
+            Misbehave::NonFiniteStream if tick >= MISBEHAVE_FROM_TICK => vec![(tick, f64::NAN)],
+            _ if !bad_tick => vec![(tick, command)],
+            Misbehave::NonFinite => {
+                let values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+                vec![(tick, values[turn as usize % 3])]
+            }
+            Misbehave::OutOfRange => match turn % 2 {
+                0 => vec![(tick, saturation.1 + 10.0)],
+                _ => vec![(tick, saturation.0 - 10.0)],
+            },
+            Misbehave::Stale => vec![(tick - 2, command), (tick, command)],
+            Misbehave::Duplicate => vec![(tick, command), (tick, command)],
+            Misbehave::Future if turn == 0 => vec![(tick + 1, command)],
+            Misbehave::Future | Misbehave::NonFiniteStream | Misbehave::Schema => {
+                vec![(tick, command)]
+            }
+        }
+    }
+}
+
+/// `--help`: the options with their units and defaults (no argument-parser dependency, so the
+/// example stays imp-schemas + iceoryx2 only).
+const HELP: &str = "\
+A standalone discrete PI controller that joins a running IMP bus run as its external controller
+(docs/protocol.md). Start the run with `orchestrator run SCENARIO --external-controller --run-id ID`.
+
+Usage: rust-external-controller --run-id ID [OPTIONS]
+
+Options:
+  --run-id ID          Run to join; its services live under imp/ID/ (required)
+  --kp KP              Proportional gain [-] [default: 0.12]
+  --ki KI              Integral gain per plant time constant tau [1/tau] [default: 0.8]
+  --join-timeout-s S   How long to wait for the run to appear and admit us [s] [default: 30]
+  --misbehave KIND     Send wrong commands from tick 100 on, every 50 ticks, for the fault tests:
+                       non-finite, non-finite-stream, out-of-range, stale, duplicate, future, schema
+  -h, --help           Print this help
+";
 
 fn parse_args() -> Result<Args, String> {
     let mut args = Args {
@@ -40,17 +136,23 @@ fn parse_args() -> Result<Args, String> {
         kp: 0.12,
         ki: 0.8,
         join_timeout: Duration::from_secs(30),
+        misbehave: None,
     };
     let mut words = std::env::args().skip(1);
     while let Some(flag) = words.next() {
         let mut value = || words.next().ok_or(format!("{flag} needs a value"));
         let number = |text: String| text.parse::<f64>().map_err(|e| format!("{flag}: {e}"));
         match flag.as_str() {
+            "-h" | "--help" => {
+                print!("{HELP}");
+                std::process::exit(0);
+            }
             "--run-id" => args.run_id = value()?,
             "--kp" => args.kp = number(value()?)?,
             "--ki" => args.ki = number(value()?)?,
             "--join-timeout-s" => args.join_timeout = Duration::from_secs_f64(number(value()?)?),
-            _ => return Err(format!("unknown argument {flag}\nusage: rust-external-controller --run-id ID [--kp KP] [--ki KI] [--join-timeout-s S]")),
+            "--misbehave" => args.misbehave = Some(Misbehave::parse(&value()?)?),
+            _ => return Err(format!("unknown argument {flag}\nusage: rust-external-controller --run-id ID [--kp KP] [--ki KI] [--join-timeout-s S] [--misbehave KIND]")),
         }
     }
     if args.run_id.is_empty() {
@@ -116,12 +218,15 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
     let nonce = started.elapsed().as_nanos() as u64
         ^ (u64::from(std::process::id()) << 32)
         ^ 0x9E37_79B9_7F4A_7C15;
-    let hello = Hello::new(
+    let mut hello = Hello::new(
         Role::Controller,
         std::process::id(),
         nonce,
         "rust-external-pi",
     );
+    if args.misbehave == Some(Misbehave::Schema) {
+        hello.schema_version = SCHEMA_VERSION + 1;
+    }
     let mut last_hello: Option<Instant> = None;
     while started.elapsed() < args.join_timeout {
         if last_hello.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
@@ -151,11 +256,15 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
 struct Control {
     subscriber: Subscriber<ipc::Service, ControlSample, ()>,
     last_heard: Instant,
+    /// The node of the control service's publisher: the orchestrator.
+    orchestrator: Option<UniqueNodeId>,
+    last_liveness_check: Instant,
 }
 
 impl Control {
-    /// Drains control messages: `Ok(Some(start))` on Start, `Err(ended)` on Stop or silence.
-    fn poll(&mut self) -> Result<Result<Option<StartParams>, Ended>, Error> {
+    /// Drains control messages: `Ok(Some(start))` on Start, `Err(ended)` on Stop, silence or
+    /// (if `ask_liveness`: the check costs ~0.2 ms, so not while a state is due) a dead node.
+    fn poll(&mut self, ask_liveness: bool) -> Result<Result<Option<StartParams>, Ended>, Error> {
         let mut start = None;
         while let Some(message) = self.subscriber.receive()? {
             self.last_heard = Instant::now();
@@ -174,10 +283,28 @@ impl Control {
                 Some(ControlKind::Heartbeat) | None => {}
             }
         }
-        if self.last_heard.elapsed() > ORCHESTRATOR_SILENCE_LIMIT {
+        if self.last_heard.elapsed() > ORCHESTRATOR_SILENCE_LIMIT
+            || (ask_liveness && self.orchestrator_dead())
+        {
             return Ok(Err(Ended::OrchestratorGone));
         }
         Ok(Ok(start))
+    }
+
+    /// Whether iceoryx2 reports the orchestrator's node dead (its process is gone), checked at
+    /// most every [`LIVENESS_CHECK`].
+    fn orchestrator_dead(&mut self) -> bool {
+        let Some(node_id) = self.orchestrator else {
+            return false;
+        };
+        if self.last_liveness_check.elapsed() < LIVENESS_CHECK {
+            return false;
+        }
+        self.last_liveness_check = Instant::now();
+        matches!(
+            Node::<ipc::Service>::state_of(Config::global_config(), node_id),
+            Ok(Some(NodeState::Dead(_)) | None)
+        )
     }
 }
 
@@ -191,13 +318,21 @@ fn run(args: &Args) -> Result<Ended, Error> {
     // Every port right after admission, so the orchestrator can send Start.
     let open =
         |channel: &str| service_name(&args.run_id, channel).map(|name| node.service_builder(&name));
+    let control_service = open("control")?
+        .publish_subscribe::<ControlSample>()
+        .open()?;
+    let mut orchestrator = None;
+    control_service
+        .dynamic_config()
+        .list_publishers(|publisher| {
+            orchestrator = Some(publisher.node_id);
+            CallbackProgression::Stop
+        });
     let mut control = Control {
-        subscriber: open("control")?
-            .publish_subscribe::<ControlSample>()
-            .open()?
-            .subscriber_builder()
-            .create()?,
+        subscriber: control_service.subscriber_builder().create()?,
         last_heard: Instant::now(),
+        orchestrator,
+        last_liveness_check: Instant::now(),
     };
     let states = open("state")?
         .publish_subscribe::<StateSample>()
@@ -218,7 +353,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
         .create()?;
 
     let start = loop {
-        match control.poll()? {
+        match control.poll(true)? {
             Err(ended) => return Ok(ended),
             Ok(Some(start)) => break start,
             Ok(None) => std::thread::sleep(Duration::from_millis(1)),
@@ -231,13 +366,14 @@ fn run(args: &Args) -> Result<Ended, Error> {
         integral: 0.0,
     };
     for tick in 0..start.steps {
+        let waiting_since = Instant::now();
         let mut last_check = Instant::now();
         let state = loop {
             if let Some(sample) = states.receive()? {
                 break *sample;
             }
             if last_check.elapsed() > CONTROL_CHECK {
-                if let Err(ended) = control.poll()? {
+                if let Err(ended) = control.poll(waiting_since.elapsed() > LIVENESS_CHECK)? {
                     return Ok(ended);
                 }
                 last_check = Instant::now();
@@ -254,17 +390,24 @@ fn run(args: &Args) -> Result<Ended, Error> {
             )
             .into());
         }
-        commands.send_copy(CommandSample {
-            schema_version: SCHEMA_VERSION,
-            reserved: 0,
-            tick,
-            command: pi.step(state.reference, state.velocity),
-            published_ns: 0,
-        })?;
+        let command = pi.step(state.reference, state.velocity);
+        let sends = match args.misbehave {
+            Some(misbehave) => misbehave.commands(tick, command, start.command_saturation),
+            None => vec![(tick, command)],
+        };
+        for (tick, command) in sends {
+            commands.send_copy(CommandSample {
+                schema_version: SCHEMA_VERSION,
+                reserved: 0,
+                tick,
+                command,
+                published_ns: 0,
+            })?;
+        }
         command_ready.notify()?;
     }
     loop {
-        if let Err(ended) = control.poll()? {
+        if let Err(ended) = control.poll(true)? {
             return Ok(ended);
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -286,9 +429,7 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
         Ok(Ended::OrchestratorGone) => {
-            eprintln!(
-                "rust-external-controller: no message from the orchestrator for 2 s; exiting"
-            );
+            eprintln!("rust-external-controller: the orchestrator is gone (dead node or 2 s of silence); exiting");
             ExitCode::FAILURE
         }
         Err(e) => {

@@ -305,7 +305,12 @@ impl Floor {
                 .send_copy(last)
                 .map(|_| ())
                 .map_err(|e| format!("{e:?}"))
-                .and_then(|_| ping.state_ready.notify().map(|_| ()).map_err(|e| format!("{e:?}"))),
+                .and_then(|_| {
+                    ping.state_ready
+                        .notify()
+                        .map(|_| ())
+                        .map_err(|e| format!("{e:?}"))
+                }),
             PingEnd::Udp(udp) => udp.send(&last).map_err(|e| e.to_string()),
         };
         let deadline = Instant::now() + Duration::from_secs(5);
@@ -337,7 +342,12 @@ impl Drop for Floor {
 impl IoxPing {
     fn connected(&self) -> bool {
         self.services.state.dynamic_config().number_of_subscribers() == 1
-            && self.services.command.dynamic_config().number_of_publishers() == 1
+            && self
+                .services
+                .command
+                .dynamic_config()
+                .number_of_publishers()
+                == 1
     }
 
     fn receive(&self, waiter: &Waiter) -> Result<CommandSample, FloorError> {
@@ -404,7 +414,7 @@ impl UdpEnd {
                 Err(e) if e.kind() == ErrorKind::WouldBlock && !self.blocking => {
                     waiter.backoff(polls);
                     polls = polls.saturating_add(1);
-                    if polls % 1_000_000 == 0 {
+                    if polls.is_multiple_of(1_000_000) {
                         return Ok(None);
                     }
                 }
@@ -487,7 +497,7 @@ pub fn run_peer(spec_json: &str) -> Result<(), FloorError> {
                         None => waiter.backoff(polls),
                     }
                     polls = polls.wrapping_add(1);
-                    if polls % 4096 == 0
+                    if polls.is_multiple_of(4096)
                         && monotonic_ns() - last_heard_ns > PEER_SILENCE_LIMIT_NS
                     {
                         return Err("ping side silent; giving up".into());

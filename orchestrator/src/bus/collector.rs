@@ -1,9 +1,11 @@
 //! Turns the drained state and command samples into trace rows (in tick order, nothing lost,
-//! nothing reordered) and into the latency, jitter and deadline statistics.
+//! nothing reordered) and into the latency, jitter and deadline statistics. Commands pass the
+//! same [`CommandGate`] as in the plant, so each row holds the command the plant applied.
 
 use std::collections::VecDeque;
 
 use hdrhistogram::Histogram;
+use imp_bus::{BadCommandCounts, CommandGate};
 use imp_plant::PlantOutput;
 use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
 
@@ -16,24 +18,29 @@ pub struct Collector {
     /// States (and commands) whose partner has not been drained yet; the orchestrator drains
     /// the two services one after the other, so either may be ahead by a few ticks.
     states: VecDeque<StateSample>,
-    commands: VecDeque<CommandSample>,
+    /// Applied commands (after the gate).
+    commands: VecDeque<f64>,
+    gate: CommandGate,
     next_state_tick: u64,
     next_command_tick: u64,
     rows_written: u64,
     first_published_ns: Option<u64>,
-    final_published_ns: Option<u64>,
+    last_published_ns: Option<u64>,
+    final_seen: bool,
     latency_ns: Histogram<u64>,
     jitter_ns: Histogram<u64>,
     deadline_misses: u64,
     per_tick: TickTimings,
 }
 
-/// Statistics of a completed run.
+/// Statistics of the completed ticks.
 pub struct Collected {
+    pub ticks: u64,
     pub ticks_per_s: f64,
     pub latency_ns: Percentiles,
     pub jitter_ns: Option<Percentiles>,
     pub deadline_misses: u64,
+    pub bad_commands: BadCommandCounts,
     pub per_tick: TickTimings,
 }
 
@@ -49,11 +56,13 @@ impl Collector {
             start,
             states: VecDeque::new(),
             commands: VecDeque::new(),
+            gate: CommandGate::new(start.command_saturation),
             next_state_tick: 0,
             next_command_tick: 0,
             rows_written: 0,
             first_published_ns: None,
-            final_published_ns: None,
+            last_published_ns: None,
+            final_seen: false,
             latency_ns: histogram(),
             jitter_ns: histogram(),
             deadline_misses: 0,
@@ -68,7 +77,18 @@ impl Collector {
 
     /// Every row written and the plant's final sample seen.
     pub fn complete(&self) -> bool {
-        self.rows_written == self.start.steps && self.final_published_ns.is_some()
+        self.rows_written == self.start.steps && self.final_seen
+    }
+
+    /// Who the loop waits for, and for what (for the stall watchdog's message).
+    pub fn awaited(&self) -> String {
+        match self.next_state_tick > self.next_command_tick {
+            true => format!(
+                "the controller has not answered state {}",
+                self.next_command_tick
+            ),
+            false => format!("the plant has not published state {}", self.next_state_tick),
+        }
     }
 
     pub fn on_state(
@@ -84,11 +104,12 @@ impl Collector {
             )));
         }
         self.next_state_tick += 1;
+        self.last_published_ns = Some(state.published_ns);
         if state.tick > 0 {
             self.record_previous_tick(&state);
         }
         if state.is_final() {
-            self.final_published_ns = Some(state.published_ns);
+            self.final_seen = true;
             return Ok(());
         }
         self.first_published_ns.get_or_insert(state.published_ns);
@@ -108,20 +129,17 @@ impl Collector {
         command: CommandSample,
         trace: &mut TraceWriter,
     ) -> Result<(), BusRunError> {
-        if command.tick != self.next_command_tick || command.tick >= self.start.steps {
+        if command.tick >= self.start.steps {
             return Err(BusRunError::Protocol(format!(
-                "expected command {}, got command {}",
-                self.next_command_tick, command.tick
+                "command for tick {}, but the run has {} ticks (the final state must not be answered)",
+                command.tick, self.start.steps
             )));
         }
-        if !command.command.is_finite() {
-            return Err(BusRunError::NonFiniteCommand {
-                tick: command.tick,
-                command: command.command,
-            });
-        }
+        let Some(applied) = self.gate.admit(&command)? else {
+            return Ok(());
+        };
         self.next_command_tick += 1;
-        self.commands.push_back(command);
+        self.commands.push_back(applied);
         self.write_rows(trace)
     }
 
@@ -142,7 +160,7 @@ impl Collector {
                 self.states.pop_front().unwrap(),
                 self.commands.pop_front().unwrap(),
             );
-            trace.push(TraceRow::new(&plant_output(&state), command.command))?;
+            trace.push(TraceRow::new(&plant_output(&state), command))?;
             self.rows_written += 1;
         }
         Ok(())
@@ -150,15 +168,17 @@ impl Collector {
 
     pub fn finish(self) -> Collected {
         let span_ns = self
-            .final_published_ns
+            .last_published_ns
             .unwrap_or(0)
             .saturating_sub(self.first_published_ns.unwrap_or(0));
         Collected {
+            ticks: self.rows_written,
             ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
             latency_ns: Percentiles::of(&self.latency_ns),
             jitter_ns: (self.start.pacing == Pacing::Realtime)
                 .then(|| Percentiles::of(&self.jitter_ns)),
             deadline_misses: self.deadline_misses,
+            bad_commands: self.gate.counts(),
             per_tick: self.per_tick,
         }
     }

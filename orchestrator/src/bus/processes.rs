@@ -1,5 +1,6 @@
 //! The participant processes: spawning the shipped binaries, watching them, CPU time, shutdown.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -8,8 +9,12 @@ use imp_schemas::Role;
 
 use super::BusRunError;
 
-/// A spawned participant that does not exit this long after Stop is killed.
-const EXIT_GRACE: Duration = Duration::from_secs(5);
+/// A spawned participant that does not exit this long after the Stop of a completed run is
+/// killed (docs/protocol.md, section 7).
+pub const EXIT_GRACE: Duration = Duration::from_secs(5);
+/// The same after a failed run: a healthy participant sees Stop within a millisecond, and one
+/// that is hung (the usual reason for the failure) never will.
+pub const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
 
 /// Where `plant` and `controller` live: `dir`, or next to the running executable (also when
 /// that is a test harness in `target/<profile>/deps/`).
@@ -45,9 +50,30 @@ pub struct ParticipantProcess {
 }
 
 impl ParticipantProcess {
+    /// Starts `binary` in its own process group (a Ctrl-C in the terminal reaches only the
+    /// orchestrator, which then stops the run in order) with SIGTERM as its parent-death signal
+    /// (an orchestrator killed outright still ends it within a millisecond or two).
     pub fn spawn(role: Role, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
-        let child = Command::new(binary)
-            .args(args)
+        // SAFETY: getpid has no preconditions.
+        let parent = unsafe { libc::getpid() };
+        let mut command = Command::new(binary);
+        command.args(args).process_group(0);
+        // SAFETY: the closure runs between fork and exec and only makes async-signal-safe calls.
+        // The parent-death signal fires when the spawning *thread* ends; run_multi_process reaps
+        // every child before it returns, so that is never before the run is over.
+        unsafe {
+            command.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The parent may have died before prctl took effect.
+                if libc::getppid() != parent {
+                    return Err(std::io::Error::other("orchestrator exited during spawn"));
+                }
+                Ok(())
+            })
+        };
+        let child = command
             .spawn()
             .map_err(|e| BusRunError::Spawn(format!("{}: {e}", binary.display())))?;
         Ok(ParticipantProcess {
@@ -75,9 +101,15 @@ impl ParticipantProcess {
     pub fn ended(&mut self) -> Option<String> {
         match self.child.as_mut() {
             Some(child) => match child.try_wait() {
-                Ok(Some(status)) => Some(format!("{} exited ({status})", self.name)),
+                Ok(Some(status)) => Some(format!(
+                    "{} (pid {}) exited ({status})",
+                    self.name, self.pid
+                )),
                 Ok(None) => None,
-                Err(e) => Some(format!("{} cannot be watched: {e}", self.name)),
+                Err(e) => Some(format!(
+                    "{} (pid {}) cannot be watched: {e}",
+                    self.name, self.pid
+                )),
             },
             None => {
                 (!pid_alive(self.pid)).then(|| format!("{} (pid {}) is gone", self.name, self.pid))
@@ -85,11 +117,11 @@ impl ParticipantProcess {
         }
     }
 
-    /// After Stop: waits for a spawned process to exit (killing it after [`EXIT_GRACE`]);
-    /// returns `Some(why)` unless it exited successfully. Attached processes are not ours.
-    pub fn reap(&mut self) -> Option<String> {
+    /// After Stop: waits for a spawned process to exit (killing it after `grace`); returns
+    /// `Some(why)` unless it exited successfully. Attached processes are not ours.
+    pub fn reap(&mut self, grace: Duration) -> Option<String> {
         let child = self.child.as_mut()?;
-        let give_up = Instant::now() + EXIT_GRACE;
+        let give_up = Instant::now() + grace;
         loop {
             match child.try_wait() {
                 Ok(Some(status)) if status.success() => return None,
@@ -101,7 +133,7 @@ impl ParticipantProcess {
                     let _ = child.kill();
                     let _ = child.wait();
                     return Some(format!(
-                        "{} did not exit after Stop and was killed",
+                        "{} did not exit within {grace:?} after Stop and was killed",
                         self.name
                     ));
                 }

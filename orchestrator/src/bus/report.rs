@@ -2,6 +2,7 @@
 //! and the loop dead time the bus adds (for `summary.json` and the end-of-run table line).
 
 use hdrhistogram::Histogram;
+use imp_bus::BadCommandCounts;
 use serde::Serialize;
 
 /// Distribution of a duration [ns].
@@ -71,7 +72,8 @@ pub struct TickTimings {
     pub jitter_ns: Vec<u64>,
 }
 
-/// The bus figures of one completed run (`summary.json` flattens this in).
+/// The bus figures of one run, or of the ticks a failed run completed (`summary.json` flattens
+/// this in).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BusReport {
     /// `realtime` or `afap`.
@@ -87,6 +89,8 @@ pub struct BusReport {
     pub jitter_ns: Option<Percentiles>,
     /// Ticks whose command reached the plant after the next tick's scheduled start (realtime).
     pub deadline_misses: u64,
+    /// Command samples the plant did not apply as sent (policy: imp_bus::command_gate).
+    pub bad_commands: BadCommandCounts,
     pub cpu_s: CpuSeconds,
     pub dead_time: DeadTime,
     /// Per-tick figures behind the percentiles; too long for `summary.json`.

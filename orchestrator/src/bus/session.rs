@@ -7,6 +7,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
 use imp_bus::services::{Access, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES};
+use imp_bus::signals::termination_signal;
 use imp_bus::{RunId, WaitSettings, HEARTBEAT_PERIOD};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
@@ -17,13 +18,16 @@ use imp_schemas::{
 
 use super::admission::{Admission, Expect};
 use super::collector::Collector;
-use super::processes::{cpu_s, locate_binary, ParticipantProcess};
+use super::processes::{
+    cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
+};
 use super::report::{BusReport, CpuSeconds, DeadTime};
-use super::{cleanup, BusOptions, BusRunError};
+use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
 use crate::scenario::{self, Scenario};
 use crate::trace::TraceWriter;
 
-/// Sleep between two drains of the trace buffers (and between admission polls).
+/// Sleep between two drains of the trace buffers (and between admission polls); also how often
+/// participant deaths and signals are noticed.
 const POLL: Duration = Duration::from_millis(1);
 /// Spawned participants must be admitted within this time.
 const SPAWN_ADMISSION_TIMEOUT: Duration = Duration::from_secs(10);
@@ -34,21 +38,26 @@ pub fn run(
     scenario: &Scenario,
     options: &BusOptions,
     trace: &mut TraceWriter,
-) -> Result<BusReport, BusRunError> {
+) -> Result<BusReport, BusFailure> {
+    let before_start = |error: BusRunError| BusFailure {
+        error,
+        figures: None,
+    };
     imp_bus::init_iceoryx_logging();
-    let stale = cleanup::remove_dead_nodes();
-    if stale > 0 {
-        eprintln!("orchestrator: removed the resources of {stale} dead iceoryx2 node(s)");
-    }
+    report_cleanup(cleanup::remove_dead_nodes(), "left by earlier runs");
     let dt_s = scenario.dt_s();
     let plant_config = scenario.plant_config();
-    let plant = Plant::new(&plant_config, dt_s)?;
+    let plant = Plant::new(&plant_config, dt_s).map_err(|e| before_start(e.into()))?;
     let tau_s = plant.time_constant_s();
-    let valve_dead_time_s = plant_config.valve.resolve(tau_s)?.dead_time_s;
+    let valve_dead_time_s = plant_config
+        .valve
+        .resolve(tau_s)
+        .map_err(|e| before_start(e.into()))?
+        .dead_time_s;
     let external =
         options.external_controller || matches!(scenario.controller, ControllerConfig::External(_));
     let run_id = match &options.run_id {
-        Some(id) => RunId::new(id)?,
+        Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
         None => RunId::generate(),
     };
     let start = StartParams {
@@ -64,22 +73,31 @@ pub fn run(
         transport_delay_ticks: scenario.transport_delay_ticks() as u32,
     };
 
-    let mut session = Session::open(&run_id)?;
+    let mut session = Session::open(&run_id).map_err(before_start)?;
     let outcome = session.drive(scenario, options, external, start, trace);
+    let cpu_s = session.cpu_seconds();
     let reason = match &outcome {
-        Ok(_) => StopReason::Completed,
+        Ok(()) => StopReason::Completed,
         Err(e) => e.stop_reason(),
     };
     let exit_problems = session.stop(reason);
-    let (collected, cpu_s) = outcome?;
-    if let Some(problem) = exit_problems.into_iter().next() {
-        return Err(BusRunError::ParticipantLost(problem));
-    }
+    let collected = session.collector.take().map(Collector::finish);
+    drop(session);
+    // A participant killed during the run left its node behind, and with it our services.
+    report_cleanup(cleanup::remove_dead_nodes(), "of participants that died");
+
+    let error = match outcome {
+        Err(e) => Some(e),
+        Ok(()) => exit_problems
+            .into_iter()
+            .next()
+            .map(BusRunError::ParticipantLost),
+    };
     let wait_strategy = match options.wait.strategy {
         Some(strategy) => strategy.to_string(),
         None => imp_bus::WaitStrategy::default_for(start.pacing).to_string(),
     };
-    Ok(BusReport {
+    let figures = collected.map(|collected| BusReport {
         mode: scenario.bus.pacing.to_string(),
         run_id: run_id.to_string(),
         wait_strategy: if external {
@@ -87,21 +105,36 @@ pub fn run(
         } else {
             wait_strategy
         },
-        ticks: start.steps,
+        ticks: collected.ticks,
         ticks_per_s: collected.ticks_per_s,
         dead_time: DeadTime::new(valve_dead_time_s, dt_s, &collected.latency_ns),
         latency_ns: collected.latency_ns,
         jitter_ns: collected.jitter_ns,
         deadline_misses: collected.deadline_misses,
+        bad_commands: collected.bad_commands,
         per_tick: collected.per_tick,
         cpu_s,
-    })
+    });
+    match error {
+        None => Ok(figures.expect("a completed run went through Start")),
+        Some(error) => Err(BusFailure {
+            error,
+            figures: figures.map(Box::new),
+        }),
+    }
+}
+
+fn report_cleanup(removed: usize, whose: &str) {
+    if removed > 0 {
+        eprintln!("orchestrator: removed the iceoryx2 resources of {removed} dead node(s) {whose}");
+    }
 }
 
 /// The orchestrator's node, services and ports of one run, plus the participant processes.
 struct Session {
     run_id: RunId,
-    node: Node<ipc::Service>,
+    /// Owns the services and ports below.
+    _node: Node<ipc::Service>,
     services: LoopServices,
     hellos: Subscriber<ipc::Service, Hello, ()>,
     verdicts: Publisher<ipc::Service, Verdict, ()>,
@@ -110,6 +143,8 @@ struct Session {
     commands: Subscriber<ipc::Service, CommandSample, ()>,
     processes: Vec<ParticipantProcess>,
     admission: Admission,
+    /// Exists from Start on; kept after a failure for the figures of the completed ticks.
+    collector: Option<Collector>,
     next_heartbeat_ns: u64,
     // Declared last: dropped after the ports that use it.
     _handshake: HandshakeServices,
@@ -122,10 +157,7 @@ fn ice<E: std::fmt::Debug>(context: &str) -> impl FnOnce(E) -> BusRunError + '_ 
 
 impl Session {
     fn open(run_id: &RunId) -> Result<Session, BusRunError> {
-        let node = NodeBuilder::new()
-            .name(&NodeName::new("imp-orchestrator").map_err(ice("node name"))?)
-            .create::<ipc::Service>()
-            .map_err(ice("create node"))?;
+        let node = imp_bus::signals::create_node("imp-orchestrator")?;
         let handshake = HandshakeServices::new(&node, run_id, Access::Create)?;
         let services = LoopServices::new(&node, run_id, Access::Create)?;
         Ok(Session {
@@ -157,16 +189,17 @@ impl Session {
                 .create()
                 .map_err(ice("command subscriber"))?,
             run_id: run_id.clone(),
-            node,
+            _node: node,
             services,
             processes: Vec::new(),
             admission: Admission::new(run_id.as_str(), Expect::Anyone, Expect::Anyone),
+            collector: None,
             next_heartbeat_ns: 0,
             _handshake: handshake,
         })
     }
 
-    /// Spawn, admit, start, collect; returns the statistics and the participants' CPU time.
+    /// Spawn, admit, start, collect (into `self.collector`).
     fn drive(
         &mut self,
         scenario: &Scenario,
@@ -174,7 +207,7 @@ impl Session {
         external: bool,
         mut start: StartParams,
         trace: &mut TraceWriter,
-    ) -> Result<(super::collector::Collected, CpuSeconds), BusRunError> {
+    ) -> Result<(), BusRunError> {
         let plant = self.spawn(Role::Plant, options, &plant_tables(scenario))?;
         let controller = match external {
             true => Expect::Anyone,
@@ -200,10 +233,13 @@ impl Session {
         self.control
             .send_copy(ControlSample::start(&start, now))
             .map_err(ice("send Start"))?;
+        let stall_timeout = options
+            .stall_timeout
+            .unwrap_or_else(|| default_stall_timeout(start.dt_s));
         let mut collector = Collector::new(start);
-        self.collect(&mut collector, trace, options.stall_timeout)?;
-        let cpu = self.cpu_seconds();
-        Ok((collector.finish(), cpu))
+        let outcome = self.collect(&mut collector, trace, stall_timeout);
+        self.collector = Some(collector);
+        outcome
     }
 
     fn spawn(
@@ -216,7 +252,15 @@ impl Session {
         let process = ParticipantProcess::spawn(
             role,
             &binary,
-            &participant_args(&self.run_id, &options.wait, config_json),
+            &[
+                participant_args(&self.run_id, &options.wait, config_json),
+                match role {
+                    Role::Plant => options.plant_realtime,
+                    _ => options.controller_realtime,
+                }
+                .to_args(),
+            ]
+            .concat(),
         )?;
         let pid = process.pid;
         self.processes.push(process);
@@ -244,7 +288,7 @@ impl Session {
                     }
                 )));
             }
-            self.node.wait(POLL).map_err(|_| BusRunError::Interrupted)?;
+            pause()?;
         }
         Ok(())
     }
@@ -264,7 +308,8 @@ impl Session {
                 == 2
     }
 
-    /// Drains the trace buffers until every tick is in, supervising in between.
+    /// Drains the trace buffers until every tick is in, supervising in between: the per-tick
+    /// watchdog (`stall_timeout` without a new row), participant deaths, signals.
     fn collect(
         &mut self,
         collector: &mut Collector,
@@ -273,12 +318,7 @@ impl Session {
     ) -> Result<(), BusRunError> {
         let mut progress = (collector.rows_written(), monotonic_ns());
         loop {
-            while let Some(state) = self.states.receive().map_err(ice("receive state"))? {
-                collector.on_state(*state, trace)?;
-            }
-            while let Some(command) = self.commands.receive().map_err(ice("receive command"))? {
-                collector.on_command(*command, trace)?;
-            }
+            self.drain(collector, trace)?;
             if collector.complete() {
                 return Ok(());
             }
@@ -286,12 +326,34 @@ impl Session {
             if collector.rows_written() != progress.0 {
                 progress = (collector.rows_written(), now);
             } else if now - progress.1 > stall_timeout.as_nanos() as u64 {
-                let last = collector.rows_written().checked_sub(1);
-                return Err(BusRunError::Stalled(stall_timeout, last));
+                return Err(BusRunError::Stalled {
+                    timeout: stall_timeout,
+                    awaited: collector.awaited(),
+                    last_completed_tick: collector.rows_written().checked_sub(1),
+                });
             }
-            self.serve()?;
-            self.node.wait(POLL).map_err(|_| BusRunError::Interrupted)?;
+            if let Err(e) = self.serve() {
+                // A plant that exited on a bad command saw it in the same send that filled our
+                // buffer: drain once more so the run reports the cause, not the exit.
+                self.drain(collector, trace)?;
+                return Err(e);
+            }
+            pause()?;
         }
+    }
+
+    fn drain(
+        &mut self,
+        collector: &mut Collector,
+        trace: &mut TraceWriter,
+    ) -> Result<(), BusRunError> {
+        while let Some(state) = self.states.receive().map_err(ice("receive state"))? {
+            collector.on_state(*state, trace)?;
+        }
+        while let Some(command) = self.commands.receive().map_err(ice("receive command"))? {
+            collector.on_command(*command, trace)?;
+        }
+        Ok(())
     }
 
     /// Answers hellos, sends heartbeats, notices participants that died.
@@ -358,7 +420,8 @@ impl Session {
         }
     }
 
-    /// Sends Stop and reaps the spawned participants; returns what went wrong on their side.
+    /// Sends Stop and reaps the spawned participants (killing those that do not exit in time);
+    /// returns what went wrong on their side.
     fn stop(&mut self, reason: StopReason) -> Vec<String> {
         if let Err(e) = self
             .control
@@ -366,15 +429,25 @@ impl Session {
         {
             eprintln!("orchestrator: cannot send Stop ({e:?}); participants will time out");
         }
+        let grace = match reason {
+            StopReason::Completed => EXIT_GRACE,
+            _ => EXIT_GRACE_AFTER_FAILURE,
+        };
         let problems = self
             .processes
             .iter_mut()
             .filter(|p| p.is_spawned())
-            .filter_map(|p| p.reap())
+            .filter_map(|p| p.reap(grace))
             .collect();
         self.processes.clear();
         problems
     }
+}
+
+/// Sleeps one [`POLL`], then reports a termination signal that arrived meanwhile.
+fn pause() -> Result<(), BusRunError> {
+    std::thread::sleep(POLL);
+    termination_signal().map_or(Ok(()), |signal| Err(BusRunError::Interrupted { signal }))
 }
 
 /// `--run-id .. --wait .. --spin-margin-us .. --config ..` for a spawned participant.

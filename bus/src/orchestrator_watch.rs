@@ -1,0 +1,89 @@
+//! Is the orchestrator still there? A participant watches for two signs, whichever comes first:
+//!
+//! * its iceoryx2 node is dead: the process is gone (SIGKILL, crash). iceoryx2 sees that through
+//!   the node's monitoring token, which the kernel releases with the process. Asking costs
+//!   ~0.2 ms (iceoryx2 lists every node on the machine), so [`OrchestratorWatch::check_alive`] is
+//!   only called while nothing is time critical: before Start, after the last tick, and once an
+//!   input is [`LIVENESS_CHECK_PERIOD`] overdue (without an orchestrator the loop stops soon:
+//!   the spawned plant dies with it);
+//! * no control sample for [`ORCHESTRATOR_SILENCE_LIMIT`] although heartbeats come every
+//!   [`crate::HEARTBEAT_PERIOD`]: the process exists but is hung (e.g. SIGSTOP).
+//!
+//! Spawned participants have a third, faster sign: the orchestrator sets their parent-death
+//! signal to SIGTERM (see `orchestrator/src/bus/processes.rs`), which [`crate::signals`] reports.
+
+use core::time::Duration;
+
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeState;
+use iceoryx2::prelude::*;
+use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
+use imp_schemas::ControlSample;
+
+use crate::services::PubSub;
+use crate::{BusError, ORCHESTRATOR_SILENCE_LIMIT};
+
+/// How often a waiting participant asks iceoryx2 whether the orchestrator's node is still
+/// alive, and how long an input must be overdue before it asks.
+pub const LIVENESS_CHECK_PERIOD: Duration = Duration::from_millis(20);
+
+pub struct OrchestratorWatch {
+    /// The node of the control service's only publisher, the orchestrator.
+    node_id: Option<UniqueNodeId>,
+    last_heard_ns: u64,
+    next_liveness_check_ns: u64,
+}
+
+impl OrchestratorWatch {
+    pub fn new(control: &PubSub<ControlSample>, now_ns: u64) -> OrchestratorWatch {
+        let mut node_id = None;
+        control
+            .dynamic_config()
+            .list_publishers(|publisher: &PublisherDetails| {
+                node_id = Some(publisher.node_id);
+                CallbackProgression::Stop
+            });
+        OrchestratorWatch {
+            node_id,
+            last_heard_ns: now_ns,
+            next_liveness_check_ns: now_ns,
+        }
+    }
+
+    /// A control sample arrived.
+    pub fn heard(&mut self, now_ns: u64) {
+        self.last_heard_ns = now_ns;
+    }
+
+    /// `Err(OrchestratorLost)` once the orchestrator has been silent for too long (cheap).
+    pub fn check_silence(&self, now_ns: u64) -> Result<(), BusError> {
+        let silent_ns = now_ns.saturating_sub(self.last_heard_ns);
+        if silent_ns > ORCHESTRATOR_SILENCE_LIMIT.as_nanos() as u64 {
+            return Err(BusError::OrchestratorLost(format!(
+                "no message from the orchestrator for {} ms",
+                silent_ns / 1_000_000
+            )));
+        }
+        Ok(())
+    }
+
+    /// `Err(OrchestratorLost)` once iceoryx2 reports the orchestrator's node dead; asks at most
+    /// every [`LIVENESS_CHECK_PERIOD`] (costly, see the module docs).
+    pub fn check_alive(&mut self, now_ns: u64) -> Result<(), BusError> {
+        if now_ns < self.next_liveness_check_ns {
+            return Ok(());
+        }
+        self.next_liveness_check_ns = now_ns + LIVENESS_CHECK_PERIOD.as_nanos() as u64;
+        let Some(node_id) = self.node_id else {
+            return Ok(());
+        };
+        match Node::<ipc::Service>::state_of(Config::global_config(), node_id) {
+            // Gone from the list: dead and already cleaned up by someone else.
+            Ok(Some(NodeState::Dead(_))) | Ok(None) => Err(BusError::OrchestratorLost(
+                "the orchestrator's iceoryx2 node is dead".into(),
+            )),
+            // Alive, or not readable right now: the heartbeat watchdog still covers it.
+            Ok(Some(_)) | Err(_) => Ok(()),
+        }
+    }
+}

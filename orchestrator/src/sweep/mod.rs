@@ -1,0 +1,210 @@
+//! Sweeps: one or more scenarios run over a grid of one or two parameters, each grid point a
+//! complete run (multi-process by default, or in-process), reduced to its step-response
+//! metrics and a [stability](stability) verdict. Any dotted scenario key can be swept
+//! ([`overrides`]); `orchestrator sweep` ([`command`]) writes `sweep.csv` and the sweep plot.
+
+pub mod command;
+pub mod delay_margin;
+mod grid;
+mod overrides;
+mod stability;
+mod table;
+
+pub use grid::{grid, Axis, AxisError};
+pub use overrides::{apply_overrides, Override, OverrideError};
+pub use stability::is_stable;
+pub use table::{plot_points, tolerances, write_csv, SweepRow, Tolerance, OVERSHOOT_LIMIT_PCT};
+
+use crate::bus::{run_multi_process, BusOptions};
+use crate::inprocess::run_in_process;
+use crate::metrics::response_metrics;
+use crate::progress::Progress;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::trace::TraceWriter;
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// A scenario file of a sweep; its name labels its series.
+#[derive(Debug, Clone)]
+pub struct SweepScenario {
+    pub name: String,
+    pub text: String,
+    pub origin: String,
+}
+
+impl SweepScenario {
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Ok(SweepScenario {
+            name: path
+                .file_stem()
+                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned()),
+            text,
+            origin: path.display().to_string(),
+        })
+    }
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepCase {
+    pub series: String,
+    /// The swept values, in axis order.
+    pub values: Vec<f64>,
+    pub scenario: Scenario,
+}
+
+/// Every run of the sweep, validated before any starts: for each scenario, `fixed` then each
+/// grid point of `axes`. With two axes the second value joins the series name.
+pub fn plan(
+    scenarios: &[SweepScenario],
+    axes: &[Axis],
+    fixed: &[Override],
+) -> Result<Vec<SweepCase>, OverrideError> {
+    grid::check_distinct(axes, fixed)?;
+    let points = grid(axes);
+    let mut cases = Vec::with_capacity(scenarios.len() * points.len());
+    for base in scenarios {
+        for point in &points {
+            let overrides: Vec<Override> = fixed.iter().chain(point).cloned().collect();
+            let scenario = apply_overrides(&base.text, &base.origin, &overrides)?;
+            let series = match &point[1..] {
+                [] => base.name.clone(),
+                rest => format!(
+                    "{}, {}",
+                    base.name,
+                    rest.iter()
+                        .map(Override::to_string)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            };
+            cases.push(SweepCase {
+                series,
+                values: point
+                    .iter()
+                    .filter_map(|o| grid::number(&o.value))
+                    .collect(),
+                scenario,
+            });
+        }
+    }
+    Ok(cases)
+}
+
+/// How each run of a sweep is executed.
+#[derive(Debug, Clone)]
+pub enum Runner {
+    InProcess,
+    /// Separate plant and controller processes, a fresh run id each.
+    MultiProcess(BusOptions),
+}
+
+/// Runs `cases` on `jobs` threads (each multi-process run spawns its own participants) and
+/// returns one row per case, in case order. A run that fails is recorded, not fatal.
+pub fn run(cases: &[SweepCase], runner: &Runner, jobs: usize) -> Vec<SweepRow> {
+    let total_ticks = cases.iter().map(|c| c.scenario.steps()).sum();
+    let progress = Progress::new("sweep", total_ticks);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let rows: Mutex<Vec<Option<SweepRow>>> = Mutex::new(vec![None; cases.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, cases.len().max(1)) {
+            scope.spawn(|| {
+                let mut index = next.fetch_add(1, Ordering::Relaxed);
+                while let Some(case) = cases.get(index) {
+                    let row = run_case(case, runner, &progress);
+                    let finished = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    progress.set_message(format!("{finished}/{} runs", cases.len()));
+                    rows.lock().expect("no worker panicked")[index] = Some(row);
+                    index = next.fetch_add(1, Ordering::Relaxed);
+                }
+            });
+        }
+    });
+    progress.finish();
+    rows.into_inner()
+        .expect("no worker panicked")
+        .into_iter()
+        .map(|row| row.expect("every case ran"))
+        .collect()
+}
+
+fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow {
+    let mut trace = TraceWriter::in_memory().with_progress(progress.clone());
+    let outcome = match runner {
+        Runner::InProcess => run_in_process(&case.scenario, &mut trace).map_err(|e| e.to_string()),
+        Runner::MultiProcess(options) => run_multi_process(&case.scenario, options, &mut trace)
+            .map(drop)
+            .map_err(|e| e.to_string()),
+    };
+    if let Err(reason) = &outcome {
+        progress.note(format!("{} at {:?}: {reason}", case.series, case.values));
+    }
+    let metrics = response_metrics(trace.rows(), case.scenario.dt_s());
+    SweepRow {
+        series: case.series.clone(),
+        values: case.values.clone(),
+        stable: is_stable(outcome.is_ok(), trace.rows(), metrics.as_ref()),
+        metrics,
+        failure: outcome.err(),
+        margins: delay_margin::loop_margins(&case.scenario),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PI: &str =
+        "duration_s = 0.4\n[valve]\npreset = \"slow\"\n[disturbance]\nkind = \"none\"\n\
+                      [controller]\nkind = \"pid\"\nkp = 0.12\nki = 0.8\n";
+
+    fn pi() -> SweepScenario {
+        SweepScenario {
+            name: "pi".into(),
+            text: PI.into(),
+            origin: "pi.toml".into(),
+        }
+    }
+
+    #[test]
+    fn two_axes_put_the_second_value_into_the_series() {
+        let axes: Vec<Axis> = ["controller.kp=0.1,0.2,0.3", "bus.rate_hz=500,1000"]
+            .iter()
+            .map(|t| t.parse().unwrap())
+            .collect();
+        let cases = plan(&[pi()], &axes, &["bus.pacing=afap".parse().unwrap()]).unwrap();
+        assert_eq!(cases.len(), 6);
+        assert_eq!(cases[1].series, "pi, bus.rate_hz=1000");
+        assert_eq!(cases[1].values, [0.1, 1000.0]);
+        assert_eq!(cases[1].scenario.bus.rate_hz, 1000.0);
+    }
+
+    #[test]
+    fn an_unknown_key_fails_the_plan_before_any_run() {
+        let axes = ["controller.kpp=0.1,0.2".parse().unwrap()];
+        let error = plan(&[pi()], &axes, &[]).unwrap_err().to_string();
+        assert!(error.contains("controller.kpp"), "{error}");
+    }
+
+    #[test]
+    fn in_process_sweep_returns_one_row_per_case_in_order() {
+        let axes = ["bus.transport_delay_ticks=0:20:3".parse().unwrap()];
+        let cases = plan(&[pi()], &axes, &[]).unwrap();
+        let rows = run(&cases, &Runner::InProcess, 2);
+        let delays: Vec<f64> = rows.iter().map(|r| r.values[0]).collect();
+        assert_eq!(delays, [0.0, 10.0, 20.0]);
+        assert!(rows[0].stable, "{:?}", rows[0]);
+        assert!(rows
+            .iter()
+            .all(|r| r.failure.is_none() && r.metrics.is_some()));
+        // More delay, more overshoot: the sweep really changed the runs.
+        let overshoot = |i: usize| rows[i].metrics.as_ref().unwrap().overshoot_pct;
+        assert!(overshoot(2) > overshoot(0), "{rows:?}");
+    }
+}
