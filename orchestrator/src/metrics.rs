@@ -36,14 +36,14 @@ pub struct ResponseMetrics {
 /// Metrics of a trace recorded at bus step `dt_s`. `None` for an empty trace.
 pub fn response_metrics(rows: &[TraceRow], dt_s: f64) -> Option<ResponseMetrics> {
     let last = rows.last()?;
-    let onset = rows.iter().position(|r| r.disturbance != 0.0);
+    let onset = rows.iter().position(|r| r.output.disturbance != 0.0);
     let window_end = onset.unwrap_or(rows.len()).max(1);
     let window = &rows[..window_end];
     let end = window.last()?;
-    let v_final = end.velocity;
+    let v_final = end.output.velocity;
     let peak_velocity = window
         .iter()
-        .map(|r| r.velocity)
+        .map(|r| r.output.velocity)
         .fold(f64::NEG_INFINITY, f64::max);
     let overshoot_pct = if v_final != 0.0 {
         (100.0 * (peak_velocity - v_final) / v_final.abs()).max(0.0)
@@ -53,30 +53,30 @@ pub fn response_metrics(rows: &[TraceRow], dt_s: f64) -> Option<ResponseMetrics>
     let band = SETTLING_BAND * v_final.abs();
     let settled_from = window
         .iter()
-        .rposition(|r| (r.velocity - v_final).abs() > band)
+        .rposition(|r| (r.output.velocity - v_final).abs() > band)
         .map_or(0, |i| i + 1);
     let settled_ticks = window.len() - settled_from;
     let settling_time_s = (settled_ticks as f64 >= MIN_SETTLED_FRACTION * window.len() as f64)
-        .then(|| window[settled_from].t_s);
-    let steady_state_error = if end.reference != 0.0 {
-        (end.reference - v_final) / end.reference
+        .then(|| window[settled_from].output.t_s);
+    let steady_state_error = if end.output.reference != 0.0 {
+        (end.output.reference - v_final) / end.output.reference
     } else {
-        end.reference - v_final
+        end.output.reference - v_final
     };
     let iae = rows
         .iter()
-        .map(|r| (r.reference - r.velocity).abs())
+        .map(|r| (r.output.reference - r.output.velocity).abs())
         .sum::<f64>()
         * dt_s;
     Some(ResponseMetrics {
         overshoot_pct,
         settling_time_s,
         steady_state_error,
-        final_velocity: last.velocity,
+        final_velocity: last.output.velocity,
         peak_velocity,
         iae,
         steps: rows.len() as u64,
-        disturbance_onset_s: onset.map(|i| rows[i].t_s),
+        disturbance_onset_s: onset.map(|i| rows[i].output.t_s),
     })
 }
 
@@ -89,20 +89,7 @@ mod tests {
             .map(|k| {
                 let t = k as f64 * dt;
                 let (reference, velocity, disturbance) = f(t);
-                TraceRow {
-                    tick: k as u64,
-                    t_s: t,
-                    reference,
-                    velocity,
-                    pressure: 0.0,
-                    valve_area: 0.0,
-                    command: 0.0,
-                    disturbance,
-                    position: 0.0,
-                    shaft_torque_nm: f64::NAN,
-                    hydraulic_power_w: f64::NAN,
-                    pump_efficiency: f64::NAN,
-                }
+                crate::trace::test_row(k as u64, t, reference, velocity, disturbance)
             })
             .collect()
     }

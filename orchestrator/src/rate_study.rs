@@ -38,7 +38,7 @@ fn channels(scenario: &Scenario, rate_hz: f64) -> Result<Vec<Channels>, RunError
     Ok(trace
         .rows()
         .iter()
-        .map(|r| [r.velocity, r.pressure, r.valve_area])
+        .map(|r| [r.output.velocity, r.output.pressure, r.output.valve_area])
         .collect())
 }
 

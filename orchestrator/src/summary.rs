@@ -55,7 +55,7 @@ impl Summary {
             valve_dead_time_s: valve_dead_time_s(scenario),
             status: RunStatus::Completed,
             reason: None,
-            last_completed_tick: rows.last().map(|r| r.tick),
+            last_completed_tick: rows.last().map(|r| r.output.tick),
             metrics: response_metrics(rows, scenario.dt_s()),
             sampling: None,
             bus: None,

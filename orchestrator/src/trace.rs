@@ -9,45 +9,27 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
+use imp_plant::PlantOutput;
+
 /// Column names, in order. Units depend on the plant fidelity (see README).
 pub const TRACE_HEADER: &str =
     "tick,t_s,reference,velocity,pressure,valve_area,command,disturbance,\
 position,shaft_torque_nm,hydraulic_power_w,pump_efficiency";
 
-/// One bus tick: plant outputs at `t_s` and the command computed from them.
+/// One bus tick: the plant's outputs at t_k and the command computed from them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TraceRow {
-    pub tick: u64,
-    pub t_s: f64,
-    pub reference: f64,
-    pub velocity: f64,
-    pub pressure: f64,
-    pub valve_area: f64,
+    pub output: PlantOutput,
     /// Command issued by the controller for this tick (before any transport delay).
     pub command: f64,
-    pub disturbance: f64,
-    pub position: f64,
-    pub shaft_torque_nm: f64,
-    pub hydraulic_power_w: f64,
-    pub pump_efficiency: f64,
 }
 
 impl TraceRow {
     /// Row from the plant's outputs at a tick and the command answered for it.
-    pub fn new(output: &imp_plant::PlantOutput, command: f64) -> Self {
+    pub fn new(output: &PlantOutput, command: f64) -> Self {
         Self {
-            tick: output.tick,
-            t_s: output.t_s,
-            reference: output.reference,
-            velocity: output.velocity,
-            pressure: output.pressure,
-            valve_area: output.valve_area,
+            output: *output,
             command,
-            disturbance: output.disturbance,
-            position: output.position,
-            shaft_torque_nm: output.shaft_torque_nm,
-            hydraulic_power_w: output.hydraulic_power_w,
-            pump_efficiency: output.pump_efficiency,
         }
     }
 }
@@ -125,19 +107,47 @@ fn write_row(out: &mut impl Write, r: &TraceRow) -> io::Result<()> {
     writeln!(
         out,
         "{},{},{},{},{},{},{},{},{},{},{},{}",
-        r.tick,
-        r.t_s,
-        r.reference,
-        r.velocity,
-        r.pressure,
-        r.valve_area,
+        r.output.tick,
+        r.output.t_s,
+        r.output.reference,
+        r.output.velocity,
+        r.output.pressure,
+        r.output.valve_area,
         r.command,
-        r.disturbance,
-        r.position,
-        r.shaft_torque_nm,
-        r.hydraulic_power_w,
-        r.pump_efficiency
+        r.output.disturbance,
+        r.output.position,
+        r.output.shaft_torque_nm,
+        r.output.hydraulic_power_w,
+        r.output.pump_efficiency
     )
+}
+
+/// A synthetic row for unit tests of trace consumers: the given loop signals, a linear-plant
+/// row otherwise (zero pressure, area, command and position; NaN pump outputs).
+#[cfg(test)]
+pub(crate) fn test_row(
+    tick: u64,
+    t_s: f64,
+    reference: f64,
+    velocity: f64,
+    disturbance: f64,
+) -> TraceRow {
+    TraceRow {
+        output: PlantOutput {
+            tick,
+            t_s,
+            reference,
+            velocity,
+            pressure: 0.0,
+            valve_area: 0.0,
+            position: 0.0,
+            disturbance,
+            shaft_torque_nm: f64::NAN,
+            hydraulic_power_w: f64::NAN,
+            pump_efficiency: f64::NAN,
+        },
+        command: 0.0,
+    }
 }
 
 #[cfg(test)]
@@ -145,20 +155,7 @@ mod tests {
     use super::*;
 
     fn row(tick: u64, velocity: f64) -> TraceRow {
-        TraceRow {
-            tick,
-            t_s: tick as f64 * 1e-3,
-            reference: 0.8,
-            velocity,
-            pressure: 0.1,
-            valve_area: 0.5,
-            command: 0.3,
-            disturbance: 0.0,
-            position: 0.0,
-            shaft_torque_nm: f64::NAN,
-            hydraulic_power_w: f64::NAN,
-            pump_efficiency: f64::NAN,
-        }
+        test_row(tick, tick as f64 * 1e-3, 0.8, velocity, 0.0)
     }
 
     #[test]

@@ -59,7 +59,11 @@ fn groups() -> LinearParams {
 
 /// Velocity just before the disturbance switches on.
 fn before_disturbance(run: &Run) -> &TraceRow {
-    let onset = run.rows.iter().position(|r| r.disturbance != 0.0).unwrap();
+    let onset = run
+        .rows
+        .iter()
+        .position(|r| r.output.disturbance != 0.0)
+        .unwrap();
     &run.rows[onset - 1]
 }
 
@@ -67,8 +71,9 @@ fn before_disturbance(run: &Run) -> &TraceRow {
 fn rise_time_s(run: &Run) -> f64 {
     run.rows
         .iter()
-        .find(|r| r.velocity >= 0.9 * r.reference && r.reference > 0.0)
+        .find(|r| r.output.velocity >= 0.9 * r.output.reference && r.output.reference > 0.0)
         .unwrap()
+        .output
         .t_s
 }
 
@@ -114,7 +119,11 @@ fn open_loop_is_the_underdamped_second_order_system_of_eq_5_14() {
     );
     let area = 0.8;
     let steady = eta * xi1 * area / (b + eta * xi2);
-    assert!(close(before_disturbance(&run).velocity, steady, 1e-3));
+    assert!(close(
+        before_disturbance(&run).output.velocity,
+        steady,
+        1e-3
+    ));
     // With F̂ = 0.75: b v = η(ξ1 A − ξ2 v) − F  =>  v = (η ξ1 A − F)/(b + η ξ2).
     let loaded = (eta * xi1 * area - 0.75) / (b + eta * xi2);
     assert!(close(run.metrics.final_velocity, loaded, 1e-3));
@@ -151,12 +160,12 @@ fn fast_valve_pd_is_unstable_with_the_stated_dead_time() {
     let run = run("fast-valve-pd");
     let report = sampling_report(&run.scenario).unwrap();
     assert!(report.continuous_max_real_part_per_tau.unwrap() > 0.0);
-    let before = before_disturbance(&run).tick as usize;
+    let before = before_disturbance(&run).output.tick as usize;
     let tail = &run.rows[before * 4 / 5..before];
     let (lo, hi) = tail
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
-            (lo.min(r.valve_area), hi.max(r.valve_area))
+            (lo.min(r.output.valve_area), hi.max(r.output.valve_area))
         });
     assert_eq!(
         (lo, hi),
@@ -171,22 +180,30 @@ fn slow_valve_open_loop_has_the_exact_dead_time_and_the_valve_gain_of_eq_5_27() 
     let run = run("valve-open-loop");
     let dead_time_s = 0.015;
     for r in &run.rows {
-        if r.t_s <= dead_time_s + 1e-12 {
+        if r.output.t_s <= dead_time_s + 1e-12 {
             assert_eq!(
-                r.valve_area, 0.0,
+                r.output.valve_area, 0.0,
                 "area moved at t = {} before the dead time",
-                r.t_s
+                r.output.t_s
             );
         }
     }
     assert!(run
         .rows
         .iter()
-        .any(|r| r.t_s > dead_time_s && r.valve_area > 0.0));
+        .any(|r| r.output.t_s > dead_time_s && r.output.valve_area > 0.0));
     let area = 0.8 * DISSERTATION_VALVE_GAIN;
     let steady = g.force_efficiency * g.xi_1 * area / (g.damping_hat + g.force_efficiency * g.xi_2);
-    assert!(close(before_disturbance(&run).velocity, steady, 2e-3));
-    assert!(close(before_disturbance(&run).valve_area, area, 1e-3));
+    assert!(close(
+        before_disturbance(&run).output.velocity,
+        steady,
+        2e-3
+    ));
+    assert!(close(
+        before_disturbance(&run).output.valve_area,
+        area,
+        1e-3
+    ));
 }
 
 #[test]
@@ -245,15 +262,15 @@ fn nonlinear_open_loop_is_slowed_by_the_growing_volume_and_reports_pump_power() 
     let nonlinear = run("nonlinear-open-loop");
     // Same steady state within the small extra losses (k0, k2), but V_o + A_A y grows as the
     // cylinder extends, so the oscillation is slower and less overshooting.
-    let v_lin = before_disturbance(&linear).velocity;
-    let v_nl = before_disturbance(&nonlinear).velocity;
+    let v_lin = before_disturbance(&linear).output.velocity;
+    let v_nl = before_disturbance(&nonlinear).output.velocity;
     assert!(v_nl < v_lin && v_nl > 0.97 * v_lin, "{v_nl} vs {v_lin}");
     let last = nonlinear.rows.last().unwrap();
-    assert!(last.pump_efficiency > 0.0 && last.pump_efficiency < 1.0);
-    assert!(last.shaft_torque_nm > 0.0);
+    assert!(last.output.pump_efficiency > 0.0 && last.output.pump_efficiency < 1.0);
+    assert!(last.output.shaft_torque_nm > 0.0);
     // Hydraulic power P_d Q_d with Q_d ≥ A_A v (leakage is lost): at least the piston power.
-    let piston_power_w = last.pressure * 3.5e-4 * last.velocity;
-    assert!(last.hydraulic_power_w >= piston_power_w);
+    let piston_power_w = last.output.pressure * 3.5e-4 * last.output.velocity;
+    assert!(last.output.hydraulic_power_w >= piston_power_w);
 }
 
 #[test]
@@ -264,9 +281,9 @@ fn nonlinear_pi_holds_the_reference_against_the_load() {
     // Steady state under load: A_A P = b v + F (η_a = 1), so P = (1750·0.8 + 6562.5)/3.5e-4.
     let last = run.rows.last().unwrap();
     assert!(
-        close(last.pressure, (1750.0 * 0.8 + 6562.5) / 3.5e-4, 2e-3),
+        close(last.output.pressure, (1750.0 * 0.8 + 6562.5) / 3.5e-4, 2e-3),
         "{}",
-        last.pressure
+        last.output.pressure
     );
 }
 

@@ -23,15 +23,16 @@ pub const COMMAND_SWING: f64 = 0.1;
 
 pub fn is_stable(completed: bool, rows: &[TraceRow], metrics: Option<&ResponseMetrics>) -> bool {
     completed
-        && rows.iter().all(|r| r.velocity.is_finite())
+        && rows.iter().all(|r| r.output.velocity.is_finite())
         && metrics.is_some_and(|m| m.settling_time_s.is_some())
         && command_settles(rows, metrics.and_then(|m| m.disturbance_onset_s))
 }
 
 /// The command's swing over the last [`MIN_SETTLED_FRACTION`] of the reference window.
 fn command_settles(rows: &[TraceRow], disturbance_onset_s: Option<f64>) -> bool {
-    let window_end =
-        disturbance_onset_s.map_or(rows.len(), |onset| rows.partition_point(|r| r.t_s < onset));
+    let window_end = disturbance_onset_s.map_or(rows.len(), |onset| {
+        rows.partition_point(|r| r.output.t_s < onset)
+    });
     let tail_len = (MIN_SETTLED_FRACTION * window_end as f64).ceil() as usize;
     let tail = &rows[window_end.saturating_sub(tail_len)..window_end];
     let (lo, hi) = tail
@@ -52,20 +53,7 @@ mod tests {
         (0..1000)
             .map(|k| {
                 let t_s = k as f64 * 1e-3;
-                TraceRow {
-                    tick: k,
-                    t_s,
-                    reference: 0.8,
-                    velocity: velocity(t_s),
-                    pressure: 0.0,
-                    valve_area: 0.0,
-                    command: 0.0,
-                    disturbance: 0.0,
-                    position: 0.0,
-                    shaft_torque_nm: f64::NAN,
-                    hydraulic_power_w: f64::NAN,
-                    pump_efficiency: f64::NAN,
-                }
+                crate::trace::test_row(k, t_s, 0.8, velocity(t_s), 0.0)
             })
             .collect()
     }
@@ -105,7 +93,7 @@ mod tests {
             response_metrics(&settled, 1e-3).as_ref()
         ));
         let mut diverged = settled.clone();
-        diverged[10].velocity = f64::NAN;
+        diverged[10].output.velocity = f64::NAN;
         assert!(!stable(&diverged));
     }
 }
