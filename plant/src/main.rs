@@ -10,7 +10,7 @@ use imp_bus::cli::ParticipantArgs;
 use imp_bus::clock::monotonic_ns;
 use imp_bus::{BusError, CommandGate, PlantParticipant};
 use imp_plant::{Plant, PlantConfig, PlantOutput, Signal, ValveConfig};
-use imp_schemas::{Pacing, StateSample, StopReason, SCHEMA_VERSION, STATE_FLAG_FINAL};
+use imp_schemas::{Pacing, StateSample, StopReason, STATE_FLAG_FINAL};
 use serde::Deserialize;
 
 #[derive(Parser, Debug)]
@@ -120,22 +120,11 @@ fn publish(
 ) -> Result<u64, BusError> {
     let published_ns = monotonic_ns();
     bus.send(StateSample {
-        schema_version: SCHEMA_VERSION,
         flags,
-        tick: output.tick,
-        t_s: output.t_s,
-        reference: output.reference,
-        velocity: output.velocity,
-        pressure: output.pressure,
-        valve_area: output.valve_area,
-        position: output.position,
-        disturbance: output.disturbance,
-        shaft_torque_nm: output.shaft_torque_nm,
-        hydraulic_power_w: output.hydraulic_power_w,
-        pump_efficiency: output.pump_efficiency,
         published_ns,
         prev_command_received_ns: previous.command_received_ns,
         prev_loop_latency_ns: previous.loop_latency_ns,
+        ..imp_plant::wire::state_sample(output)
     })?;
     Ok(published_ns)
 }

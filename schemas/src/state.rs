@@ -33,6 +33,30 @@ pub struct StateSample {
     pub prev_loop_latency_ns: u64,
 }
 
+impl Default for StateSample {
+    /// All outputs and timestamps zero, stamped with this build's [`crate::SCHEMA_VERSION`].
+    fn default() -> Self {
+        StateSample {
+            schema_version: crate::SCHEMA_VERSION,
+            flags: 0,
+            tick: 0,
+            t_s: 0.0,
+            reference: 0.0,
+            velocity: 0.0,
+            pressure: 0.0,
+            valve_area: 0.0,
+            position: 0.0,
+            disturbance: 0.0,
+            shaft_torque_nm: 0.0,
+            hydraulic_power_w: 0.0,
+            pump_efficiency: 0.0,
+            published_ns: 0,
+            prev_command_received_ns: 0,
+            prev_loop_latency_ns: 0,
+        }
+    }
+}
+
 impl StateSample {
     pub fn is_final(&self) -> bool {
         self.flags & STATE_FLAG_FINAL != 0

@@ -242,7 +242,7 @@ impl Floor {
     pub fn round(&mut self) -> Result<u64, FloorError> {
         let mut state = match &self.plant {
             Some(plant) => state_of(plant),
-            None => zero_state(),
+            None => StateSample::default(),
         };
         state.tick = self.tick;
         let waiter = waiter(self.wait);
@@ -296,7 +296,7 @@ impl Floor {
     }
 
     fn stop_peer(&mut self) -> Result<(), FloorError> {
-        let mut last = zero_state();
+        let mut last = StateSample::default();
         last.flags = STATE_FLAG_FINAL;
         last.tick = self.tick;
         let sent = match &mut self.end {
@@ -531,40 +531,5 @@ pub fn run_peer(spec_json: &str) -> Result<(), FloorError> {
 }
 
 fn state_of(plant: &Plant) -> StateSample {
-    let output = plant.output();
-    StateSample {
-        tick: output.tick,
-        t_s: output.t_s,
-        reference: output.reference,
-        velocity: output.velocity,
-        pressure: output.pressure,
-        valve_area: output.valve_area,
-        position: output.position,
-        disturbance: output.disturbance,
-        shaft_torque_nm: output.shaft_torque_nm,
-        hydraulic_power_w: output.hydraulic_power_w,
-        pump_efficiency: output.pump_efficiency,
-        ..zero_state()
-    }
-}
-
-fn zero_state() -> StateSample {
-    StateSample {
-        schema_version: SCHEMA_VERSION,
-        flags: 0,
-        tick: 0,
-        t_s: 0.0,
-        reference: 0.0,
-        velocity: 0.0,
-        pressure: 0.0,
-        valve_area: 0.0,
-        position: 0.0,
-        disturbance: 0.0,
-        shaft_torque_nm: 0.0,
-        hydraulic_power_w: 0.0,
-        pump_efficiency: 0.0,
-        published_ns: 0,
-        prev_command_received_ns: 0,
-        prev_loop_latency_ns: 0,
-    }
+    imp_plant::wire::state_sample(&plant.output())
 }
