@@ -296,9 +296,11 @@ impl Floor {
     }
 
     fn stop_peer(&mut self) -> Result<(), FloorError> {
-        let mut last = StateSample::default();
-        last.flags = STATE_FLAG_FINAL;
-        last.tick = self.tick;
+        let last = StateSample {
+            flags: STATE_FLAG_FINAL,
+            tick: self.tick,
+            ..StateSample::default()
+        };
         let sent = match &mut self.end {
             PingEnd::Iceoryx2(ping) => ping
                 .states
