@@ -5,7 +5,6 @@ use crate::bus::{
     WaitStrategy,
 };
 use crate::inprocess::{run_in_process, sampling_report};
-use crate::latency_csv::write_latency_csv;
 use crate::progress::Progress;
 use crate::rate_study::{rate_study, required_rate, REPRODUCTION_TOLERANCE};
 use crate::scenario::{Pacing, Scenario, ScenarioError};
@@ -136,6 +135,7 @@ impl RunArgs {
             stall_timeout: self.stall_timeout_s.map(Duration::from_secs_f64),
             plant_realtime: self.realtime.plant(),
             controller_realtime: self.realtime.controller(),
+            latency_csv: None,
         }
     }
 }
@@ -265,7 +265,11 @@ fn run(args: RunArgs) -> ExitCode {
             None,
         )
     } else {
-        match run_multi_process_keeping_figures(&scenario, &args.bus_options(), &mut trace) {
+        let options = BusOptions {
+            latency_csv: Some(out_dir.join("latency.csv")),
+            ..args.bus_options()
+        };
+        match run_multi_process_keeping_figures(&scenario, &options, &mut trace) {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
             Err(failure) => {
                 if let Some(signal) = failure.error.termination_signal() {
@@ -282,7 +286,16 @@ fn run(args: RunArgs) -> ExitCode {
     };
     let flushed = trace.finish();
     progress.finish();
-    let mut summary = Summary::new(&name, &scenario, &mode, trace.rows());
+    let mut summary = match Summary::new(&name, &scenario, &mode, &mut trace) {
+        Ok(summary) => summary,
+        Err(e) => {
+            eprintln!(
+                "error: cannot read {} back for the summary: {e}",
+                out_dir.join("trace.csv").display()
+            );
+            return ExitCode::FAILURE;
+        }
+    };
     summary.sampling = sampling;
     summary.bus = bus_report.as_ref().map(|r| {
         let mut value = serde_json::to_value(r).expect("bus report serialises");
@@ -310,11 +323,7 @@ fn run(args: RunArgs) -> ExitCode {
     print_summary(&summary, &out_dir);
     if let Some(report) = &bus_report {
         print_bus_report(report);
-        let path = out_dir.join("latency.csv");
-        match write_latency_csv(&path, &report.per_tick) {
-            Ok(()) => println!("  wrote {}", path.display()),
-            Err(e) => eprintln!("error: cannot write {}: {e}", path.display()),
-        }
+        println!("  wrote {}", out_dir.join("latency.csv").display());
     }
     if args.plot {
         match crate::figure_commands::plot_run(&out_dir) {

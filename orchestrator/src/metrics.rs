@@ -35,49 +35,84 @@ pub struct ResponseMetrics {
 
 /// Metrics of a trace recorded at bus step `dt_s`. `None` for an empty trace.
 pub fn response_metrics(rows: &[TraceRow], dt_s: f64) -> Option<ResponseMetrics> {
-    let last = rows.last()?;
-    let onset = rows.iter().position(|r| r.output.disturbance != 0.0);
-    let window_end = onset.unwrap_or(rows.len()).max(1);
-    let window = &rows[..window_end];
-    let end = window.last()?;
+    let rows = || rows.iter().map(|r| Ok::<_, std::convert::Infallible>(*r));
+    match streamed_metrics(rows, dt_s) {
+        Ok(metrics) => metrics,
+        Err(never) => match never {},
+    }
+}
+
+/// [`response_metrics`] over a trace that is read twice in order (e.g. from `trace.csv`), so a
+/// long run's metrics need no more memory than a row.
+pub fn streamed_metrics<E, I>(rows: impl Fn() -> I, dt_s: f64) -> Result<Option<ResponseMetrics>, E>
+where
+    I: Iterator<Item = Result<TraceRow, E>>,
+{
+    // Pass 1: onset, the window's end and peak, the whole run's IAE and last row.
+    let mut count = 0usize;
+    let mut onset: Option<(usize, f64)> = None;
+    let mut end: Option<TraceRow> = None;
+    let mut last: Option<TraceRow> = None;
+    let mut peak_velocity = f64::NEG_INFINITY;
+    let mut abs_error_sum = 0.0;
+    for (i, row) in rows().enumerate() {
+        let row = row?;
+        let o = &row.output;
+        if onset.is_none() && o.disturbance != 0.0 {
+            onset = Some((i, o.t_s));
+        }
+        if onset.is_none() || i == 0 {
+            end = Some(row);
+            peak_velocity = peak_velocity.max(o.velocity);
+        }
+        abs_error_sum += (o.reference - o.velocity).abs();
+        last = Some(row);
+        count += 1;
+    }
+    let (Some(end), Some(last)) = (end, last) else {
+        return Ok(None);
+    };
+    let window_len = onset.map_or(count, |(i, _)| i).max(1);
     let v_final = end.output.velocity;
-    let peak_velocity = window
-        .iter()
-        .map(|r| r.output.velocity)
-        .fold(f64::NEG_INFINITY, f64::max);
+    // Pass 2: the first tick after the window's last excursion from the settling band.
+    let band = SETTLING_BAND * v_final.abs();
+    let mut settled_from = (0usize, None::<f64>);
+    let mut outside = false;
+    for (i, row) in rows().take(window_len).enumerate() {
+        let o = row?.output;
+        if outside || i == 0 {
+            settled_from = (i, Some(o.t_s));
+        }
+        outside = (o.velocity - v_final).abs() > band;
+    }
+    if outside {
+        settled_from = (window_len, None);
+    }
+    let settled_ticks = window_len - settled_from.0;
+    let settling_time_s = (settled_ticks as f64 >= MIN_SETTLED_FRACTION * window_len as f64)
+        .then_some(settled_from.1)
+        .flatten();
     let overshoot_pct = if v_final != 0.0 {
         (100.0 * (peak_velocity - v_final) / v_final.abs()).max(0.0)
     } else {
         0.0
     };
-    let band = SETTLING_BAND * v_final.abs();
-    let settled_from = window
-        .iter()
-        .rposition(|r| (r.output.velocity - v_final).abs() > band)
-        .map_or(0, |i| i + 1);
-    let settled_ticks = window.len() - settled_from;
-    let settling_time_s = (settled_ticks as f64 >= MIN_SETTLED_FRACTION * window.len() as f64)
-        .then(|| window[settled_from].output.t_s);
-    let steady_state_error = if end.output.reference != 0.0 {
-        (end.output.reference - v_final) / end.output.reference
+    let reference = end.output.reference;
+    let steady_state_error = if reference != 0.0 {
+        (reference - v_final) / reference
     } else {
-        end.output.reference - v_final
+        reference - v_final
     };
-    let iae = rows
-        .iter()
-        .map(|r| (r.output.reference - r.output.velocity).abs())
-        .sum::<f64>()
-        * dt_s;
-    Some(ResponseMetrics {
+    Ok(Some(ResponseMetrics {
         overshoot_pct,
         settling_time_s,
         steady_state_error,
         final_velocity: last.output.velocity,
         peak_velocity,
-        iae,
-        steps: rows.len() as u64,
-        disturbance_onset_s: onset.map(|i| rows[i].output.t_s),
-    })
+        iae: abs_error_sum * dt_s,
+        steps: count as u64,
+        disturbance_onset_s: onset.map(|(_, t)| t),
+    }))
 }
 
 #[cfg(test)]

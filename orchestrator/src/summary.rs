@@ -1,9 +1,9 @@
 //! `summary.json`: what a run did and how well the loop performed.
 
-use crate::metrics::{response_metrics, ResponseMetrics};
+use crate::metrics::ResponseMetrics;
 use crate::sampling::SamplingReport;
 use crate::scenario::Scenario;
-use crate::trace::TraceRow;
+use crate::trace::TraceWriter;
 use serde::Serialize;
 use std::path::Path;
 
@@ -43,9 +43,15 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Summary of a (possibly partial) trace.
-    pub fn new(name: &str, scenario: &Scenario, mode: &str, rows: &[TraceRow]) -> Self {
-        Self {
+    /// Summary of a (possibly partial) trace; a file-backed trace is read back for the metrics.
+    pub fn new(
+        name: &str,
+        scenario: &Scenario,
+        mode: &str,
+        trace: &mut TraceWriter,
+    ) -> std::io::Result<Self> {
+        let metrics = trace.metrics(scenario.dt_s())?;
+        Ok(Self {
             scenario: name.to_string(),
             description: scenario.description.clone(),
             mode: mode.to_string(),
@@ -55,11 +61,11 @@ impl Summary {
             valve_dead_time_s: valve_dead_time_s(scenario),
             status: RunStatus::Completed,
             reason: None,
-            last_completed_tick: rows.last().map(|r| r.output.tick),
-            metrics: response_metrics(rows, scenario.dt_s()),
+            last_completed_tick: trace.last_tick(),
+            metrics,
             sampling: None,
             bus: None,
-        }
+        })
     }
 
     pub fn failed(mut self, reason: impl Into<String>) -> Self {

@@ -6,10 +6,12 @@
 
 use crate::progress::Progress;
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
-use std::path::Path;
+use std::io::{self, BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
 
 use imp_plant::PlantOutput;
+
+use crate::metrics::{response_metrics, streamed_metrics, ResponseMetrics};
 
 /// Column names, in order. Units depend on the plant fidelity (see README).
 pub const TRACE_HEADER: &str =
@@ -34,33 +36,42 @@ impl TraceRow {
     }
 }
 
-/// Collects rows for the metrics and streams them to `trace.csv` when an output file is set.
+/// Where the rows of a run go: kept in memory (sweeps, rate studies, tests), or streamed to
+/// `trace.csv` and nowhere else, so a run of any length records in constant memory.
 ///
 /// Rows are buffered by a `BufWriter`; [`TraceWriter::finish`] (also called on drop) flushes,
 /// so a run that stops on an error still leaves every recorded row on disk.
 pub struct TraceWriter {
-    file: Option<BufWriter<File>>,
-    rows: Vec<TraceRow>,
+    sink: Sink,
+    last_tick: Option<u64>,
     progress: Option<Progress>,
 }
 
+enum Sink {
+    Memory(Vec<TraceRow>),
+    File { path: PathBuf, out: BufWriter<File> },
+}
+
 impl TraceWriter {
-    /// A writer that keeps rows in memory only (benchmarks, sweeps, tests).
+    /// A writer that keeps rows in memory.
     pub fn in_memory() -> Self {
         Self {
-            file: None,
-            rows: Vec::new(),
+            sink: Sink::Memory(Vec::new()),
+            last_tick: None,
             progress: None,
         }
     }
 
-    /// A writer that also streams to `path`, header first.
+    /// A writer that streams to `path`, header first.
     pub fn create(path: &Path) -> io::Result<Self> {
-        let mut file = BufWriter::new(File::create(path)?);
-        writeln!(file, "{TRACE_HEADER}")?;
+        let mut out = BufWriter::new(File::create(path)?);
+        writeln!(out, "{TRACE_HEADER}")?;
         Ok(Self {
-            file: Some(file),
-            rows: Vec::new(),
+            sink: Sink::File {
+                path: path.to_path_buf(),
+                out,
+            },
+            last_tick: None,
             progress: None,
         })
     }
@@ -73,27 +84,96 @@ impl TraceWriter {
     }
 
     pub fn push(&mut self, row: TraceRow) -> io::Result<()> {
-        if let Some(file) = self.file.as_mut() {
-            write_row(file, &row)?;
+        match &mut self.sink {
+            Sink::Memory(rows) => rows.push(row),
+            Sink::File { out, .. } => write_row(out, &row)?,
         }
-        self.rows.push(row);
+        self.last_tick = Some(row.output.tick);
         if let Some(progress) = &self.progress {
             progress.advance(1);
         }
         Ok(())
     }
 
+    /// The rows of an in-memory writer; empty for one that streams to a file.
     pub fn rows(&self) -> &[TraceRow] {
-        &self.rows
+        match &self.sink {
+            Sink::Memory(rows) => rows,
+            Sink::File { .. } => &[],
+        }
+    }
+
+    /// Tick of the last row pushed.
+    pub fn last_tick(&self) -> Option<u64> {
+        self.last_tick
+    }
+
+    /// Step-response metrics of every row pushed so far; a file writer is flushed and read
+    /// back row by row.
+    pub fn metrics(&mut self, dt_s: f64) -> io::Result<Option<ResponseMetrics>> {
+        self.finish()?;
+        match &self.sink {
+            Sink::Memory(rows) => Ok(response_metrics(rows, dt_s)),
+            Sink::File { path, .. } => streamed_metrics(|| read_rows(path), dt_s),
+        }
     }
 
     /// Flushes the file; safe to call more than once.
     pub fn finish(&mut self) -> io::Result<()> {
-        match self.file.as_mut() {
-            Some(file) => file.flush(),
-            None => Ok(()),
+        match &mut self.sink {
+            Sink::File { out, .. } => out.flush(),
+            Sink::Memory(_) => Ok(()),
         }
     }
+}
+
+/// The rows of a `trace.csv`, in order. Opening or reading errors surface as the first item.
+pub fn read_rows(path: &Path) -> impl Iterator<Item = io::Result<TraceRow>> {
+    let lines = File::open(path).map(|f| BufReader::new(f).lines().skip(1));
+    let (lines, error) = match lines {
+        Ok(lines) => (Some(lines), None),
+        Err(e) => (None, Some(Err(e))),
+    };
+    error
+        .into_iter()
+        .chain(lines.into_iter().flatten().map(|line| parse_row(&line?)))
+}
+
+/// Parses one line written by `write_row` (columns in [`TRACE_HEADER`] order).
+fn parse_row(line: &str) -> io::Result<TraceRow> {
+    let bad = || {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("malformed trace row `{line}`"),
+        )
+    };
+    let mut fields = line.split(',');
+    let tick: u64 = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
+    let mut v = [0.0f64; 11];
+    for slot in &mut v {
+        *slot = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
+    }
+    if fields.next().is_some() {
+        return Err(bad());
+    }
+    let [t_s, reference, velocity, pressure, valve_area, command, disturbance, position, shaft_torque_nm, hydraulic_power_w, pump_efficiency] =
+        v;
+    Ok(TraceRow {
+        output: PlantOutput {
+            tick,
+            t_s,
+            reference,
+            velocity,
+            pressure,
+            valve_area,
+            position,
+            disturbance,
+            shaft_torque_nm,
+            hydraulic_power_w,
+            pump_efficiency,
+        },
+        command,
+    })
 }
 
 impl Drop for TraceWriter {
@@ -176,6 +256,42 @@ mod tests {
             let velocity: f64 = line.split(',').nth(3).unwrap().parse().unwrap();
             assert_eq!(velocity.to_bits(), expected.to_bits());
         }
+    }
+
+    #[test]
+    fn rows_read_back_bit_exact_and_metrics_agree_with_memory() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trace.csv");
+        let mut file = TraceWriter::create(&path).unwrap();
+        let mut memory = TraceWriter::in_memory();
+        for k in 0..50u64 {
+            let t = k as f64 * 1e-3;
+            let mut row = test_row(
+                k,
+                t,
+                0.8,
+                0.8 * (1.0 - (-t / 0.01).exp()),
+                if k >= 40 { 0.75 } else { 0.0 },
+            );
+            row.command = 1.0 / (k as f64 + 3.0);
+            row.output.shaft_torque_nm = f64::NAN;
+            file.push(row).unwrap();
+            memory.push(row).unwrap();
+        }
+        file.finish().unwrap();
+        let read: Vec<TraceRow> = read_rows(&path).map(Result::unwrap).collect();
+        assert_eq!(read.len(), 50);
+        for (a, b) in read.iter().zip(memory.rows()) {
+            assert_eq!(a.command.to_bits(), b.command.to_bits());
+            assert_eq!(a.output.velocity.to_bits(), b.output.velocity.to_bits());
+            assert!(a.output.shaft_torque_nm.is_nan());
+        }
+        assert!(
+            file.rows().is_empty(),
+            "a file writer keeps no rows in memory"
+        );
+        assert_eq!(file.metrics(1e-3).unwrap(), memory.metrics(1e-3).unwrap());
+        assert_eq!(file.last_tick(), Some(49));
     }
 
     #[test]

@@ -6,11 +6,11 @@ use std::collections::VecDeque;
 
 use hdrhistogram::Histogram;
 use imp_bus::{BadCommandCounts, CommandGate};
-use imp_plant::PlantOutput;
 use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
 
-use super::report::{Percentiles, TickTimings};
+use super::report::Percentiles;
 use super::BusRunError;
+use crate::latency_csv::LatencyLog;
 use crate::trace::{TraceRow, TraceWriter};
 
 pub struct Collector {
@@ -30,7 +30,10 @@ pub struct Collector {
     latency_ns: Histogram<u64>,
     jitter_ns: Histogram<u64>,
     deadline_misses: u64,
-    per_tick: TickTimings,
+    /// Per-tick figures, streamed to `latency.csv` when the caller asked for it.
+    latency_log: Option<LatencyLog>,
+    /// Tick-start jitter of the newest state, written with its latency one state later.
+    pending_jitter_ns: Option<u64>,
 }
 
 /// Statistics of the completed ticks.
@@ -41,7 +44,6 @@ pub struct Collected {
     pub jitter_ns: Option<Percentiles>,
     pub deadline_misses: u64,
     pub bad_commands: BadCommandCounts,
-    pub per_tick: TickTimings,
 }
 
 /// Durations up to a minute at 3 significant digits; longer ones saturate (and are a failure
@@ -51,7 +53,7 @@ fn histogram() -> Histogram<u64> {
 }
 
 impl Collector {
-    pub fn new(start: StartParams) -> Collector {
+    pub fn new(start: StartParams, latency_log: Option<LatencyLog>) -> Collector {
         Collector {
             start,
             states: VecDeque::new(),
@@ -66,7 +68,8 @@ impl Collector {
             latency_ns: histogram(),
             jitter_ns: histogram(),
             deadline_misses: 0,
-            per_tick: TickTimings::default(),
+            latency_log,
+            pending_jitter_ns: None,
         }
     }
 
@@ -106,7 +109,7 @@ impl Collector {
         self.next_state_tick += 1;
         self.last_published_ns = Some(state.published_ns);
         if state.tick > 0 {
-            self.record_previous_tick(&state);
+            self.record_previous_tick(&state)?;
         }
         if state.is_final() {
             self.final_seen = true;
@@ -118,7 +121,7 @@ impl Collector {
                 .published_ns
                 .saturating_sub(self.start.tick_start_ns(state.tick));
             self.jitter_ns.saturating_record(late_ns);
-            self.per_tick.jitter_ns.push(late_ns);
+            self.pending_jitter_ns = Some(late_ns);
         }
         self.states.push_back(state);
         self.write_rows(trace)
@@ -144,14 +147,21 @@ impl Collector {
     }
 
     /// A state at tick k carries the plant's timing of tick k-1.
-    fn record_previous_tick(&mut self, state: &StateSample) {
+    fn record_previous_tick(&mut self, state: &StateSample) -> Result<(), BusRunError> {
         self.latency_ns
             .saturating_record(state.prev_loop_latency_ns);
-        self.per_tick.latency_ns.push(state.prev_loop_latency_ns);
+        if let Some(log) = self.latency_log.as_mut() {
+            log.record(
+                state.tick - 1,
+                state.prev_loop_latency_ns,
+                self.pending_jitter_ns.take(),
+            )?;
+        }
         let deadline_ns = self.start.tick_start_ns(state.tick);
         if self.start.pacing == Pacing::Realtime && state.prev_command_received_ns > deadline_ns {
             self.deadline_misses += 1;
         }
+        Ok(())
     }
 
     fn write_rows(&mut self, trace: &mut TraceWriter) -> Result<(), BusRunError> {
@@ -160,18 +170,25 @@ impl Collector {
                 self.states.pop_front().unwrap(),
                 self.commands.pop_front().unwrap(),
             );
-            trace.push(TraceRow::new(&plant_output(&state), command))?;
+            trace.push(TraceRow::new(
+                &imp_plant::wire::plant_output(&state),
+                command,
+            ))?;
             self.rows_written += 1;
         }
         Ok(())
     }
 
-    pub fn finish(self) -> Collected {
+    /// Statistics of the completed ticks; flushes `latency.csv`.
+    pub fn finish(mut self) -> Result<Collected, BusRunError> {
+        if let Some(log) = self.latency_log.as_mut() {
+            log.flush()?;
+        }
         let span_ns = self
             .last_published_ns
             .unwrap_or(0)
             .saturating_sub(self.first_published_ns.unwrap_or(0));
-        Collected {
+        Ok(Collected {
             ticks: self.rows_written,
             ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
             latency_ns: Percentiles::of(&self.latency_ns),
@@ -179,24 +196,6 @@ impl Collector {
                 .then(|| Percentiles::of(&self.jitter_ns)),
             deadline_misses: self.deadline_misses,
             bad_commands: self.gate.counts(),
-            per_tick: self.per_tick,
-        }
-    }
-}
-
-/// The plant outputs exactly as they crossed the wire.
-fn plant_output(state: &StateSample) -> PlantOutput {
-    PlantOutput {
-        tick: state.tick,
-        t_s: state.t_s,
-        reference: state.reference,
-        velocity: state.velocity,
-        pressure: state.pressure,
-        valve_area: state.valve_area,
-        position: state.position,
-        disturbance: state.disturbance,
-        shaft_torque_nm: state.shaft_torque_nm,
-        hydraulic_power_w: state.hydraulic_power_w,
-        pump_efficiency: state.pump_efficiency,
+        })
     }
 }

@@ -33,7 +33,7 @@ use std::time::Duration;
 
 pub use imp_bus::realtime::RealtimeSettings;
 pub use imp_bus::{WaitSettings, WaitStrategy};
-pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles, TickTimings};
+pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;
@@ -59,6 +59,8 @@ pub struct BusOptions {
     /// (passed as participant flags; each participant reports a refusal on stderr).
     pub plant_realtime: RealtimeSettings,
     pub controller_realtime: RealtimeSettings,
+    /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
+    pub latency_csv: Option<PathBuf>,
 }
 
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
@@ -80,6 +82,7 @@ impl Default for BusOptions {
             stall_timeout: None,
             plant_realtime: RealtimeSettings::default(),
             controller_realtime: RealtimeSettings::default(),
+            latency_csv: None,
         }
     }
 }

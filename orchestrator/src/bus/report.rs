@@ -64,14 +64,6 @@ impl DeadTime {
     }
 }
 
-/// Loop latency and tick-start jitter of every tick [ns], in tick order (`latency.csv`).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct TickTimings {
-    pub latency_ns: Vec<u64>,
-    /// Realtime only (empty for afap, which has no schedule).
-    pub jitter_ns: Vec<u64>,
-}
-
 /// The bus figures of one run, or of the ticks a failed run completed (`summary.json` flattens
 /// this in).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -93,9 +85,6 @@ pub struct BusReport {
     pub bad_commands: BadCommandCounts,
     pub cpu_s: CpuSeconds,
     pub dead_time: DeadTime,
-    /// Per-tick figures behind the percentiles; too long for `summary.json`.
-    #[serde(skip)]
-    pub per_tick: TickTimings,
 }
 
 impl BusReport {

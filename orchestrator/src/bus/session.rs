@@ -23,6 +23,7 @@ use super::processes::{
 };
 use super::report::{BusReport, CpuSeconds, DeadTime};
 use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
+use crate::latency_csv::LatencyLog;
 use crate::scenario::{self, Scenario};
 use crate::trace::TraceWriter;
 
@@ -81,13 +82,18 @@ pub fn run(
         Err(e) => e.stop_reason(),
     };
     let exit_problems = session.stop(reason);
-    let collected = session.collector.take().map(Collector::finish);
+    let (collected, latency_log_error) = match session.collector.take().map(Collector::finish) {
+        Some(Ok(collected)) => (Some(collected), None),
+        Some(Err(e)) => (None, Some(e)),
+        None => (None, None),
+    };
     drop(session);
     // A participant killed during the run left its node behind, and with it our services.
     report_cleanup(cleanup::remove_dead_nodes(), "of participants that died");
 
     let error = match outcome {
         Err(e) => Some(e),
+        Ok(()) if latency_log_error.is_some() => latency_log_error,
         Ok(()) => exit_problems
             .into_iter()
             .next()
@@ -112,7 +118,6 @@ pub fn run(
         jitter_ns: collected.jitter_ns,
         deadline_misses: collected.deadline_misses,
         bad_commands: collected.bad_commands,
-        per_tick: collected.per_tick,
         cpu_s,
     });
     match error {
@@ -236,7 +241,12 @@ impl Session {
         let stall_timeout = options
             .stall_timeout
             .unwrap_or_else(|| default_stall_timeout(start.dt_s));
-        let mut collector = Collector::new(start);
+        let latency_log = options
+            .latency_csv
+            .as_deref()
+            .map(LatencyLog::create)
+            .transpose()?;
+        let mut collector = Collector::new(start, latency_log);
         let outcome = self.collect(&mut collector, trace, stall_timeout);
         self.collector = Some(collector);
         outcome
