@@ -127,10 +127,19 @@ impl Scenario {
 
     /// Parses and validates scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            path: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| match controller_culprit(text) {
+                Some(key) => ScenarioError::Invalid {
+                    path: origin.to_string(),
+                    line: line_of_key(text, &key),
+                    key,
+                    message: e.message().to_string(),
+                },
+                None => ScenarioError::Parse {
+                    path: origin.to_string(),
+                    message: e.to_string().trim_end().to_string(),
+                },
+            })?;
         scenario
             .validate()
             .map_err(|(key, message)| ScenarioError::Invalid {
@@ -232,6 +241,39 @@ impl Scenario {
     }
 }
 
+/// The `controller.<key>` at fault when `[controller]` does not deserialise.
+///
+/// serde reads the internally tagged `[controller]` table into a buffer first, so its errors
+/// point at the table header and a type error does not even name the key. Only on that error
+/// path: an unknown key is the one the message names; otherwise the culprit is the first key
+/// whose removal makes the error go away or become "missing field `key`".
+fn controller_culprit(text: &str) -> Option<String> {
+    let doc: toml::Table = toml::from_str(text).ok()?;
+    let table = doc.get("controller")?.as_table()?;
+    let fails =
+        |t: &toml::Table| ControllerConfig::deserialize(toml::Value::Table(t.clone())).err();
+    let error = fails(table)?.to_string();
+    if let Some(unknown) = error
+        .split("unknown field `")
+        .nth(1)
+        .and_then(|rest| rest.split('`').next())
+        .filter(|key| table.contains_key(*key))
+    {
+        return Some(format!("controller.{unknown}"));
+    }
+    table.keys().filter(|k| *k != "kind").find_map(|key| {
+        let mut without = table.clone();
+        without.remove(key);
+        match fails(&without) {
+            None => Some(format!("controller.{key}")),
+            Some(e) if e.to_string().contains(&format!("missing field `{key}`")) => {
+                Some(format!("controller.{key}"))
+            }
+            Some(_) => None,
+        }
+    })
+}
+
 /// 1-based line of a dotted key (`valve.damping_ratio`) in TOML text, if it is written there.
 fn line_of_key(text: &str, dotted_key: &str) -> Option<usize> {
     let doc = toml_edit::ImDocument::parse(text).ok()?;
@@ -282,6 +324,29 @@ mod tests {
             ScenarioError::Invalid { key, line, .. } => {
                 assert_eq!(key, "bus.rate_hz");
                 assert_eq!(line, Some(3));
+            }
+            other => panic!("unexpected {other}"),
+        }
+    }
+
+    #[test]
+    fn controller_type_errors_and_unknown_keys_name_the_key_and_line() {
+        let text = "[controller]\nkind = \"pid\"\nki = 0.8\nkp = \"x\"\n";
+        match Scenario::parse(text, "t.toml").unwrap_err() {
+            ScenarioError::Invalid {
+                key, line, message, ..
+            } => {
+                assert_eq!(key, "controller.kp");
+                assert_eq!(line, Some(4));
+                assert!(message.contains("invalid type"), "{message}");
+            }
+            other => panic!("unexpected {other}"),
+        }
+        let text = "[controller]\nkind = \"pid\"\nkp = 0.1\nkii = 0.8\n";
+        match Scenario::parse(text, "t.toml").unwrap_err() {
+            ScenarioError::Invalid { key, line, .. } => {
+                assert_eq!(key, "controller.kii");
+                assert_eq!(line, Some(4));
             }
             other => panic!("unexpected {other}"),
         }

@@ -39,6 +39,8 @@ const BAD_SCENARIOS: &[(&str, &str, usize)] = &[
         4,
     ),
     ("[valve]\npreset = \"slow\"\ndamping_ratio = -0.5\n", "valve.damping_ratio", 3),
+    ("[controller]\nkind = \"pid\"\nki = 0.8\nkp = \"fast\"\n", "controller.kp", 4),
+    ("[controller]\nkind = \"pd\"\nkp = 1.0\nkd = 0.1\nkdd = 2.0\n", "controller.kdd", 5),
 ];
 
 #[test]
