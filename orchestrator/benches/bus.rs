@@ -13,6 +13,8 @@
 //! `imp_orchestrator::bench::floor`, the same code `orchestrator bench` runs; the ratios to the
 //! floor are printed by `orchestrator bench` (criterion shows each figure on its own).
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 use std::sync::Once;
@@ -115,11 +117,7 @@ fn lockstep(c: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    config = Criterion::default()
-        .without_plots()
-        .sample_size(30)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1));
+    config = common::config();
     targets = floors, lockstep
 }
 criterion_main!(benches);

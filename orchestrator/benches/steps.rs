@@ -3,7 +3,7 @@
 //!
 //! `cargo bench -p imp-orchestrator --bench steps`
 
-use std::time::Duration;
+mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use imp_orchestrator::bench::steps;
@@ -34,13 +34,7 @@ fn controller_steps(c: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    // Two shared cores: short, modest runs (the whole file takes well under a minute). No
-    // plots: the plotters backend needs system fonts this machine may not have.
-    config = Criterion::default()
-        .without_plots()
-        .sample_size(30)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1));
+    config = common::config();
     targets = plant_steps, controller_steps
 }
 criterion_main!(benches);
