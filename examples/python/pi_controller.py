@@ -33,6 +33,9 @@ FLAG_FINAL = 1
 ORCHESTRATOR_SILENCE_LIMIT_NS = 2_000_000_000
 HELLO_RETRY_NS = 200_000_000
 CONTROL_CHECK_NS = 1_000_000
+# How overdue an input must be before asking whether the orchestrator is still there, and how
+# often to ask then (protocol section 7).
+LIVENESS_CHECK_NS = 20_000_000
 # In realtime pacing, sleep until this long before a state sample is due, then poll.
 WAKE_MARGIN_NS = 300_000
 
@@ -219,10 +222,23 @@ def join(node, run_id: str, name: str, timeout_s: float) -> None:
 class Control:
     """The control channel: Start, Stop, heartbeats, and the orchestrator watchdog."""
 
-    def __init__(self, subscriber):
-        self.subscriber = subscriber
+    def __init__(self, service_factory):
+        self.service_factory = service_factory
+        self.subscriber = service_factory.subscriber_builder().create()
         self.last_heard_ns = time.monotonic_ns()
         self.next_check_ns = 0
+        self.next_liveness_check_ns = 0
+
+    def check_alive(self) -> None:
+        """Raises RunEnded once the control service has lost its only publisher, the
+        orchestrator (iceoryx2 drops the port of a killed process when the dead node is cleaned
+        up, which the spawned plant does as it exits); asks at most every LIVENESS_CHECK_NS."""
+        now = time.monotonic_ns()
+        if now < self.next_liveness_check_ns:
+            return
+        self.next_liveness_check_ns = now + LIVENESS_CHECK_NS
+        if self.service_factory.dynamic_config.number_of_publishers == 0:
+            raise RunEnded("the orchestrator is gone (its control publisher disappeared)")
 
     def poll(self):
         """Returns a Start message if one arrived; raises RunEnded on Stop or silence."""
@@ -252,12 +268,15 @@ class Control:
 def receive_state(states, control: Control, due_ns: int) -> StateSample:
     """Waits for the next state sample: sleeps until shortly before it is due, then polls."""
     wake_ns = due_ns - WAKE_MARGIN_NS
+    overdue_from_ns = max(due_ns, time.monotonic_ns()) + LIVENESS_CHECK_NS
     while True:
         control.poll_if_due()
         sample = states.receive()
         if sample is not None:
             return StateSample.from_buffer_copy(sample.payload().contents)
         now = time.monotonic_ns()
+        if now > overdue_from_ns:
+            control.check_alive()
         time.sleep(min((wake_ns - now) * 1e-9, 0.001) if now < wake_ns else 0)
 
 
@@ -267,7 +286,7 @@ def run(args) -> int:
     join(node, args.run_id, args.name, args.join_timeout_s)
 
     # Every port right after admission, so the orchestrator can send Start (protocol section 4).
-    control = Control(service(node, args.run_id, "control").publish_subscribe(ControlSample).open().subscriber_builder().create())
+    control = Control(service(node, args.run_id, "control").publish_subscribe(ControlSample).open())
     states = service(node, args.run_id, "state").publish_subscribe(StateSample).open().subscriber_builder().buffer_size(4).create()
     command_ready = service(node, args.run_id, "command_ready").event().open().notifier_builder().create()
     commands = (
@@ -283,6 +302,7 @@ def run(args) -> int:
         start = None
         while start is None:
             start = control.poll()
+            control.check_alive()
             time.sleep(0.001)
         pi = Pi(args.kp, args.ki, start.dt_s / start.tau_s, start.command_min, start.command_max)
         dt_ns = round(start.dt_s * 1e9)
@@ -303,6 +323,7 @@ def run(args) -> int:
             command_ready.notify()
         while True:
             control.poll()
+            control.check_alive()
             time.sleep(0.001)
     except RunEnded as ended:
         reason = str(ended)
