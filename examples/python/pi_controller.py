@@ -231,8 +231,8 @@ class Control:
 
     def check_alive(self) -> None:
         """Raises RunEnded once the control service has lost its only publisher, the
-        orchestrator (iceoryx2 drops the port of a killed process when the dead node is cleaned
-        up, which the spawned plant does as it exits); asks at most every LIVENESS_CHECK_NS."""
+        orchestrator (iceoryx2's stale-resource cleanup removes a killed process's ports); asks
+        at most every LIVENESS_CHECK_NS."""
         now = time.monotonic_ns()
         if now < self.next_liveness_check_ns:
             return
