@@ -674,24 +674,6 @@ fn format_value(v: f64) -> String {
     }
 }
 
-/// The `orchestrator` binary for the floors' peer processes when the caller is not it (the
-/// criterion benches): `CARGO_BIN_EXE_orchestrator` or next to the running executable.
-pub fn locate_peer_exe(hint: Option<&Path>) -> PathBuf {
-    if let Some(path) = hint.filter(|p| p.is_file()) {
-        return path.to_path_buf();
-    }
-    std::env::current_exe()
-        .ok()
-        .and_then(|exe| {
-            exe.ancestors()
-                .skip(1)
-                .take(2)
-                .map(|d| d.join("orchestrator"))
-                .find(|p| p.is_file())
-        })
-        .unwrap_or_else(|| PathBuf::from("orchestrator"))
-}
-
 /// Optional realtime settings of the spawned participants (`orchestrator run` and `orchestrator
 /// bench`): SCHED_FIFO, mlockall, CPU affinity. Each is passed to the participant, which applies
 /// it and reports a refusal (e.g. EPERM) on stderr; none is required.
