@@ -15,7 +15,7 @@
 pub mod floor;
 pub mod steps;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
