@@ -85,50 +85,46 @@ fn rust_controller(run_id: &str) -> Command {
     command
 }
 
-#[test]
-fn python_pi_controller_closes_the_loop() {
-    let _one_at_a_time = exclusive();
-    let run_id = unique_run_id("python");
+/// Runs the external-PI scenario with `controller` attached; asserts it exited cleanly and the
+/// velocity settled on the reference.
+fn assert_closes_the_loop(language: &str, run_id: &str, controller: &mut Command) -> BusReport {
     let dir = tempfile::tempdir().unwrap();
-    let controller = spawn(
-        Command::new(python())
-            .arg(workspace_root().join("examples/python/pi_controller.py"))
-            .args(["--run-id", &run_id, "--kp", "0.12", "--ki", "0.8"]),
-    );
+    let controller = spawn(controller);
     let (report, output) = run_with(
         external_pi(Pacing::Afap),
-        options(&run_id),
+        options(run_id),
         dir.path(),
         controller,
     );
     assert!(
         output.status.success(),
-        "python controller: {}",
+        "{language} controller: {}",
         String::from_utf8_lossy(&output.stderr)
     );
-    assert_eq!(report.ticks, 1250);
     assert_settled(dir.path());
+    report
+}
+
+#[test]
+fn python_pi_controller_closes_the_loop() {
+    let _one_at_a_time = exclusive();
+    let run_id = unique_run_id("python");
+    let report = assert_closes_the_loop(
+        "python",
+        &run_id,
+        Command::new(python())
+            .arg(workspace_root().join("examples/python/pi_controller.py"))
+            .args(["--run-id", &run_id, "--kp", "0.12", "--ki", "0.8"]),
+    );
+    assert_eq!(report.ticks, 1250);
 }
 
 #[test]
 fn rust_external_controller_closes_the_loop() {
     let _one_at_a_time = exclusive();
     let run_id = unique_run_id("rust");
-    let dir = tempfile::tempdir().unwrap();
-    let controller = spawn(&mut rust_controller(&run_id));
-    let (report, output) = run_with(
-        external_pi(Pacing::Afap),
-        options(&run_id),
-        dir.path(),
-        controller,
-    );
-    assert!(
-        output.status.success(),
-        "rust controller: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let report = assert_closes_the_loop("rust", &run_id, &mut rust_controller(&run_id));
     assert!(report.cpu_s.controller.is_some());
-    assert_settled(dir.path());
 }
 
 /// Waits until the run's command service has its publisher: the first controller is attached.
