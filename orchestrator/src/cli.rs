@@ -4,13 +4,15 @@ use crate::bus::{
     run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, WaitSettings,
     WaitStrategy,
 };
-use crate::inprocess::{run_in_process, sampling_report};
+use crate::inprocess::{run_in_process_recording, sampling_report};
 use crate::progress::Progress;
 use crate::rate_study::{rate_study, required_rate, REPRODUCTION_TOLERANCE};
+use crate::record::{run_metadata, BusSettings, ScenarioSource};
 use crate::scenario::{Pacing, Scenario, ScenarioError};
 use crate::summary::Summary;
 use crate::trace::TraceWriter;
 use clap::{Parser, Subcommand};
+use imp_recording::Recorder;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -53,6 +55,11 @@ pub enum Command {
     /// Run scenarios over a grid of one or two parameters; writes sweep.csv and the plot of
     /// overshoot, settling time and IAE against the first parameter.
     Sweep(crate::sweep::command::SweepArgs),
+    /// Show a recording (run.mcap): channels, message counts, time range, ticks, summary figures.
+    Inspect(crate::replay_command::InspectArgs),
+    /// Feed a recording's states to a controller (or its commands to the plant) tick by tick and
+    /// compare the answers with the recorded ones; exit 0 only when identical.
+    Replay(crate::replay_command::ReplayArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -74,6 +81,10 @@ pub struct RatesArgs {
 pub struct RunArgs {
     /// Scenario file (TOML). Default: the built-in scenarios/default.toml.
     pub scenario: Option<PathBuf>,
+    /// Run the scenario recorded in this run.mcap (its text and overrides, from the metadata)
+    /// instead of a scenario file.
+    #[arg(long, value_name = "RUN.mcap", conflicts_with_all = ["scenario", "pacing", "rate_hz", "duration_s"])]
+    pub rerun: Option<PathBuf>,
     /// Output directory for trace.csv and summary.json [default: runs/<scenario name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -113,6 +124,9 @@ pub struct RunArgs {
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
     pub stall_timeout_s: Option<f64>,
+    /// Do not write run.mcap (the recording of every bus sample; docs/recording.md).
+    #[arg(long)]
+    pub no_record: bool,
     /// After the run, write plot.png and plot.svg (and latency.png/.svg for multi-process runs)
     /// into the output directory, as `orchestrator plot` does.
     #[arg(long)]
@@ -154,6 +168,8 @@ pub fn main() -> ExitCode {
         Command::Plot(args) => crate::figure_commands::plot(args),
         Command::PumpMaps(args) => crate::figure_commands::pump_maps(args),
         Command::Sweep(args) => crate::sweep::command::sweep(args),
+        Command::Inspect(args) => crate::replay_command::inspect(args),
+        Command::Replay(args) => crate::replay_command::replay(args),
     }
 }
 
@@ -193,6 +209,12 @@ fn rates(args: RatesArgs) -> ExitCode {
 
 /// A scenario with its name and command-line overrides applied, re-validated.
 pub fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError> {
+    let source = scenario_source(args)?;
+    Ok((source.name.clone(), checked_scenario(&source, args)?))
+}
+
+/// The scenario file's text and the command-line overrides, as the recording keeps them.
+fn scenario_source(args: &RunArgs) -> Result<ScenarioSource, ScenarioError> {
     let (name, text, origin) = match &args.scenario {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
@@ -210,7 +232,36 @@ pub fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError
             "scenarios/default.toml (built in)".to_string(),
         ),
     };
-    let mut scenario = Scenario::parse(&text, &origin)?;
+    let overrides = [
+        args.pacing.map(|p| format!("bus.pacing={p}")),
+        args.rate_hz.map(|r| format!("bus.rate_hz={r:?}")),
+        args.duration_s.map(|d| format!("duration_s={d:?}")),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|text| text.parse().expect("a KEY=VALUE override"))
+    .collect();
+    Ok(ScenarioSource {
+        name,
+        text,
+        origin,
+        overrides,
+    })
+}
+
+/// The scenario recorded in `path`'s metadata, with its recorded overrides.
+fn recorded_scenario(path: &Path) -> Result<(ScenarioSource, Scenario), String> {
+    let recording = imp_recording::Recording::read(path).map_err(|e| e.to_string())?;
+    let source = ScenarioSource::of_recording(&recording, &path.display().to_string())
+        .map_err(|e| e.to_string())?;
+    let scenario = source.scenario().map_err(|e| e.to_string())?;
+    Ok((source, scenario))
+}
+
+/// The scenario with the command-line overrides applied to the parsed struct (so they are
+/// reported as the flags they came from), re-validated.
+fn checked_scenario(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, ScenarioError> {
+    let mut scenario = Scenario::parse(&source.text, &source.origin)?;
     if let Some(pacing) = args.pacing {
         scenario.bus.pacing = pacing;
     }
@@ -221,18 +272,25 @@ pub fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError
         scenario.duration_s = duration_s;
     }
     // Overrides go through the same checks as the file's own values.
-    scenario.check(&origin)?;
-    Ok((name, scenario))
+    scenario.check(&source.origin)?;
+    Ok(scenario)
 }
 
 fn run(args: RunArgs) -> ExitCode {
-    let (name, scenario) = match load_scenario(&args) {
+    let loaded = match &args.rerun {
+        Some(recording) => recorded_scenario(recording),
+        None => scenario_source(&args)
+            .and_then(|source| checked_scenario(&source, &args).map(|scenario| (source, scenario)))
+            .map_err(|e| e.to_string()),
+    };
+    let (source, scenario) = match loaded {
         Ok(loaded) => loaded,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(EXIT_BAD_INPUT);
         }
     };
+    let name = source.name.clone();
     let out_dir = args
         .out
         .clone()
@@ -252,6 +310,27 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let bus_settings = (!args.in_process).then_some(BusSettings {
+        wait: WaitSettings {
+            strategy: args.wait,
+            spin_margin_us: args.spin_margin_us,
+        },
+        external_controller: args.external_controller,
+    });
+    let recording_path = out_dir.join("run.mcap");
+    let mut recorder = match args.no_record {
+        true => None,
+        false => match Recorder::create(
+            &recording_path,
+            &run_metadata(&source, &scenario, bus_settings),
+        ) {
+            Ok(recorder) => Some(recorder),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+    };
     let sampling = sampling_report(&scenario).ok();
     for warning in sampling.iter().flat_map(|r| &r.warnings) {
         eprintln!("warning: {warning}");
@@ -261,7 +340,8 @@ fn run(args: RunArgs) -> ExitCode {
     let (mode, outcome, bus_report) = if args.in_process {
         (
             "in_process".to_string(),
-            run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()),
+            run_in_process_recording(&scenario, &mut trace, recorder.as_mut())
+                .map_err(|e| e.to_string()),
             None,
         )
     } else {
@@ -269,7 +349,8 @@ fn run(args: RunArgs) -> ExitCode {
             latency_csv: Some(out_dir.join("latency.csv")),
             ..args.bus_options()
         };
-        match run_multi_process_keeping_figures(&scenario, &options, &mut trace) {
+        match run_multi_process_keeping_figures(&scenario, &options, &mut trace, recorder.as_mut())
+        {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
             Err(failure) => {
                 if let Some(signal) = failure.error.termination_signal() {
@@ -316,11 +397,22 @@ fn run(args: RunArgs) -> ExitCode {
             ExitCode::FAILURE
         }
     };
-    if let Err(e) = summary.write(&out_dir.join("summary.json")) {
+    let summary_path = out_dir.join("summary.json");
+    if let Err(e) = summary.write(&summary_path) {
         eprintln!("error: cannot write summary: {e}");
         return ExitCode::FAILURE;
     }
+    if let Some(recorder) = recorder {
+        let summary_json = std::fs::read_to_string(&summary_path).ok();
+        if let Err(e) = recorder.finish(summary_json.as_deref()) {
+            eprintln!("error: {}: {e}", recording_path.display());
+            return ExitCode::FAILURE;
+        }
+    }
     print_summary(&summary, &out_dir);
+    if !args.no_record {
+        println!("  wrote {}", recording_path.display());
+    }
     if let Some(report) = &bus_report {
         print_bus_report(report);
         println!("  wrote {}", out_dir.join("latency.csv").display());

@@ -5,7 +5,10 @@
 use crate::scenario::Scenario;
 use crate::trace::{TraceRow, TraceWriter};
 use imp_controller::Measurement;
+use imp_plant::wire::state_sample;
 use imp_plant::Plant;
+use imp_recording::Recorder;
+use imp_schemas::{CommandSample, StateSample, SCHEMA_VERSION, STATE_FLAG_FINAL};
 
 /// Why a run could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -18,6 +21,8 @@ pub enum RunError {
     NonFiniteCommand { tick: u64, command: f64 },
     #[error("writing the trace: {0}")]
     Trace(#[from] std::io::Error),
+    #[error("recording: {0}")]
+    Recording(#[from] imp_recording::RecordingError),
 }
 
 /// Builds plant and controller exactly as the bus participants do.
@@ -46,7 +51,18 @@ pub fn sampling_report(scenario: &Scenario) -> Result<crate::sampling::SamplingR
 
 /// Runs every tick of `scenario` in this process, pushing one row per tick into `trace`.
 pub fn run_in_process(scenario: &Scenario, trace: &mut TraceWriter) -> Result<(), RunError> {
+    run_in_process_recording(scenario, trace, None)
+}
+
+/// [`run_in_process`], also recording the state and command samples the bus would have carried
+/// (timestamps 0; `log_time` = simulated time k·dt), the final state included.
+pub fn run_in_process_recording(
+    scenario: &Scenario,
+    trace: &mut TraceWriter,
+    mut recorder: Option<&mut Recorder>,
+) -> Result<(), RunError> {
     let (mut plant, mut controller) = build_loop(scenario)?;
+    let dt_ns = (scenario.dt_s() * 1e9).round() as u64;
     for _ in 0..scenario.steps() {
         let output = plant.output();
         let command = controller.step(&Measurement {
@@ -54,6 +70,18 @@ pub fn run_in_process(scenario: &Scenario, trace: &mut TraceWriter) -> Result<()
             reference: output.reference,
             velocity: output.velocity,
         });
+        if let Some(recorder) = recorder.as_deref_mut() {
+            let log_time_ns = output.tick * dt_ns;
+            recorder.state(&state_sample(&output), log_time_ns)?;
+            let sample = CommandSample {
+                schema_version: SCHEMA_VERSION,
+                reserved: 0,
+                tick: output.tick,
+                command,
+                published_ns: 0,
+            };
+            recorder.command(&sample, log_time_ns)?;
+        }
         if !command.is_finite() {
             return Err(RunError::NonFiniteCommand {
                 tick: output.tick,
@@ -62,6 +90,14 @@ pub fn run_in_process(scenario: &Scenario, trace: &mut TraceWriter) -> Result<()
         }
         trace.push(TraceRow::new(&output, command))?;
         plant.step(command);
+    }
+    if let Some(recorder) = recorder {
+        let output = plant.output();
+        let final_state = StateSample {
+            flags: STATE_FLAG_FINAL,
+            ..state_sample(&output)
+        };
+        recorder.state(&final_state, output.tick * dt_ns)?;
     }
     Ok(())
 }

@@ -11,6 +11,8 @@ pub mod metrics;
 pub mod plot;
 pub mod progress;
 pub mod rate_study;
+pub mod record;
+pub mod replay_command;
 pub mod sampling;
 pub mod scenario;
 pub mod summary;

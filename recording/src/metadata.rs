@@ -41,8 +41,8 @@ impl RunMode {
     }
 }
 
-/// The machine a recording was made on.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// The machine a recording (or a benchmark) was made on.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct MachineInfo {
     pub cpu_model: String,
     pub cores: usize,

@@ -249,10 +249,17 @@ impl Reader {
     }
 
     fn into_recording(self) -> Result<Recording, RecordingError> {
-        let run = self
-            .run
-            .as_ref()
-            .ok_or_else(|| self.foreign(format!("no `{RUN_METADATA}` metadata record")))?;
+        let Some(run) = self.run.as_ref() else {
+            return Err(match &self.truncation {
+                Some(reason) => RecordingError::Truncated {
+                    path: self.path.clone(),
+                    reason: format!(
+                        "cut off before its `{RUN_METADATA}` metadata record: {reason}"
+                    ),
+                },
+                None => self.foreign(format!("no `{RUN_METADATA}` metadata record")),
+            });
+        };
         let metadata = RunMetadata::from_record(run).map_err(|e| self.corrupt(e.to_string()))?;
         if metadata.schema_version != imp_schemas::SCHEMA_VERSION {
             return Err(RecordingError::SchemaVersion {

@@ -175,8 +175,11 @@ fn a_recording_cut_anywhere_reads_up_to_its_last_complete_chunk() {
                     Err(RecordingError::Truncated { .. })
                 ));
             }
-            // Cut before the run metadata is complete: not recognisable as ours.
-            Err(RecordingError::Foreign { .. }) => assert_eq!(previous, 0),
+            // Cut before the run metadata is complete.
+            Err(RecordingError::Truncated { reason, .. }) => {
+                assert_eq!(previous, 0);
+                assert!(reason.contains("`run` metadata"), "{reason}");
+            }
             Err(other) => panic!("cut at {len}: {other}"),
         }
     }

@@ -37,6 +37,7 @@ pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;
+use imp_recording::Recorder;
 use imp_schemas::StopReason;
 
 /// Settings of a multi-process run that are not part of the scenario.
@@ -118,6 +119,8 @@ pub enum BusRunError {
     BadCommand(#[from] imp_bus::CommandRejected),
     #[error("writing the trace: {0}")]
     Trace(#[from] std::io::Error),
+    #[error("recording: {0}")]
+    Recording(#[from] imp_recording::RecordingError),
 }
 
 impl BusRunError {
@@ -154,14 +157,17 @@ pub fn run_multi_process(
     options: &BusOptions,
     trace: &mut TraceWriter,
 ) -> Result<BusReport, BusRunError> {
-    run_multi_process_keeping_figures(scenario, options, trace).map_err(|failure| failure.error)
+    run_multi_process_keeping_figures(scenario, options, trace, None)
+        .map_err(|failure| failure.error)
 }
 
-/// [`run_multi_process`], keeping the figures of a failed run for its `summary.json`.
+/// [`run_multi_process`], keeping the figures of a failed run for its `summary.json`, and
+/// recording every sample that crosses the bus into `recorder`.
 pub fn run_multi_process_keeping_figures(
     scenario: &Scenario,
     options: &BusOptions,
     trace: &mut TraceWriter,
+    recorder: Option<&mut Recorder>,
 ) -> Result<BusReport, BusFailure> {
-    session::run(scenario, options, trace)
+    session::run(scenario, options, trace, recorder)
 }

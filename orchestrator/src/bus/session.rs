@@ -26,6 +26,7 @@ use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError}
 use crate::latency_csv::LatencyLog;
 use crate::scenario::{self, Scenario};
 use crate::trace::TraceWriter;
+use imp_recording::Recorder;
 
 /// Sleep between two drains of the trace buffers (and between admission polls); also how often
 /// participant deaths and signals are noticed.
@@ -39,6 +40,7 @@ pub fn run(
     scenario: &Scenario,
     options: &BusOptions,
     trace: &mut TraceWriter,
+    recorder: Option<&mut Recorder>,
 ) -> Result<BusReport, BusFailure> {
     let before_start = |error: BusRunError| BusFailure {
         error,
@@ -74,7 +76,7 @@ pub fn run(
         transport_delay_ticks: scenario.transport_delay_ticks() as u32,
     };
 
-    let mut session = Session::open(&run_id).map_err(before_start)?;
+    let mut session = Session::open(&run_id, recorder).map_err(before_start)?;
     let outcome = session.drive(scenario, options, external, start, trace);
     let cpu_s = session.cpu_seconds();
     let reason = match &outcome {
@@ -136,7 +138,7 @@ fn report_cleanup(removed: usize, whose: &str) {
 }
 
 /// The orchestrator's node, services and ports of one run, plus the participant processes.
-struct Session {
+struct Session<'r> {
     run_id: RunId,
     /// Owns the services and ports below.
     _node: Node<ipc::Service>,
@@ -151,6 +153,8 @@ struct Session {
     /// Exists from Start on; kept after a failure for the figures of the completed ticks.
     collector: Option<Collector>,
     next_heartbeat_ns: u64,
+    /// Gets every sample received or sent, as it crosses the bus.
+    recorder: Option<&'r mut Recorder>,
     // Declared last: dropped after the ports that use it.
     _handshake: HandshakeServices,
 }
@@ -160,8 +164,11 @@ fn ice<E: std::fmt::Debug>(context: &str) -> impl FnOnce(E) -> BusRunError + '_ 
     move |e| BusRunError::Bus(imp_bus::BusError::iceoryx(context, e))
 }
 
-impl Session {
-    fn open(run_id: &RunId) -> Result<Session, BusRunError> {
+impl<'r> Session<'r> {
+    fn open(
+        run_id: &RunId,
+        recorder: Option<&'r mut Recorder>,
+    ) -> Result<Session<'r>, BusRunError> {
         let node = imp_bus::signals::create_node("imp-orchestrator")?;
         let handshake = HandshakeServices::new(&node, run_id, Access::Create)?;
         let services = LoopServices::new(&node, run_id, Access::Create)?;
@@ -200,6 +207,7 @@ impl Session {
             admission: Admission::new(run_id.as_str(), Expect::Anyone, Expect::Anyone),
             collector: None,
             next_heartbeat_ns: 0,
+            recorder,
             _handshake: handshake,
         })
     }
@@ -235,9 +243,7 @@ impl Session {
             Pacing::Realtime => now + START_LEAD_NS,
             Pacing::Afap => now,
         };
-        self.control
-            .send_copy(ControlSample::start(&start, now))
-            .map_err(ice("send Start"))?;
+        self.send_control(ControlSample::start(&start, now), "send Start")?;
         let stall_timeout = options
             .stall_timeout
             .unwrap_or_else(|| default_stall_timeout(start.dt_s));
@@ -358,10 +364,19 @@ impl Session {
         trace: &mut TraceWriter,
     ) -> Result<(), BusRunError> {
         while let Some(state) = self.states.receive().map_err(ice("receive state"))? {
+            if let Some(recorder) = self.recorder.as_deref_mut() {
+                recorder.state(&state, state.published_ns)?;
+            }
             collector.on_state(*state, trace)?;
         }
         while let Some(command) = self.commands.receive().map_err(ice("receive command"))? {
+            if let Some(recorder) = self.recorder.as_deref_mut() {
+                recorder.command(&command, command.published_ns)?;
+            }
             collector.on_command(*command, trace)?;
+        }
+        if let Some(recorder) = self.recorder.as_deref_mut() {
+            recorder.flush_if_due()?;
         }
         Ok(())
     }
@@ -369,19 +384,24 @@ impl Session {
     /// Answers hellos, sends heartbeats, notices participants that died.
     fn serve(&mut self) -> Result<(), BusRunError> {
         while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
+            if let Some(recorder) = self.recorder.as_deref_mut() {
+                recorder.hello(&hello, monotonic_ns())?;
+            }
             let Some(verdict) = self.admission.answer(&hello) else {
                 continue;
             };
+            let sent_ns = monotonic_ns();
             self.verdicts
                 .send_copy(verdict)
                 .map_err(ice("send verdict"))?;
+            if let Some(recorder) = self.recorder.as_deref_mut() {
+                recorder.verdict(&verdict, sent_ns)?;
+            }
             self.attach_if_external(&hello);
         }
         let now = monotonic_ns();
         if now >= self.next_heartbeat_ns {
-            self.control
-                .send_copy(ControlSample::heartbeat(now))
-                .map_err(ice("send heartbeat"))?;
+            self.send_control(ControlSample::heartbeat(now), "send heartbeat")?;
             self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
         }
         for process in &mut self.processes {
@@ -430,14 +450,21 @@ impl Session {
         }
     }
 
+    /// Sends `sample` on `control` and records it (`log_time` = its `sent_ns`).
+    fn send_control(&mut self, sample: ControlSample, context: &str) -> Result<(), BusRunError> {
+        self.control.send_copy(sample).map_err(ice(context))?;
+        if let Some(recorder) = self.recorder.as_deref_mut() {
+            recorder.control(&sample, sample.sent_ns)?;
+        }
+        Ok(())
+    }
+
     /// Sends Stop and reaps the spawned participants (killing those that do not exit in time);
     /// returns what went wrong on their side.
     fn stop(&mut self, reason: StopReason) -> Vec<String> {
-        if let Err(e) = self
-            .control
-            .send_copy(ControlSample::stop(reason, monotonic_ns()))
+        if let Err(e) = self.send_control(ControlSample::stop(reason, monotonic_ns()), "send Stop")
         {
-            eprintln!("orchestrator: cannot send Stop ({e:?}); participants will time out");
+            eprintln!("orchestrator: {e}; participants will time out");
         }
         let grace = match reason {
             StopReason::Completed => EXIT_GRACE,

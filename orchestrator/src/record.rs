@@ -1,0 +1,108 @@
+//! What a run writes into its recording's `run` metadata, and the scenario read back from it.
+
+use std::collections::BTreeMap;
+
+use imp_bus::{WaitSettings, WaitStrategy};
+use imp_recording::{MachineInfo, Recording, RunMetadata, RunMode};
+
+use crate::scenario::{Pacing, Scenario};
+use crate::sweep::{apply_overrides, Override, OverrideError};
+
+/// A scenario as the user gave it: the file's text plus command-line settings on top.
+#[derive(Debug, Clone)]
+pub struct ScenarioSource {
+    pub name: String,
+    pub text: String,
+    /// Where `text` came from, for error messages.
+    pub origin: String,
+    /// `KEY=VALUE` settings applied in order (`bus.pacing=afap`, `duration_s=0.5`).
+    pub overrides: Vec<Override>,
+}
+
+impl ScenarioSource {
+    /// The scenario, parsed and validated with the overrides applied.
+    pub fn scenario(&self) -> Result<Scenario, OverrideError> {
+        match self.overrides.is_empty() {
+            true => Ok(Scenario::parse(&self.text, &self.origin)?),
+            false => apply_overrides(&self.text, &self.origin, &self.overrides),
+        }
+    }
+
+    /// The scenario a recording was made with.
+    pub fn of_recording(recording: &Recording, origin: &str) -> Result<Self, OverrideError> {
+        let metadata = &recording.metadata;
+        Ok(ScenarioSource {
+            name: metadata.scenario_name.clone(),
+            text: metadata.scenario_toml.clone(),
+            origin: format!("{origin} (recorded scenario)"),
+            overrides: metadata
+                .scenario_overrides
+                .iter()
+                .map(|text| text.parse())
+                .collect::<Result<_, _>>()?,
+        })
+    }
+}
+
+/// Bus settings of a multi-process run that are not in the scenario.
+#[derive(Debug, Clone, Copy)]
+pub struct BusSettings {
+    pub wait: WaitSettings,
+    pub external_controller: bool,
+}
+
+/// The `run` metadata of a run of `source` (already parsed into `scenario`).
+pub fn run_metadata(
+    source: &ScenarioSource,
+    scenario: &Scenario,
+    bus: Option<BusSettings>,
+) -> RunMetadata {
+    let mut options = BTreeMap::from([
+        ("pacing".to_string(), scenario.bus.pacing.to_string()),
+        ("rate_hz".to_string(), format!("{:?}", scenario.bus.rate_hz)),
+        ("dt_s".to_string(), format!("{:?}", scenario.dt_s())),
+        ("steps".to_string(), scenario.steps().to_string()),
+        (
+            "transport_delay_s".to_string(),
+            format!("{:?}", scenario.bus.transport_delay_s),
+        ),
+        (
+            "transport_delay_ticks".to_string(),
+            scenario.transport_delay_ticks().to_string(),
+        ),
+    ]);
+    if let Some(bus) = bus {
+        let pacing = match scenario.bus.pacing {
+            Pacing::Realtime => imp_schemas::Pacing::Realtime,
+            Pacing::Afap => imp_schemas::Pacing::Afap,
+        };
+        let strategy = bus
+            .wait
+            .strategy
+            .unwrap_or_else(|| WaitStrategy::default_for(pacing));
+        options.extend([
+            ("wait_strategy".to_string(), strategy.to_string()),
+            (
+                "spin_margin_us".to_string(),
+                bus.wait.spin_margin_us.to_string(),
+            ),
+            (
+                "external_controller".to_string(),
+                bus.external_controller.to_string(),
+            ),
+        ]);
+    }
+    RunMetadata {
+        scenario_name: source.name.clone(),
+        scenario_toml: source.text.clone(),
+        scenario_overrides: source.overrides.iter().map(Override::to_string).collect(),
+        schema_version: imp_schemas::SCHEMA_VERSION,
+        program_version: env!("CARGO_PKG_VERSION").to_string(),
+        mode: match bus {
+            Some(_) => RunMode::MultiProcess,
+            None => RunMode::InProcess,
+        },
+        bus: options,
+        machine: MachineInfo::this_machine(),
+    }
+}
