@@ -150,6 +150,7 @@ impl RunArgs {
             plant_realtime: self.realtime.plant(),
             controller_realtime: self.realtime.controller(),
             latency_csv: None,
+            plant_replay: None,
         }
     }
 }

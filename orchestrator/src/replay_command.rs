@@ -4,8 +4,15 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use imp_recording::{Recording, Topic};
-use imp_replay::{replay_controller, replay_plant, Comparison};
+use std::time::Duration;
+
+use imp_recording::{Recorder, Recording, Topic};
+use imp_replay::{compare_commands, replay_controller, replay_plant, Comparison};
+use imp_schemas::CommandSample;
+
+use crate::bus::{run_multi_process_keeping_figures, BusOptions};
+use crate::record::{run_metadata, BusSettings};
+use crate::trace::TraceWriter;
 
 use crate::cli::EXIT_BAD_INPUT;
 use crate::inprocess::build_loop;
@@ -29,6 +36,16 @@ pub struct ReplayArgs {
     /// Feed the recorded commands into the recorded scenario's plant and compare its states.
     #[arg(long)]
     pub plant: bool,
+    /// Replay over the bus to an external controller process, attached exactly as to a live run
+    /// (docs/protocol.md): a plant publishes the recorded states, the controller answers.
+    #[arg(long, conflicts_with_all = ["plant", "controller"])]
+    pub external_controller: bool,
+    /// Services live under imp/<RUN_ID>/ (with --external-controller) [default: a fresh id, printed].
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// How long to wait for the external controller to attach [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub attach_timeout_s: f64,
     /// Exit 0 when every value is within this absolute tolerance (default: only when identical).
     #[arg(long)]
     pub tolerance: Option<f64>,
@@ -38,7 +55,10 @@ pub struct ReplayArgs {
 }
 
 /// A complete recording and its scenario, or the message for exit code 2.
-fn open(path: &Path, allow_truncated: bool) -> Result<(Recording, Scenario), String> {
+fn open(
+    path: &Path,
+    allow_truncated: bool,
+) -> Result<(Recording, ScenarioSource, Scenario), String> {
     let recording = Recording::read(path).map_err(|e| e.to_string())?;
     let recording = match allow_truncated {
         true => recording,
@@ -46,14 +66,14 @@ fn open(path: &Path, allow_truncated: bool) -> Result<(Recording, Scenario), Str
             .require_complete(path)
             .map_err(|e| e.to_string())?,
     };
-    let scenario = ScenarioSource::of_recording(&recording, &path.display().to_string())
-        .and_then(|source| source.scenario())
+    let source = ScenarioSource::of_recording(&recording, &path.display().to_string())
         .map_err(|e| e.to_string())?;
-    Ok((recording, scenario))
+    let scenario = source.scenario().map_err(|e| e.to_string())?;
+    Ok((recording, source, scenario))
 }
 
 pub fn inspect(args: InspectArgs) -> ExitCode {
-    let (recording, _) = match open(&args.recording, true) {
+    let (recording, _, _) = match open(&args.recording, true) {
         Ok(opened) => opened,
         Err(e) => {
             eprintln!("error: {e}");
@@ -163,10 +183,13 @@ pub fn replay(args: ReplayArgs) -> ExitCode {
         eprintln!("error: {e}");
         ExitCode::from(EXIT_BAD_INPUT)
     };
-    let (recording, mut scenario) = match open(&args.recording, false) {
+    let (recording, source, mut scenario) = match open(&args.recording, false) {
         Ok(opened) => opened,
         Err(e) => return bad_input(e),
     };
+    if args.external_controller {
+        return replay_on_the_bus(&args, &recording, &source, &scenario);
+    }
     let mut against = "the recorded controller".to_string();
     if let Some(path) = &args.controller {
         match Scenario::load(path) {
@@ -193,15 +216,76 @@ pub fn replay(args: ReplayArgs) -> ExitCode {
     report(&args, &against, &comparison)
 }
 
-/// Prints the verdict, writes diff.csv, and gives the exit code: 0 identical (or within
-/// `--tolerance`), 1 otherwise.
-fn report(args: &ReplayArgs, against: &str, comparison: &Comparison) -> ExitCode {
-    let out = args.out.clone().unwrap_or_else(|| {
+/// The recorded states published by a replaying plant on the bus, answered by an external
+/// controller; its commands (from the replay's own recording) compared with the recorded ones.
+fn replay_on_the_bus(
+    args: &ReplayArgs,
+    recording: &Recording,
+    source: &ScenarioSource,
+    scenario: &Scenario,
+) -> ExitCode {
+    let out = out_dir(args);
+    let options = BusOptions {
+        run_id: args.run_id.clone(),
+        external_controller: true,
+        attach_timeout: Duration::from_secs_f64(args.attach_timeout_s),
+        plant_replay: Some(args.recording.clone()),
+        ..BusOptions::default()
+    };
+    let settings = BusSettings {
+        wait: options.wait,
+        external_controller: true,
+    };
+    let replay_recording = out.join("run.mcap");
+    let outcome = std::fs::create_dir_all(&out)
+        .map_err(|e| format!("cannot create {}: {e}", out.display()))
+        .and_then(|()| {
+            let mut trace =
+                TraceWriter::create(&out.join("trace.csv")).map_err(|e| e.to_string())?;
+            let metadata = run_metadata(source, scenario, Some(settings));
+            let mut recorder =
+                Recorder::create(&replay_recording, &metadata).map_err(|e| e.to_string())?;
+            let run = run_multi_process_keeping_figures(
+                scenario,
+                &options,
+                &mut trace,
+                Some(&mut recorder),
+            );
+            trace.finish().map_err(|e| e.to_string())?;
+            recorder.finish(None).map_err(|e| e.to_string())?;
+            run.map_err(|failure| failure.error.to_string())?;
+            Recording::read(&replay_recording).map_err(|e| e.to_string())
+        });
+    let replayed = match outcome {
+        Ok(replayed) => replayed,
+        Err(e) => {
+            eprintln!("error: replay over the bus: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let commands: Vec<CommandSample> = replayed.commands.iter().map(|c| c.sample).collect();
+    match compare_commands(recording, &commands) {
+        Ok(comparison) => report(args, "the external controller", &comparison),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn out_dir(args: &ReplayArgs) -> PathBuf {
+    args.out.clone().unwrap_or_else(|| {
         args.recording
             .parent()
             .unwrap_or(Path::new("."))
             .join("replay")
-    });
+    })
+}
+
+/// Prints the verdict, writes diff.csv, and gives the exit code: 0 identical (or within
+/// `--tolerance`), 1 otherwise.
+fn report(args: &ReplayArgs, against: &str, comparison: &Comparison) -> ExitCode {
+    let out = out_dir(args);
     let csv = out.join("diff.csv");
     if let Err(e) = std::fs::create_dir_all(&out).and_then(|()| comparison.write_csv(&csv)) {
         eprintln!("error: cannot write {}: {e}", csv.display());

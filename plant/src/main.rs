@@ -26,6 +26,10 @@ struct Cli {
     /// {"plant": {..}, "valve": {..}, "reference": {..}, "disturbance": {..}}.
     #[arg(long)]
     config: String,
+    /// Publish the states recorded in this run.mcap instead of integrating (controller replay
+    /// over the bus: the controller sees a live run). Commands are received, checked and ignored.
+    #[arg(long, value_name = "RUN.mcap")]
+    replay: Option<std::path::PathBuf>,
 }
 
 /// The scenario tables the plant library needs, as the orchestrator serialises them.
@@ -83,6 +87,15 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     );
     plant.set_transport_delay_ticks(start.transport_delay_ticks as usize);
 
+    let replayed = match &cli.replay {
+        Some(path) => Some(recorded_outputs(path, start.steps)?),
+        None => None,
+    };
+    let output = |plant: &Plant, tick: u64| match &replayed {
+        Some(outputs) => outputs[tick as usize],
+        None => plant.output(),
+    };
+
     // Bad commands never reach the physics (imp_bus::command_gate has the policy).
     let mut gate = CommandGate::new(start.command_saturation);
     let mut previous = PreviousTick::default();
@@ -90,7 +103,7 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
         if start.pacing == Pacing::Realtime {
             bus.wait_until(start.tick_start_ns(tick))?;
         }
-        let published_ns = publish(&mut bus, &plant.output(), 0, previous)?;
+        let published_ns = publish(&mut bus, &output(&plant, tick), 0, previous)?;
         let command = loop {
             let sample = match bus.receive() {
                 Err(BusError::Stopped(reason)) => return Ok(reason),
@@ -105,10 +118,35 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
             command_received_ns: received_ns,
             loop_latency_ns: received_ns - published_ns,
         };
-        plant.step(command);
+        if replayed.is_none() {
+            plant.step(command);
+        }
     }
-    publish(&mut bus, &plant.output(), STATE_FLAG_FINAL, previous)?;
+    publish(
+        &mut bus,
+        &output(&plant, start.steps),
+        STATE_FLAG_FINAL,
+        previous,
+    )?;
     Ok(bus.await_stop()?)
+}
+
+/// The plant outputs of every recorded state, the final one included (`steps + 1`).
+fn recorded_outputs(path: &std::path::Path, steps: u64) -> anyhow::Result<Vec<PlantOutput>> {
+    let recording = imp_recording::Recording::read(path)?.require_complete(path)?;
+    let outputs: Vec<PlantOutput> = recording
+        .states
+        .iter()
+        .map(|stamped| imp_plant::wire::plant_output(&stamped.sample))
+        .collect();
+    ensure!(
+        outputs.len() as u64 == steps + 1
+            && outputs.iter().enumerate().all(|(k, o)| o.tick == k as u64),
+        "{}: {} recorded states, the run has {steps} ticks (+ final)",
+        path.display(),
+        outputs.len()
+    );
+    Ok(outputs)
 }
 
 /// Publishes the outputs of the current tick; returns the publish timestamp [ns].

@@ -62,6 +62,9 @@ pub struct BusOptions {
     pub controller_realtime: RealtimeSettings,
     /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
     pub latency_csv: Option<PathBuf>,
+    /// The spawned plant publishes the states of this recording instead of integrating
+    /// (controller replay over the bus, `orchestrator replay --external-controller`).
+    pub plant_replay: Option<PathBuf>,
 }
 
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
@@ -84,6 +87,7 @@ impl Default for BusOptions {
             plant_realtime: RealtimeSettings::default(),
             controller_realtime: RealtimeSettings::default(),
             latency_csv: None,
+            plant_replay: None,
         }
     }
 }

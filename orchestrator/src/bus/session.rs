@@ -275,6 +275,12 @@ impl<'r> Session<'r> {
                     _ => options.controller_realtime,
                 }
                 .to_args(),
+                match (role, &options.plant_replay) {
+                    (Role::Plant, Some(path)) => {
+                        vec!["--replay".into(), path.display().to_string()]
+                    }
+                    _ => Vec::new(),
+                },
             ]
             .concat(),
         )?;
