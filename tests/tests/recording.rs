@@ -344,3 +344,94 @@ fn truncated_corrupt_foreign_and_other_version_recordings_exit_2_and_write_nothi
         Err(RecordingError::SchemaVersion { .. })
     ));
 }
+
+/// `orchestrator run|replay ARGS..` in the background while `controller` (built for the run
+/// id) attaches; returns the orchestrator's output.
+fn with_external_controller(args: &[&str], controller: &mut Command) -> Output {
+    let orchestrator = Command::new(binaries_dir().join("orchestrator"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("orchestrator starts");
+    let controller = controller.output().expect("controller runs");
+    assert!(
+        controller.status.success(),
+        "controller: {}",
+        String::from_utf8_lossy(&controller.stderr)
+    );
+    orchestrator.wait_with_output().unwrap()
+}
+
+fn python_example(run_id: &str, kp: &str) -> Command {
+    let mut command = Command::new(python());
+    command
+        .arg(workspace_root().join("examples/python/pi_controller.py"))
+        .args(["--run-id", run_id, "--kp", kp, "--ki", "0.8"]);
+    command
+}
+
+fn rust_example(run_id: &str, kp: &str) -> Command {
+    let mut command = Command::new(binaries_dir().join("rust-external-controller"));
+    command.args(["--run-id", run_id, "--kp", kp, "--ki", "0.8"]);
+    command
+}
+
+#[test]
+fn both_shipped_external_controllers_replay_their_own_recording_over_the_bus() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = delayed_step_scenario(dir.path(), 0.12);
+    for (name, example) in [
+        ("python", python_example as fn(&str, &str) -> Command),
+        ("rust", rust_example),
+    ] {
+        let out = dir.path().join(name);
+        let run_id = unique_run_id(name);
+        let recorded = with_external_controller(
+            &[
+                "run",
+                scenario.to_str().unwrap(),
+                "--pacing",
+                "afap",
+                "--external-controller",
+                "--run-id",
+                &run_id,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &mut example(&run_id, "0.12"),
+        );
+        assert!(recorded.status.success(), "{}", text(&recorded));
+        let recording = out.join("run.mcap");
+        let recording = recording.to_str().unwrap();
+        for (kp, identical) in [("0.12", true), ("0.13", false)] {
+            let run_id = unique_run_id(name);
+            let replay = with_external_controller(
+                &[
+                    "replay",
+                    recording,
+                    "--external-controller",
+                    "--run-id",
+                    &run_id,
+                ],
+                &mut example(&run_id, kp),
+            );
+            eprintln!("{name} kp {kp}: {}", text(&replay));
+            match identical {
+                true => {
+                    assert!(replay.status.success(), "{}", text(&replay));
+                    assert!(text(&replay).contains("identical"), "{}", text(&replay));
+                }
+                false => {
+                    assert_eq!(replay.status.code(), Some(1), "{}", text(&replay));
+                    assert!(
+                        text(&replay).contains("diverges at tick 50 "),
+                        "{}",
+                        text(&replay)
+                    );
+                }
+            }
+        }
+    }
+}
