@@ -15,18 +15,21 @@
 pub mod floor;
 pub mod steps;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use serde::Serialize;
 
 use crate::bus::{
-    run_multi_process, BusOptions, BusReport, RealtimeSettings, WaitSettings, WaitStrategy,
+    run_multi_process_keeping_figures, BusOptions, BusReport, RealtimeSettings, WaitSettings,
+    WaitStrategy,
 };
+use crate::record::{run_metadata, BusSettings, ScenarioSource};
 use crate::scenario::{Pacing, Scenario};
 use crate::trace::TraceWriter;
 use floor::{Floor, FloorError, FloorStats, Transport};
+use imp_recording::Recorder;
 
 /// The lock-step scenario unless `--scenario` says otherwise: linear plant, slow valve, PI.
 pub const DEFAULT_BENCH_SCENARIO: &str = include_str!("../../../scenarios/pi.toml");
@@ -221,9 +224,64 @@ const FLOOR: &str = "floor";
 const STEPS: &str = "in-process";
 const AFAP: &str = "afap lock-step (3 processes)";
 const REALTIME: &str = "realtime";
+const RECORDING: &str = "recording (run.mcap)";
 
 fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
+}
+
+/// Where the bench writes (and removes) its recordings.
+fn bench_recording_path() -> PathBuf {
+    std::env::temp_dir().join(format!("imp-bench-{}.mcap", std::process::id()))
+}
+
+/// afap ticks/s of the default wait strategy without and with recording, back to back in the
+/// same repeat (which goes first alternates with the repeat), their ratio, and the recording's
+/// size per tick.
+fn recording_cost_afap(
+    table: &mut Table,
+    args: &BenchArgs,
+    scenario: &Scenario,
+    repeat: usize,
+) -> Result<(), FloorError> {
+    let options = bus_options(args, None, false);
+    let recording = bench_recording_path();
+    let run = |with: bool| multi_process(scenario, &options, with.then_some(recording.as_path()));
+    let ((plain, _), (recorded, _)) = match repeat % 2 {
+        0 => (run(false)?, run(true)?),
+        _ => {
+            let recorded = run(true)?;
+            (run(false)?, recorded)
+        }
+    };
+    let bytes = std::fs::metadata(&recording)?.len();
+    std::fs::remove_file(&recording)?;
+    let wait = WaitStrategy::default_for(imp_schemas::Pacing::Afap);
+    table.record(
+        RECORDING,
+        &format!("afap {wait} without recording: rate"),
+        "ticks/s",
+        plain.ticks_per_s,
+    );
+    table.record(
+        RECORDING,
+        &format!("afap {wait} with recording: rate"),
+        "ticks/s",
+        recorded.ticks_per_s,
+    );
+    table.record(
+        RECORDING,
+        "afap rate with / without recording",
+        "ratio",
+        recorded.ticks_per_s / plain.ticks_per_s,
+    );
+    table.record(
+        RECORDING,
+        "run.mcap size per tick",
+        "B",
+        bytes as f64 / recorded.ticks as f64,
+    );
+    Ok(())
 }
 
 /// `realtime`: apply `--realtime-priority`, `--lock-memory`, `--plant-cpu`, `--controller-cpu`
@@ -250,14 +308,40 @@ fn bus_options(args: &BenchArgs, strategy: Option<WaitStrategy>, realtime: bool)
     }
 }
 
-/// One multi-process run; `cores` = CPU of all three processes per second of run.
+/// One multi-process run; `cores` = CPU of all three processes per second of run. With
+/// `recording`, every sample also goes into that run.mcap, as `orchestrator run` records.
 fn multi_process(
     scenario: &Scenario,
     options: &BusOptions,
+    recording: Option<&Path>,
 ) -> Result<(BusReport, f64), FloorError> {
     let cpu_before = imp_bus::clock::process_cpu_s();
     let mut trace = TraceWriter::in_memory();
-    let report = run_multi_process(scenario, options, &mut trace)?;
+    let mut recorder = match recording {
+        Some(path) => {
+            let source = ScenarioSource {
+                name: "bench".into(),
+                text: String::new(),
+                origin: "orchestrator bench".into(),
+                overrides: Vec::new(),
+            };
+            let settings = BusSettings {
+                wait: options.wait,
+                external_controller: false,
+            };
+            Some(Recorder::create(
+                path,
+                &run_metadata(&source, scenario, Some(settings)),
+            )?)
+        }
+        None => None,
+    };
+    let report =
+        run_multi_process_keeping_figures(scenario, options, &mut trace, recorder.as_mut())
+            .map_err(|failure| failure.error)?;
+    if let Some(recorder) = recorder {
+        recorder.finish(None)?;
+    }
     let wall_s = match scenario.bus.pacing {
         Pacing::Realtime => scenario.steps() as f64 * scenario.dt_s(),
         Pacing::Afap => report.ticks as f64 / report.ticks_per_s,
@@ -401,7 +485,7 @@ fn run(args: &BenchArgs) -> Result<BenchReport, FloorError> {
                 options.plant_realtime = placement.plant();
                 options.controller_realtime = placement.controller();
             }
-            let (report, cores) = multi_process(&afap_for(ticks), &options)?;
+            let (report, cores) = multi_process(&afap_for(ticks), &options, None)?;
             let name = |what: &str| format!("{label}: {what}");
             table.record(AFAP, &name("rate"), "ticks/s", report.ticks_per_s);
             table.record(AFAP, &name("tick"), "ns", 1e9 / report.ticks_per_s);
@@ -414,6 +498,7 @@ fn run(args: &BenchArgs) -> Result<BenchReport, FloorError> {
             );
             table.record(AFAP, &name("CPU"), "cores", cores);
         }
+        recording_cost_afap(&mut table, &args, &afap_for(ticks), repeat)?;
     }
 
     if !args.no_realtime {
@@ -431,7 +516,8 @@ fn run(args: &BenchArgs) -> Result<BenchReport, FloorError> {
                 scenario.bus.pacing = Pacing::Realtime;
                 scenario.bus.rate_hz = rate_hz;
                 scenario.duration_s = duration_s;
-                let (report, cores) = multi_process(&scenario, &bus_options(&args, None, true))?;
+                let (report, cores) =
+                    multi_process(&scenario, &bus_options(&args, None, true), None)?;
                 let name = |what: &str| format!("{} kHz {duration_s} s: {what}", rate_hz / 1e3);
                 let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
                 table.record(REALTIME, &name("deadline misses"), "%", misses_pct);
@@ -457,6 +543,27 @@ fn run(args: &BenchArgs) -> Result<BenchReport, FloorError> {
                     table.record(REALTIME, &name("jitter p99.9"), "µs", us(jitter.p999));
                 }
                 table.record(REALTIME, &name("CPU (3 processes)"), "cores", cores);
+                if rate_hz == 1000.0 {
+                    let recording = bench_recording_path();
+                    let (_, recorded_cores) = multi_process(
+                        &scenario,
+                        &bus_options(&args, None, true),
+                        Some(&recording),
+                    )?;
+                    std::fs::remove_file(&recording)?;
+                    table.record(
+                        RECORDING,
+                        "1 kHz realtime CPU (3 processes) without recording",
+                        "cores",
+                        cores,
+                    );
+                    table.record(
+                        RECORDING,
+                        "1 kHz realtime CPU (3 processes) with recording",
+                        "cores",
+                        recorded_cores,
+                    );
+                }
             }
         }
     }
@@ -498,7 +605,7 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
                 f.name.starts_with(&format!("{w}:")) || f.name.contains(&format!("({w})"))
             });
             let reference = match (f.section.as_str(), f.unit.as_str()) {
-                (_, "%") | (_, "cores") => None,
+                (_, "%") | (_, "cores") | (RECORDING, _) => None,
                 (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
                     // A rate compares as (floor rate) / rate = period / floor round trip.
@@ -551,6 +658,12 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
             floor_mean_us
         ),
         met: overhead_ns / 1e3 <= 2.0 * floor_mean_us,
+    });
+    let recording_ratio = get("afap rate with / without recording", RECORDING);
+    targets.push(Target {
+        target: format!("afap ({default_afap}) with recording ≥ 0.9 × without (same repeat)"),
+        measured: format!("{recording_ratio:.3} ×"),
+        met: recording_ratio >= 0.9,
     });
     let pinned_rate = get("spin-yield pinned 0/1: rate", AFAP);
     targets.push(Target {
