@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# The Python external-controller test runs .venv/bin/python (tests/src/lib.rs, `python()`).
+# The Python external-controller test runs .venv/bin/python (tests/tests/e2e/support.rs, `python()`).
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
 

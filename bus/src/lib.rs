@@ -1,11 +1,10 @@
-//! Participant-side runtime of the co-simulation bus, shared by the `plant` and `controller`
-//! binaries and the orchestrator's multi-process runner.
+//! Participant-side runtime of the co-simulation bus, shared by the participant binaries
+//! (`imp-participants`) and the orchestrator's multi-process runner.
 //!
 //! * [`names`]: one iceoryx2 service per channel under `imp/<run-id>/`, so runs never collide.
 //! * [`services`]: the quality-of-service of every channel, in one place for creator and opener.
 //! * [`participant`]: connect handshake, Start/Stop, heartbeat watchdog, per-tick send/receive.
 //! * [`wait`]: how a participant waits (spin, spin-yield, sleep-then-spin, iceoryx2 events).
-//! * `cli` (feature `cli`): the command-line flags every participant binary shares.
 //! * [`clock`]: CLOCK_MONOTONIC timestamps, comparable across processes.
 //! * [`realtime`]: optional SCHED_FIFO, mlockall and CPU affinity (reported when refused).
 //! * [`command_gate`]: the policy for bad commands (non-finite, out of range, wrong tick).
@@ -14,8 +13,6 @@
 //!
 //! The wire protocol itself is specified in `docs/protocol.md`.
 
-#[cfg(feature = "cli")]
-pub mod cli;
 pub mod clock;
 pub mod command_gate;
 mod error;

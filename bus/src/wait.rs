@@ -9,7 +9,8 @@ use imp_schemas::Pacing;
 use crate::clock::{monotonic_ns, sleep_until_ns};
 
 /// Waiting strategy of one participant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum WaitStrategy {
     /// Poll without pause: lowest latency, burns a whole core.
     Spin,

@@ -31,7 +31,7 @@ fn kp_table_5_1_by_hand_and_the_printed_value() {
         epsilon = 1e-9
     );
     let eta_1_125 = PlantGroups {
-        eta_a: 1.125,
+        force_efficiency: 1.125,
         ..PlantGroups::table_5_1()
     };
     assert_relative_eq!(
@@ -66,7 +66,7 @@ fn kd_bound_makes_the_poles_of_eq_5_19_coincide() {
 #[test]
 fn kd_bound_is_zero_when_damping_alone_gives_real_poles() {
     let heavily_damped = PlantGroups {
-        b_hat: 50.0,
+        damping_hat: 50.0,
         ..PlantGroups::table_5_1()
     };
     assert_eq!(kd_min_real_poles(0.0, &heavily_damped), 0.0);

@@ -1,14 +1,18 @@
 //! Runs IMP velocity-loop scenarios: in one process ([`inprocess`]) or with plant and controller
-//! as separate processes over iceoryx2. The only crate that knows plant, controller and bus.
+//! as separate processes over iceoryx2 ([`cosim`]). The only library that knows plant,
+//! controller and bus; the `orchestrator` command (crate `imp-cli`) is glue over it.
+//!
+//! * [`scenario`]: scenario files (TOML), the one loader with command-line overrides;
+//! * [`inprocess`], [`cosim`]: the two runners, tick for tick the same loop;
+//! * [`trace`], [`latency_csv`], [`summary`], [`metrics`]: what a run writes and reports;
+//! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
+//! * [`sweep`]: runs over a grid of scenario parameters;
+//! * [`progress`]: the progress bar on a terminal.
 
-pub mod bench;
-pub mod bus;
-pub mod cli;
-pub mod figure_commands;
+pub mod cosim;
 pub mod inprocess;
 pub mod latency_csv;
 pub mod metrics;
-pub mod plot;
 pub mod progress;
 pub mod rate_study;
 pub mod sampling;

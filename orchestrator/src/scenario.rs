@@ -7,15 +7,15 @@
 //! [reference]  # kind = "step" | "ramp" | "sine" | "chirp" | "none"  (nondimensional v̂)
 //! [disturbance]# same kinds (nondimensional F̂); default step 0.75 at 5 τ
 //! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external"
-//! [bus]        # rate_hz, pacing, wait, transport delay, timeouts
+//! [bus]        # rate_hz, pacing, transport_delay_ticks, transport_delay_s
 //! ```
 //!
 //! Every table rejects unknown keys. Errors name the key and the line.
 
 use imp_controller::ControllerConfig;
 use imp_plant::{PlantConfig, Signal, ValveConfig};
+pub use imp_schemas::Pacing;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::path::Path;
 
 /// Default run length: ten plant time constants (10 · 0.0625 s), the span of Figs. 6.17-6.27.
@@ -49,26 +49,6 @@ pub struct Scenario {
 
 fn default_duration_s() -> f64 {
     DEFAULT_DURATION_S
-}
-
-/// How ticks are scheduled against the wall clock.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Pacing {
-    /// Tick k starts at epoch + k·dt (monotonic clock).
-    #[default]
-    Realtime,
-    /// As fast as possible.
-    Afap,
-}
-
-impl fmt::Display for Pacing {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Pacing::Realtime => "realtime",
-            Pacing::Afap => "afap",
-        })
-    }
 }
 
 /// The `[bus]` table.
@@ -115,14 +95,59 @@ pub enum ScenarioError {
     },
 }
 
-impl Scenario {
-    /// Reads, parses and validates a scenario file.
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+/// The scenario run when `orchestrator run` gets no file: the slow (real) valve with the PI
+/// controller of §5.4.2.2, 1 kHz realtime, 3 s. See scenarios/default.toml.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/default.toml");
+
+/// A scenario's text as read, with the name runs and sweeps give it and the origin errors cite.
+/// The one way scenario files are read.
+#[derive(Debug, Clone)]
+pub struct ScenarioSource {
+    /// The file stem (`pi` for scenarios/pi.toml), `default` for the built-in scenario.
+    pub name: String,
+    pub text: String,
+    /// Where the text came from, as errors name it.
+    pub origin: String,
+}
+
+impl ScenarioSource {
+    /// Reads a scenario file (not yet parsed).
+    pub fn read(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        Self::parse(&text, &path.display().to_string())
+        Ok(ScenarioSource {
+            name: path
+                .file_stem()
+                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned()),
+            text,
+            origin: path.display().to_string(),
+        })
+    }
+
+    /// The file at `path`, or the built-in [`DEFAULT_SCENARIO`] when there is none.
+    pub fn read_or_default(path: Option<&Path>) -> Result<Self, ScenarioError> {
+        match path {
+            Some(path) => Self::read(path),
+            None => Ok(ScenarioSource {
+                name: "default".into(),
+                text: DEFAULT_SCENARIO.into(),
+                origin: "scenarios/default.toml (built in)".into(),
+            }),
+        }
+    }
+
+    /// Parses and validates the text.
+    pub fn parse(&self) -> Result<Scenario, ScenarioError> {
+        Scenario::parse(&self.text, &self.origin)
+    }
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        ScenarioSource::read(path)?.parse()
     }
 
     /// Parses and validates scenario text; `origin` names it in errors.

@@ -13,7 +13,6 @@ mod plant;
 pub mod pump;
 pub mod signal;
 pub mod valve;
-pub mod wire;
 
 pub use config::{Fidelity, LinearParams, NonlinearParams, PlantConfig, PlantConfigError};
 pub use linear_model::LinearModel;

@@ -14,14 +14,45 @@ pub enum ControlKind {
     Heartbeat = 3,
 }
 
-/// How ticks are scheduled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How ticks are scheduled. The one pacing type of the project: on the wire as `u32`, in
+/// scenario files and on command lines as `realtime` / `afap`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 #[repr(u32)]
 pub enum Pacing {
     /// As fast as possible: tick k+1 starts as soon as command k is integrated.
     Afap = 0,
     /// Tick k starts at `epoch_ns + k * dt_ns` on CLOCK_MONOTONIC.
+    #[default]
     Realtime = 1,
+}
+
+impl Pacing {
+    pub const ALL: [Pacing; 2] = [Pacing::Realtime, Pacing::Afap];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Pacing::Realtime => "realtime",
+            Pacing::Afap => "afap",
+        }
+    }
+}
+
+impl core::fmt::Display for Pacing {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl core::str::FromStr for Pacing {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        Pacing::ALL
+            .into_iter()
+            .find(|p| p.as_str() == text)
+            .ok_or_else(|| format!("unknown pacing {text:?}; expected realtime or afap"))
+    }
 }
 
 /// Why the run ended.

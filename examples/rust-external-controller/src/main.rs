@@ -6,11 +6,8 @@
 //!
 //! ```text
 //! orchestrator run scenario.toml --external-controller --run-id demo
-//! rust-external-controller --run-id demo [--kp 0.12] [--ki 0.8] [--misbehave KIND]
+//! rust-external-controller --run-id demo [--kp 0.12] [--ki 0.8]
 //! ```
-//!
-//! `--misbehave KIND` turns it into the broken controller the fault tests need (see
-//! [`Misbehave`]); the orchestrator's handling of each kind is in docs/reliability.md.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -32,10 +29,6 @@ const CONTROL_CHECK: Duration = Duration::from_millis(1);
 /// sends no more heartbeats, but this notices it 100 times sooner), and only once a state sample
 /// is this late.
 const LIVENESS_CHECK: Duration = Duration::from_millis(20);
-/// `--misbehave`: the first bad command goes out at this tick, then one every
-/// [`MISBEHAVE_EVERY`] ticks.
-const MISBEHAVE_FROM_TICK: u64 = 100;
-const MISBEHAVE_EVERY: u64 = 50;
 
 type Error = Box<dyn std::error::Error>;
 
@@ -45,71 +38,6 @@ struct Args {
     kp: f64,
     ki: f64,
     join_timeout: Duration,
-    misbehave: Option<Misbehave>,
-}
-
-/// A deliberately broken controller, for the fault tests.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Misbehave {
-    /// NaN, +inf, -inf in turn instead of the command, on every bad tick.
-    NonFinite,
-    /// NaN instead of every command from the first bad tick on.
-    NonFiniteStream,
-    /// Beyond the saturation by 10 (above and below in turn) on every bad tick.
-    OutOfRange,
-    /// On every bad tick, first the command of two ticks ago, then the right one.
-    Stale,
-    /// On every bad tick, the right command twice.
-    Duplicate,
-    /// On the first bad tick, the command for the next tick instead.
-    Future,
-    /// Says hello with the next schema version: a build against another schema.
-    Schema,
-}
-
-impl Misbehave {
-    const ALL: [(&'static str, Misbehave); 7] = [
-        ("non-finite", Misbehave::NonFinite),
-        ("non-finite-stream", Misbehave::NonFiniteStream),
-        ("out-of-range", Misbehave::OutOfRange),
-        ("stale", Misbehave::Stale),
-        ("duplicate", Misbehave::Duplicate),
-        ("future", Misbehave::Future),
-        ("schema", Misbehave::Schema),
-    ];
-
-    fn parse(text: &str) -> Result<Misbehave, String> {
-        Misbehave::ALL
-            .iter()
-            .find(|(name, _)| *name == text)
-            .map(|(_, kind)| *kind)
-            .ok_or_else(|| format!("unknown --misbehave {text:?}"))
-    }
-
-    /// The (tick, command) samples sent for `tick` in place of the one correct `command`.
-    fn commands(self, tick: u64, command: f64, saturation: (f64, f64)) -> Vec<(u64, f64)> {
-        let bad_tick = tick >= MISBEHAVE_FROM_TICK
-            && (tick - MISBEHAVE_FROM_TICK).is_multiple_of(MISBEHAVE_EVERY);
-        let turn = (tick - MISBEHAVE_FROM_TICK.min(tick)) / MISBEHAVE_EVERY;
-        match self {
-            Misbehave::NonFiniteStream if tick >= MISBEHAVE_FROM_TICK => vec![(tick, f64::NAN)],
-            _ if !bad_tick => vec![(tick, command)],
-            Misbehave::NonFinite => {
-                let values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
-                vec![(tick, values[turn as usize % 3])]
-            }
-            Misbehave::OutOfRange => match turn % 2 {
-                0 => vec![(tick, saturation.1 + 10.0)],
-                _ => vec![(tick, saturation.0 - 10.0)],
-            },
-            Misbehave::Stale => vec![(tick - 2, command), (tick, command)],
-            Misbehave::Duplicate => vec![(tick, command), (tick, command)],
-            Misbehave::Future if turn == 0 => vec![(tick + 1, command)],
-            Misbehave::Future | Misbehave::NonFiniteStream | Misbehave::Schema => {
-                vec![(tick, command)]
-            }
-        }
-    }
 }
 
 /// `--help`: the options with their units and defaults (no argument-parser dependency, so the
@@ -125,8 +53,6 @@ Options:
   --kp KP              Proportional gain [-] [default: 0.12]
   --ki KI              Integral gain per plant time constant tau [1/tau] [default: 0.8]
   --join-timeout-s S   How long to wait for the run to appear and admit us [s] [default: 30]
-  --misbehave KIND     Send wrong commands from tick 100 on, every 50 ticks, for the fault tests:
-                       non-finite, non-finite-stream, out-of-range, stale, duplicate, future, schema
   -h, --help           Print this help
 ";
 
@@ -136,7 +62,6 @@ fn parse_args() -> Result<Args, String> {
         kp: 0.12,
         ki: 0.8,
         join_timeout: Duration::from_secs(30),
-        misbehave: None,
     };
     let mut words = std::env::args().skip(1);
     while let Some(flag) = words.next() {
@@ -151,8 +76,7 @@ fn parse_args() -> Result<Args, String> {
             "--kp" => args.kp = number(value()?)?,
             "--ki" => args.ki = number(value()?)?,
             "--join-timeout-s" => args.join_timeout = Duration::from_secs_f64(number(value()?)?),
-            "--misbehave" => args.misbehave = Some(Misbehave::parse(&value()?)?),
-            _ => return Err(format!("unknown argument {flag}\nusage: rust-external-controller --run-id ID [--kp KP] [--ki KI] [--join-timeout-s S] [--misbehave KIND]")),
+            _ => return Err(format!("unknown argument {flag}\nusage: rust-external-controller --run-id ID [--kp KP] [--ki KI] [--join-timeout-s S]")),
         }
     }
     if args.run_id.is_empty() {
@@ -218,15 +142,12 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
     let nonce = started.elapsed().as_nanos() as u64
         ^ (u64::from(std::process::id()) << 32)
         ^ 0x9E37_79B9_7F4A_7C15;
-    let mut hello = Hello::new(
+    let hello = Hello::new(
         Role::Controller,
         std::process::id(),
         nonce,
         "rust-external-pi",
     );
-    if args.misbehave == Some(Misbehave::Schema) {
-        hello.schema_version = SCHEMA_VERSION + 1;
-    }
     let mut last_hello: Option<Instant> = None;
     while started.elapsed() < args.join_timeout {
         if last_hello.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
@@ -391,19 +312,13 @@ fn run(args: &Args) -> Result<Ended, Error> {
             .into());
         }
         let command = pi.step(state.reference, state.velocity);
-        let sends = match args.misbehave {
-            Some(misbehave) => misbehave.commands(tick, command, start.command_saturation),
-            None => vec![(tick, command)],
-        };
-        for (tick, command) in sends {
-            commands.send_copy(CommandSample {
-                schema_version: SCHEMA_VERSION,
-                reserved: 0,
-                tick,
-                command,
-                published_ns: 0,
-            })?;
-        }
+        commands.send_copy(CommandSample {
+            schema_version: SCHEMA_VERSION,
+            reserved: 0,
+            tick,
+            command,
+            published_ns: 0,
+        })?;
         command_ready.notify()?;
     }
     loop {

@@ -3,7 +3,6 @@
 //! metrics and a [stability](stability) verdict. Any dotted scenario key can be swept
 //! ([`overrides`]); `orchestrator sweep` ([`command`]) writes `sweep.csv` and the sweep plot.
 
-pub mod command;
 pub mod delay_margin;
 mod grid;
 mod overrides;
@@ -13,42 +12,18 @@ mod table;
 pub use grid::{grid, Axis, AxisError};
 pub use overrides::{apply_overrides, Override, OverrideError};
 pub use stability::is_stable;
-pub use table::{plot_points, tolerances, write_csv, SweepRow, Tolerance, OVERSHOOT_LIMIT_PCT};
+pub use table::{tolerances, write_csv, SweepRow, Tolerance, OVERSHOOT_LIMIT_PCT};
 
-use crate::bus::{run_multi_process, BusOptions};
+use crate::cosim::{run_multi_process, BusOptions};
 use crate::inprocess::run_in_process;
 use crate::metrics::response_metrics;
 use crate::progress::Progress;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Scenario, ScenarioSource};
 use crate::trace::TraceWriter;
-use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// A scenario file of a sweep; its name labels its series.
-#[derive(Debug, Clone)]
-pub struct SweepScenario {
-    pub name: String,
-    pub text: String,
-    pub origin: String,
-}
-
-impl SweepScenario {
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Ok(SweepScenario {
-            name: path
-                .file_stem()
-                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned()),
-            text,
-            origin: path.display().to_string(),
-        })
-    }
-}
-
 /// One run of a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepCase {
@@ -61,7 +36,7 @@ pub struct SweepCase {
 /// Every run of the sweep, validated before any starts: for each scenario, `fixed` then each
 /// grid point of `axes`. With two axes the second value joins the series name.
 pub fn plan(
-    scenarios: &[SweepScenario],
+    scenarios: &[ScenarioSource],
     axes: &[Axis],
     fixed: &[Override],
 ) -> Result<Vec<SweepCase>, OverrideError> {
@@ -164,8 +139,8 @@ mod tests {
         "duration_s = 0.4\n[valve]\npreset = \"slow\"\n[disturbance]\nkind = \"none\"\n\
                       [controller]\nkind = \"pid\"\nkp = 0.12\nki = 0.8\n";
 
-    fn pi() -> SweepScenario {
-        SweepScenario {
+    fn pi() -> ScenarioSource {
+        ScenarioSource {
             name: "pi".into(),
             text: PI.into(),
             origin: "pi.toml".into(),

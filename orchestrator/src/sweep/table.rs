@@ -3,7 +3,6 @@
 
 use super::delay_margin::LoopMargins;
 use crate::metrics::ResponseMetrics;
-use crate::plot::SweepPoint;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -62,23 +61,6 @@ pub fn write_csv(path: &Path, keys: &[String], rows: &[SweepRow]) -> std::io::Re
         .expect("writing to a String");
     }
     std::fs::write(path, text)
-}
-
-/// The rows with metrics, against the first swept value, one series per label.
-pub fn plot_points(rows: &[SweepRow]) -> Vec<SweepPoint> {
-    rows.iter()
-        .filter_map(|row| {
-            let m = row.metrics.as_ref()?;
-            Some(SweepPoint {
-                value: row.values[0],
-                label: row.series.clone(),
-                overshoot_pct: m.overshoot_pct,
-                // An unstable run's "settling" is no settling: break the line there.
-                settling_time_s: m.settling_time_s.filter(|_| row.stable),
-                iae: m.iae,
-            })
-        })
-        .collect()
 }
 
 /// Per series, along the first swept value (in increasing order): the last value that is

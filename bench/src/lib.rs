@@ -1,0 +1,679 @@
+//! `orchestrator bench`: the whole latency table of docs/performance.md in one command.
+//!
+//! 1. floors: the raw iceoryx2 two-process round trip per wait strategy ([`floor`]) and the same
+//!    exchange over UDP on loopback (raw, and as a plant/controller lock-step);
+//! 2. in-process step costs of every plant and controller ([`steps`]) and of one in-process tick;
+//! 3. afap lock-step with three processes (`run_multi_process`), per wait strategy, against the
+//!    in-process run of the same scenario;
+//! 4. realtime 1 kHz for 60 s and 10 kHz for 10 s.
+//!
+//! Repeated measurements are interleaved (floor, then the runs, per repeat), so every figure has
+//! a floor measured under the same load next to it; the table shows medians over the repeats and
+//! each figure's ratio to the iceoryx2 floor. The criterion benches (`cargo bench -p
+//! imp-bench`) drive the same floor and step code.
+
+pub mod floor;
+pub mod steps;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use floor::{Floor, FloorError, FloorStats, Transport};
+use imp_orchestrator::cosim::{
+    locate_binary, run_multi_process, BusOptions, BusReport, WaitSettings, WaitStrategy,
+};
+use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError};
+use imp_orchestrator::trace::TraceWriter;
+use imp_participants::args::LaunchArgs;
+
+/// The lock-step scenario unless `--scenario` says otherwise: linear plant, slow valve, PI.
+pub const DEFAULT_BENCH_SCENARIO: &str = include_str!("../../scenarios/pi.toml");
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Where to write the table as JSON.
+    #[arg(long, default_value = "bench.json")]
+    pub out: PathBuf,
+    /// Lock-step scenario [default: scenarios/pi.toml: linear plant, slow valve, PI].
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Repeats of every floor and afap measurement (the table shows medians).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Repeats of each realtime run (60 s + 10 s each).
+    #[arg(long, default_value_t = 1)]
+    pub realtime_repeats: usize,
+    /// Ticks of each afap run (event: a tenth).
+    #[arg(long, default_value_t = 200_000)]
+    pub afap_ticks: u64,
+    /// Rounds of each floor measurement (event and UDP: a tenth).
+    #[arg(long, default_value_t = 100_000)]
+    pub floor_rounds: u64,
+    /// Duration of the 1 kHz realtime run [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub realtime_1khz_s: f64,
+    /// Duration of the 10 kHz realtime run [s].
+    #[arg(long, default_value_t = 10.0)]
+    pub realtime_10khz_s: f64,
+    /// Skip the realtime runs.
+    #[arg(long)]
+    pub no_realtime: bool,
+    /// Smoke test: few ticks, one repeat, 1 s realtime runs (numbers are not meaningful).
+    #[arg(long)]
+    pub quick: bool,
+    /// How long before a deadline a sleeping strategy wakes up to spin [µs] (realtime runs).
+    #[arg(long, default_value_t = imp_bus::wait::DEFAULT_SPIN_MARGIN_US)]
+    pub spin_margin_us: u64,
+    #[command(flatten)]
+    pub launch: LaunchArgs,
+}
+
+/// Why `orchestrator bench` could not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The `--scenario` file: bad input, nothing was measured.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("{0}")]
+    Measurement(FloorError),
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl From<FloorError> for BenchError {
+    fn from(error: FloorError) -> Self {
+        BenchError::Measurement(error)
+    }
+}
+
+/// Entry point of `orchestrator bench`: prints the table and writes it to `--out`.
+pub fn main(args: BenchArgs) -> Result<(), BenchError> {
+    let scenario = match &args.scenario {
+        Some(path) => (path.display().to_string(), Scenario::load(path)?),
+        None => (
+            "scenarios/pi.toml (built in)".to_string(),
+            Scenario::parse(DEFAULT_BENCH_SCENARIO, "scenarios/pi.toml")?,
+        ),
+    };
+    let report = run(&args, scenario)?;
+    print!("{}", report.table());
+    let json = serde_json::to_string_pretty(&report).expect("bench report serialises") + "\n";
+    std::fs::write(&args.out, json).map_err(|source| BenchError::Write {
+        path: args.out.clone(),
+        source,
+    })?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The machine the figures were measured on.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    pub cpu_model: String,
+    pub cores: usize,
+    pub kernel: String,
+}
+
+impl Machine {
+    pub fn this() -> Machine {
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let cpu_model = cpuinfo
+            .lines()
+            .find_map(|l| l.strip_prefix("model name"))
+            .and_then(|l| l.split_once(':'))
+            .map_or("unknown".into(), |(_, m)| m.trim().to_string());
+        Machine {
+            cpu_model,
+            cores: std::thread::available_parallelism().map_or(0, |n| n.get()),
+            kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
+                .map_or("unknown".into(), |k| k.trim().to_string()),
+        }
+    }
+}
+
+/// One figure of the table: median over the repeats, every repeat, and the ratio of the median
+/// to the matching iceoryx2 floor (`None` where a ratio means nothing, e.g. counts).
+#[derive(Debug, Clone, Serialize)]
+pub struct Figure {
+    pub section: String,
+    pub name: String,
+    pub unit: String,
+    pub median: f64,
+    pub runs: Vec<f64>,
+    /// `median / floor`; the floor is named in `floor`.
+    pub ratio_to_floor: Option<f64>,
+    pub floor: Option<String>,
+    /// The wait strategy the figure was measured with, when one was set; its floor is the
+    /// iceoryx2 round trip with the same strategy.
+    pub wait: Option<WaitStrategy>,
+}
+
+/// A target of docs/performance.md, measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Target {
+    pub target: String,
+    pub measured: String,
+    pub met: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub command: String,
+    pub machine: Machine,
+    pub scenario: String,
+    pub repeats: usize,
+    pub realtime_repeats: usize,
+    pub elapsed_s: f64,
+    pub figures: Vec<Figure>,
+    pub targets: Vec<Target>,
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut sorted: Vec<f64> = values.iter().copied().filter(|v| !v.is_nan()).collect();
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted.sort_by(f64::total_cmp);
+    let mid = sorted.len() / 2;
+    match sorted.len() % 2 {
+        1 => sorted[mid],
+        _ => (sorted[mid - 1] + sorted[mid]) / 2.0,
+    }
+}
+
+/// Collects repeated figures in insertion order.
+#[derive(Default)]
+struct Table {
+    figures: Vec<Figure>,
+}
+
+impl Table {
+    fn record(&mut self, section: &str, name: &str, unit: &str, value: f64) {
+        self.record_with(section, name, unit, value, None)
+    }
+
+    /// Records a figure measured with the wait strategy `wait`.
+    fn record_with(
+        &mut self,
+        section: &str,
+        name: &str,
+        unit: &str,
+        value: f64,
+        wait: Option<WaitStrategy>,
+    ) {
+        match self
+            .figures
+            .iter_mut()
+            .find(|f| f.section == section && f.name == name)
+        {
+            Some(figure) => figure.runs.push(value),
+            None => self.figures.push(Figure {
+                section: section.into(),
+                name: name.into(),
+                unit: unit.into(),
+                median: f64::NAN,
+                runs: vec![value],
+                ratio_to_floor: None,
+                floor: None,
+                wait,
+            }),
+        }
+    }
+
+    fn median_of(&self, section: &str, name: &str) -> f64 {
+        self.figures
+            .iter()
+            .find(|f| f.section == section && f.name == name)
+            .map_or(f64::NAN, |f| median(&f.runs))
+    }
+}
+
+const FLOOR: &str = "floor";
+const STEPS: &str = "in-process";
+const AFAP: &str = "afap lock-step (3 processes)";
+const REALTIME: &str = "realtime";
+
+fn us(ns: u64) -> f64 {
+    ns as f64 / 1e3
+}
+
+/// `realtime`: apply `--realtime-priority`, `--lock-memory`, `--plant-cpu`, `--controller-cpu`
+/// (realtime runs only: a SCHED_FIFO participant that spins in afap would starve the
+/// orchestrator's drain).
+fn bus_options(args: &BenchArgs, strategy: Option<WaitStrategy>, realtime: bool) -> BusOptions {
+    let launch = match realtime {
+        true => args.launch.clone(),
+        false => LaunchArgs {
+            plant_cpu: args.launch.plant_cpu,
+            controller_cpu: args.launch.controller_cpu,
+            bin_dir: args.launch.bin_dir.clone(),
+            ..LaunchArgs::default()
+        },
+    };
+    BusOptions {
+        wait: WaitSettings {
+            strategy,
+            spin_margin_us: args.spin_margin_us,
+        },
+        bin_dir: launch.bin_dir.clone(),
+        plant_realtime: launch.plant(),
+        controller_realtime: launch.controller(),
+        ..BusOptions::default()
+    }
+}
+
+/// One multi-process run; `cores` = CPU of all three processes per second of run.
+fn multi_process(
+    scenario: &Scenario,
+    options: &BusOptions,
+) -> Result<(BusReport, f64), FloorError> {
+    let cpu_before = imp_bus::clock::process_cpu_s();
+    let mut trace = TraceWriter::in_memory();
+    let report = run_multi_process(scenario, options, &mut trace)?;
+    let wall_s = match scenario.bus.pacing {
+        Pacing::Realtime => scenario.steps() as f64 * scenario.dt_s(),
+        Pacing::Afap => report.ticks as f64 / report.ticks_per_s,
+    };
+    let cpu = &report.cpu_s;
+    let total = cpu.plant.unwrap_or(f64::NAN)
+        + cpu.controller.unwrap_or(f64::NAN)
+        + (cpu.orchestrator - cpu_before);
+    Ok((report, total / wall_s))
+}
+
+fn floor_name(transport: Transport, lockstep: bool, wait: WaitStrategy) -> String {
+    let what = match (transport, lockstep) {
+        (Transport::Iceoryx2, false) => "iceoryx2 round trip",
+        (Transport::Iceoryx2, true) => "iceoryx2 2-process lock-step",
+        (Transport::Udp, false) => "UDP loopback round trip",
+        (Transport::Udp, true) => "UDP loopback lock-step",
+    };
+    let wait = match (transport, wait) {
+        (Transport::Udp, WaitStrategy::Event) => "blocking recv".to_string(),
+        (Transport::Udp, w) => format!("non-blocking, {w}"),
+        (_, w) => w.to_string(),
+    };
+    format!("{what} ({wait})")
+}
+
+fn record_floor(table: &mut Table, stats: &FloorStats) {
+    let wait = Some(stats.wait);
+    let name = floor_name(stats.transport, stats.lockstep, stats.wait);
+    let p = &stats.round_trip_ns;
+    table.record_with(FLOOR, &format!("{name} p50"), "µs", us(p.p50), wait);
+    table.record_with(FLOOR, &format!("{name} p99"), "µs", us(p.p99), wait);
+    table.record_with(FLOOR, &format!("{name} mean"), "µs", p.mean / 1e3, wait);
+    let rate = stats.rounds_per_s;
+    table.record_with(FLOOR, &format!("{name} rate"), "rounds/s", rate, wait);
+}
+
+/// `scenario`: the lock-step scenario and the name the report gives it.
+fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, FloorError> {
+    let began = Instant::now();
+    let mut args = args.clone();
+    if args.quick {
+        args.repeats = 1;
+        args.realtime_repeats = 1;
+        args.afap_ticks = 20_000;
+        args.floor_rounds = 10_000;
+        args.realtime_1khz_s = 1.0;
+        args.realtime_10khz_s = 1.0;
+    }
+    let repeats = args.repeats.max(1);
+    let (scenario_name, base) = scenario;
+    let peer_exe = locate_binary(floor::PEER_BINARY, args.launch.bin_dir.as_deref())?;
+    let mut table = Table::default();
+
+    eprintln!("bench: in-process step costs");
+    for _ in 0..repeats {
+        for (name, fidelity, valve) in steps::PLANT_CASES {
+            let mut plant = steps::plant(fidelity, valve);
+            let ns = steps::time_ns(20_000, |_| steps::plant_step(&mut plant));
+            table.record(STEPS, &format!("plant step {name}"), "ns", ns);
+        }
+        for (name, config) in steps::CONTROLLER_CASES {
+            let mut controller = steps::controller(config);
+            let ns = steps::time_ns(200_000, |i| {
+                steps::controller_step(controller.as_mut(), i);
+            });
+            table.record(STEPS, &format!("controller step {name}"), "ns", ns);
+        }
+    }
+
+    let mut afap = base.clone();
+    afap.bus.pacing = Pacing::Afap;
+    let afap_for = |ticks: u64| {
+        let mut s = afap.clone();
+        s.duration_s = ticks as f64 * s.dt_s();
+        s
+    };
+    for repeat in 0..repeats {
+        eprintln!(
+            "bench: floors and afap runs, repeat {}/{repeats}",
+            repeat + 1
+        );
+        for wait in WaitStrategy::ALL {
+            let rounds = match wait {
+                WaitStrategy::Event => args.floor_rounds / 10,
+                _ => args.floor_rounds,
+            };
+            let mut floor = Floor::start(&peer_exe, Transport::Iceoryx2, wait, None)?;
+            floor.measure(rounds / 10)?; // warm-up
+            let stats = floor.measure(rounds)?;
+            floor.finish()?;
+            record_floor(&mut table, &stats);
+        }
+        for wait in [WaitStrategy::SpinYield, WaitStrategy::Event] {
+            for lockstep in [None, Some(&afap)] {
+                let mut floor = Floor::start(&peer_exe, Transport::Udp, wait, lockstep)?;
+                floor.measure(args.floor_rounds / 100)?;
+                let stats = floor.measure(args.floor_rounds / 10)?;
+                floor.finish()?;
+                record_floor(&mut table, &stats);
+            }
+        }
+        let ticks = args.afap_ticks;
+        let in_process = afap_for(ticks);
+        table.record(
+            AFAP,
+            "in-process tick (same scenario)",
+            "ns",
+            steps::in_process_tick_ns(&in_process),
+        );
+        // The four strategies as shipped, then spin-yield with plant and controller pinned to
+        // CPUs 0 and 1 (the placement docs/performance.md recommends for spinning waits).
+        let pinned = LaunchArgs {
+            plant_cpu: Some(0),
+            controller_cpu: Some(1),
+            ..LaunchArgs::default()
+        };
+        let cases = WaitStrategy::ALL
+            .into_iter()
+            .map(|w| (w.to_string(), w, None))
+            .chain([(
+                "spin-yield pinned 0/1".to_string(),
+                WaitStrategy::SpinYield,
+                Some(&pinned),
+            )]);
+        for (label, wait, placement) in cases {
+            let ticks = match wait {
+                WaitStrategy::Event => ticks / 10,
+                _ => ticks,
+            };
+            let mut options = bus_options(&args, Some(wait), false);
+            if let Some(placement) = placement {
+                options.plant_realtime = placement.plant();
+                options.controller_realtime = placement.controller();
+            }
+            let (report, cores) = multi_process(&afap_for(ticks), &options)?;
+            let name = |what: &str| format!("{label}: {what}");
+            let mut record = |what: &str, unit: &str, value: f64| {
+                table.record_with(AFAP, &name(what), unit, value, Some(wait))
+            };
+            record("rate", "ticks/s", report.ticks_per_s);
+            record("tick", "ns", 1e9 / report.ticks_per_s);
+            record("latency p50", "µs", us(report.latency_ns.p50));
+            record("latency p99.9", "µs", us(report.latency_ns.p999));
+            record("CPU", "cores", cores);
+        }
+    }
+
+    if !args.no_realtime {
+        for repeat in 0..args.realtime_repeats.max(1) {
+            for (rate_hz, duration_s) in [
+                (1000.0, args.realtime_1khz_s),
+                (10_000.0, args.realtime_10khz_s),
+            ] {
+                eprintln!(
+                    "bench: realtime {rate_hz} Hz for {duration_s} s, repeat {}/{}",
+                    repeat + 1,
+                    args.realtime_repeats.max(1)
+                );
+                let mut scenario = base.clone();
+                scenario.bus.pacing = Pacing::Realtime;
+                scenario.bus.rate_hz = rate_hz;
+                scenario.duration_s = duration_s;
+                let (report, cores) = multi_process(&scenario, &bus_options(&args, None, true))?;
+                let name = |what: &str| format!("{} kHz {duration_s} s: {what}", rate_hz / 1e3);
+                let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
+                table.record(REALTIME, &name("deadline misses"), "%", misses_pct);
+                table.record(
+                    REALTIME,
+                    &name("latency p50"),
+                    "µs",
+                    us(report.latency_ns.p50),
+                );
+                table.record(
+                    REALTIME,
+                    &name("latency p99"),
+                    "µs",
+                    us(report.latency_ns.p99),
+                );
+                table.record(
+                    REALTIME,
+                    &name("latency p99.9"),
+                    "µs",
+                    us(report.latency_ns.p999),
+                );
+                if let Some(jitter) = report.jitter_ns {
+                    table.record(REALTIME, &name("jitter p99.9"), "µs", us(jitter.p999));
+                }
+                table.record(REALTIME, &name("CPU (3 processes)"), "cores", cores);
+            }
+        }
+    }
+
+    let targets = finish(&mut table, &args);
+    Ok(BenchReport {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        machine: Machine::this(),
+        scenario: scenario_name,
+        repeats,
+        realtime_repeats: args.realtime_repeats.max(1),
+        elapsed_s: began.elapsed().as_secs_f64(),
+        figures: table.figures,
+        targets,
+    })
+}
+
+/// Medians, ratios to the matching floor, and the targets.
+fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
+    let floor_p50 = |table: &Table, wait: WaitStrategy| {
+        let name = floor_name(Transport::Iceoryx2, false, wait);
+        (table.median_of(FLOOR, &format!("{name} p50")), name)
+    };
+    let floor_mean = |table: &Table, wait: WaitStrategy| {
+        let name = floor_name(Transport::Iceoryx2, false, wait);
+        (table.median_of(FLOOR, &format!("{name} mean")), name)
+    };
+    let default_afap = WaitStrategy::default_for(imp_schemas::Pacing::Afap);
+    let default_realtime_floor = match WaitStrategy::default_for(imp_schemas::Pacing::Realtime) {
+        WaitStrategy::SleepSpin => default_afap,
+        other => other,
+    };
+    let ratios: Vec<(f64, Option<(f64, String)>)> = table
+        .figures
+        .iter()
+        .map(|f| {
+            let m = median(&f.runs);
+            let strategy = f.wait;
+            let reference = match (f.section.as_str(), f.unit.as_str()) {
+                (_, "%") | (_, "cores") => None,
+                (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
+                    let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
+                    // A rate compares as (floor rate) / rate = period / floor round trip.
+                    Some((1e6 / mean, format!("{name} rate")))
+                }
+                (FLOOR, "µs") if f.name.contains("mean") => {
+                    Some(floor_mean(table, strategy.unwrap_or(default_afap)))
+                }
+                (FLOOR, "µs") => Some(floor_p50(table, strategy.unwrap_or(default_afap))),
+                (AFAP, "ns") => {
+                    let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
+                    Some((mean * 1e3, format!("{name} mean")))
+                }
+                (STEPS, "ns") => {
+                    let (p50, name) = floor_p50(table, default_afap);
+                    Some((p50 * 1e3, format!("{name} p50")))
+                }
+                (REALTIME, _) => Some(floor_p50(table, default_realtime_floor)),
+                _ => Some(floor_p50(table, strategy.unwrap_or(default_afap))),
+            };
+            (m, reference)
+        })
+        .collect();
+    for (figure, (m, reference)) in table.figures.iter_mut().zip(ratios) {
+        figure.median = m;
+        if let Some((value, name)) = reference {
+            let rate = figure.unit.ends_with("/s");
+            figure.ratio_to_floor = Some(if rate { value / m } else { m / value });
+            figure.floor = Some(name);
+        }
+    }
+
+    let get = |name: &str, section: &str| table.median_of(section, name);
+    let mut targets = Vec::new();
+    let rate = get(&format!("{default_afap}: rate"), AFAP);
+    targets.push(Target {
+        target: format!("afap lock-step, 3 processes ({default_afap}): ≥ 200,000 ticks/s"),
+        measured: format!("{rate:.0} ticks/s"),
+        met: rate >= 200_000.0,
+    });
+    let in_process_ns = get("in-process tick (same scenario)", AFAP);
+    let overhead_ns = 1e9 / rate - in_process_ns;
+    let (floor_mean_us, _) = floor_mean(table, default_afap);
+    targets.push(Target {
+        target: "afap per-tick overhead over in-process ≤ 2 × raw iceoryx2 round trip (mean, same strategy)".into(),
+        measured: format!(
+            "{:.2} µs overhead = {:.2} × floor {:.2} µs",
+            overhead_ns / 1e3,
+            overhead_ns / 1e3 / floor_mean_us,
+            floor_mean_us
+        ),
+        met: overhead_ns / 1e3 <= 2.0 * floor_mean_us,
+    });
+    let pinned_rate = get("spin-yield pinned 0/1: rate", AFAP);
+    targets.push(Target {
+        target:
+            "afap lock-step, spin-yield with plant/controller pinned to CPUs 0/1: ≥ 200,000 ticks/s"
+                .into(),
+        measured: format!("{pinned_rate:.0} ticks/s"),
+        met: pinned_rate >= 200_000.0,
+    });
+    let best_udp = [WaitStrategy::SpinYield, WaitStrategy::Event]
+        .into_iter()
+        .map(|wait| {
+            get(
+                &format!("{} rate", floor_name(Transport::Udp, true, wait)),
+                FLOOR,
+            )
+        })
+        .fold(f64::NAN, f64::max);
+    targets.push(Target {
+        target: "afap ≥ 10 × the UDP-loopback lock-step tick rate (best UDP variant)".into(),
+        measured: format!(
+            "{rate:.0} / {best_udp:.0} ticks/s = {:.1} ×",
+            rate / best_udp
+        ),
+        met: rate >= 10.0 * best_udp,
+    });
+    if !args.no_realtime {
+        for (khz, seconds, misses_max, p999_max, cores_max) in [
+            (1.0, args.realtime_1khz_s, 0.0, 50.0, Some(1.0)),
+            (10.0, args.realtime_10khz_s, 0.01, 100.0, None),
+        ] {
+            let name = |what: &str| format!("{khz} kHz {seconds} s: {what}");
+            let misses = get(&name("deadline misses"), REALTIME);
+            let p999 = get(&name("latency p99.9"), REALTIME);
+            targets.push(Target {
+                target: format!("realtime {khz} kHz {seconds} s: deadline misses ≤ {misses_max} %"),
+                measured: format!("{misses:.4} %"),
+                met: misses <= misses_max,
+            });
+            targets.push(Target {
+                target: format!(
+                    "realtime {khz} kHz {seconds} s: loop latency p99.9 ≤ {p999_max} µs"
+                ),
+                measured: format!("{p999:.1} µs"),
+                met: p999 <= p999_max,
+            });
+            if let Some(cores_max) = cores_max {
+                let cores = get(&name("CPU (3 processes)"), REALTIME);
+                targets.push(Target {
+                    target: format!(
+                        "realtime {khz} kHz: 3 processes ≤ {cores_max} core on average"
+                    ),
+                    measured: format!("{cores:.3} cores"),
+                    met: cores <= cores_max,
+                });
+            }
+        }
+    }
+    targets
+}
+
+impl BenchReport {
+    /// The table as text.
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut out = String::new();
+        let m = &self.machine;
+        let _ = writeln!(
+            out,
+            "\nbench: {} ({} cores, kernel {}), scenario {}, medians of {} repeats ({} realtime), {:.0} s",
+            m.cpu_model, m.cores, m.kernel, self.scenario, self.repeats, self.realtime_repeats, self.elapsed_s
+        );
+        let mut section = "";
+        for f in &self.figures {
+            if f.section != section {
+                section = &f.section;
+                let _ = writeln!(out, "\n{section}");
+                let _ = writeln!(
+                    out,
+                    "  {:<58} {:>12} {:<9} {:>9}  floor",
+                    "figure", "median", "unit", "× floor"
+                );
+            }
+            let ratio = f.ratio_to_floor.map_or("".into(), |r| format!("{r:.3}"));
+            let _ = writeln!(
+                out,
+                "  {:<58} {:>12} {:<9} {:>9}  {}",
+                f.name,
+                format_value(f.median),
+                f.unit,
+                ratio,
+                f.floor.as_deref().unwrap_or("")
+            );
+        }
+        let _ = writeln!(out, "\ntargets");
+        for t in &self.targets {
+            let _ = writeln!(
+                out,
+                "  [{}] {}: {}",
+                if t.met { "met   " } else { "MISSED" },
+                t.target,
+                t.measured
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\nratios: µs and ns figures / floor round trip (p50, or mean for means and per-tick\ncosts); rates: floor period / period, i.e. how many floor round trips one tick takes."
+        );
+        out
+    }
+}
+
+fn format_value(v: f64) -> String {
+    if v.abs() >= 1000.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}

@@ -1,0 +1,68 @@
+//! `orchestrator`: the command line over the orchestrator library, the plots, the plant tools
+//! and the benchmarks. Each subcommand lives in its own module and returns a `Result`; only
+//! [`main`] turns errors into messages and exit codes ([`error`]).
+
+mod error;
+mod figures;
+mod rates;
+mod run;
+mod sweep;
+
+use clap::{Parser, Subcommand};
+use error::CliError;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "orchestrator",
+    version,
+    about = "Runs IMP velocity-loop co-simulations: plant and controller as separate processes over iceoryx2, or in one process."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario and write trace.csv and summary.json.
+    Run(run::RunArgs),
+    /// Fit the §6.2 flow and torque coefficients to Appendix B and print them beside Table 6.1.
+    Identify,
+    /// Find the bus rate a scenario needs to reproduce its continuous-time response: runs it
+    /// in-process at base·2^i Hz and compares each velocity trace with a much faster run.
+    Rates(rates::RatesArgs),
+    /// Latency benchmarks: transport floors, step costs, afap and realtime lock-step; prints the
+    /// table (docs/performance.md) and writes it as JSON.
+    Bench(imp_bench::BenchArgs),
+    /// Plot runs: one run's time panels (and latency histogram), or several runs overlaid.
+    Plot(figures::PlotArgs),
+    /// Draw the steady-state pump maps (Figs. 6.7-6.16): model with Table 6.1 and with our fit,
+    /// Appendix B measurements as markers.
+    PumpMaps(figures::PumpMapsArgs),
+    /// Run scenarios over a grid of one or two parameters; writes sweep.csv and the plot of
+    /// overshoot, settling time and IAE against the first parameter.
+    Sweep(sweep::SweepArgs),
+}
+
+fn main() -> ExitCode {
+    let outcome = match Cli::parse().command {
+        Command::Run(args) => run::run(args),
+        Command::Identify => {
+            println!("{}", imp_plant::identification::report());
+            Ok(())
+        }
+        Command::Rates(args) => rates::rates(args),
+        Command::Bench(args) => imp_bench::main(args).map_err(|e| match e {
+            imp_bench::BenchError::Scenario(e) => CliError::bad_input(e),
+            other => CliError::failed(other),
+        }),
+        Command::Plot(args) => figures::plot(args),
+        Command::PumpMaps(args) => figures::pump_maps(args),
+        Command::Sweep(args) => sweep::sweep(args),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => error.report(),
+    }
+}

@@ -1,0 +1,246 @@
+//! `orchestrator run`: one scenario, in one process or as separate processes over the bus.
+
+use crate::error::CliError;
+use imp_orchestrator::cosim::{
+    run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, WaitSettings,
+    WaitStrategy,
+};
+use imp_orchestrator::inprocess::{run_in_process, sampling_report};
+use imp_orchestrator::progress::Progress;
+use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
+use imp_orchestrator::summary::Summary;
+use imp_orchestrator::trace::TraceWriter;
+use imp_participants::args::LaunchArgs;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario file (TOML). Default: the built-in scenarios/default.toml.
+    pub scenario: Option<PathBuf>,
+    /// Output directory for trace.csv and summary.json [default: runs/<scenario name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run plant and controller in this process instead of as separate processes.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Override the scenario's pacing (realtime: tick k at k·dt of wall clock; afap: as fast as possible).
+    #[arg(long, value_enum)]
+    pub pacing: Option<Pacing>,
+    /// Override the scenario's bus rate [Hz].
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Override the scenario's duration [s].
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Spawn no controller: wait for an external process that speaks docs/protocol.md
+    /// (same as `[controller] kind = "external"`).
+    #[arg(long)]
+    pub external_controller: bool,
+    /// How long to wait for an external controller to attach [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub attach_timeout_s: f64,
+    /// Services live under imp/<RUN_ID>/ [default: a fresh id, printed].
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Wait strategy of the participants: spin, spin-yield, sleep-spin, event
+    /// [default: sleep-spin for realtime, spin-yield for afap].
+    #[arg(long)]
+    pub wait: Option<WaitStrategy>,
+    /// How long before a deadline a sleeping strategy wakes up to spin [µs].
+    #[arg(long, default_value_t = imp_bus::wait::DEFAULT_SPIN_MARGIN_US)]
+    pub spin_margin_us: u64,
+    /// Abort a multi-process run when no tick completes for this long [s]
+    /// [default: max(0.1, 100·dt); docs/reliability.md].
+    #[arg(long)]
+    pub stall_timeout_s: Option<f64>,
+    /// After the run, write plot.png and plot.svg (and latency.png/.svg for multi-process runs)
+    /// into the output directory, as `orchestrator plot` does.
+    #[arg(long)]
+    pub plot: bool,
+    #[command(flatten)]
+    pub launch: LaunchArgs,
+}
+
+impl RunArgs {
+    fn bus_options(&self) -> BusOptions {
+        BusOptions {
+            run_id: self.run_id.clone(),
+            wait: WaitSettings {
+                strategy: self.wait,
+                spin_margin_us: self.spin_margin_us,
+            },
+            external_controller: self.external_controller,
+            attach_timeout: Duration::from_secs_f64(self.attach_timeout_s),
+            bin_dir: self.launch.bin_dir.clone(),
+            stall_timeout: self.stall_timeout_s.map(Duration::from_secs_f64),
+            plant_realtime: self.launch.plant(),
+            controller_realtime: self.launch.controller(),
+            latency_csv: None,
+        }
+    }
+}
+
+/// A scenario with its name and command-line overrides applied, re-validated.
+fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError> {
+    let source = ScenarioSource::read_or_default(args.scenario.as_deref())?;
+    let mut scenario = source.parse()?;
+    if let Some(pacing) = args.pacing {
+        scenario.bus.pacing = pacing;
+    }
+    if let Some(rate_hz) = args.rate_hz {
+        scenario.bus.rate_hz = rate_hz;
+    }
+    if let Some(duration_s) = args.duration_s {
+        scenario.duration_s = duration_s;
+    }
+    // Overrides go through the same checks as the file's own values.
+    scenario.check(&source.origin)?;
+    Ok((source.name, scenario))
+}
+
+pub fn run(args: RunArgs) -> Result<(), CliError> {
+    let (name, scenario) = load_scenario(&args).map_err(CliError::bad_input)?;
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&name));
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| CliError::failed(format!("cannot create {}: {e}", out_dir.display())))?;
+    let progress = Progress::new(format!("run {name}"), scenario.steps());
+    let trace_path = out_dir.join("trace.csv");
+    let mut trace = TraceWriter::create(&trace_path)
+        .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?
+        .with_progress(progress.clone());
+    let sampling = sampling_report(&scenario).ok();
+    for warning in sampling.iter().flat_map(|r| &r.warnings) {
+        eprintln!("warning: {warning}");
+    }
+    // A run ended by SIGINT/SIGTERM exits with 128 + the signal, as the shell would report it.
+    let mut signal = None;
+    let (mode, outcome, bus_report) = if args.in_process {
+        (
+            "in_process".to_string(),
+            run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()),
+            None,
+        )
+    } else {
+        let options = BusOptions {
+            latency_csv: Some(out_dir.join("latency.csv")),
+            ..args.bus_options()
+        };
+        match run_multi_process_keeping_figures(&scenario, &options, &mut trace) {
+            Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
+            Err(failure) => {
+                signal = failure.error.termination_signal();
+                let figures = failure.figures.map(|report| *report);
+                (
+                    scenario.bus.pacing.to_string(),
+                    Err(failure.error.to_string()),
+                    figures,
+                )
+            }
+        }
+    };
+    let flushed = trace.finish();
+    progress.finish();
+    let mut summary = Summary::new(&name, &scenario, &mode, &mut trace).map_err(|e| {
+        CliError::failed(format!(
+            "cannot read {} back for the summary: {e}",
+            trace_path.display()
+        ))
+    })?;
+    summary.sampling = sampling;
+    summary.bus = bus_report.as_ref().map(|r| {
+        let mut value = serde_json::to_value(r).expect("bus report serialises");
+        // `mode` is already a summary field.
+        value.as_object_mut().map(|fields| fields.remove("mode"));
+        value
+    });
+    let result = match (outcome, flushed) {
+        (Ok(()), Ok(())) => Ok(()),
+        (Err(message), _) => {
+            summary = summary.failed(message.clone());
+            Err(match signal {
+                Some(signal) => CliError::Signal { signal, message },
+                None => CliError::Failed(message),
+            })
+        }
+        (Ok(()), Err(e)) => {
+            let message = format!("writing trace: {e}");
+            summary = summary.failed(message.clone());
+            Err(CliError::Failed(message))
+        }
+    };
+    summary
+        .write(&out_dir.join("summary.json"))
+        .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
+    print_summary(&summary, &out_dir);
+    if let Some(report) = &bus_report {
+        print_bus_report(report);
+        println!("  wrote {}", out_dir.join("latency.csv").display());
+    }
+    if args.plot {
+        let files = crate::figures::plot_run(&out_dir)
+            .map_err(|e| CliError::failed(format!("plot: {e}")))?;
+        files
+            .iter()
+            .for_each(|f| println!("  wrote {}", f.display()));
+    }
+    result
+}
+
+fn print_bus_report(report: &BusReport) {
+    let us = |ns: u64| ns as f64 / 1e3;
+    println!(
+        "  bus: {} ticks, {:.0} ticks/s, wait {}, deadline misses {}",
+        report.ticks, report.ticks_per_s, report.wait_strategy, report.deadline_misses
+    );
+    println!(
+        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
+        "[µs]", "p50", "p90", "p99", "p99.9", "max", "mean"
+    );
+    let line = |name: &str, p: &Percentiles| {
+        println!(
+            "  {name:<22}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}{:>9.1}",
+            us(p.p50),
+            us(p.p90),
+            us(p.p99),
+            us(p.p999),
+            us(p.max),
+            p.mean / 1e3
+        )
+    };
+    line("loop latency", &report.latency_ns);
+    if let Some(jitter) = &report.jitter_ns {
+        line("tick-start jitter", jitter);
+    }
+    let cpu = &report.cpu_s;
+    let show = |v: Option<f64>| v.map_or("n/a".to_string(), |s| format!("{s:.3} s"));
+    println!(
+        "  CPU: plant {}, controller {}, orchestrator {:.3} s",
+        show(cpu.plant),
+        show(cpu.controller),
+        cpu.orchestrator
+    );
+    println!("  {}", report.table_line());
+}
+
+fn print_summary(summary: &Summary, out_dir: &Path) {
+    println!(
+        "scenario {} ({}, {}, {}), dt = {} s",
+        summary.scenario, summary.mode, summary.fidelity, summary.controller, summary.dt_s
+    );
+    if let Some(m) = &summary.metrics {
+        println!(
+            "  overshoot {:.2} %  settling {}  steady-state error {:.4}  final velocity {:.5}  IAE {:.5}  steps {}",
+            m.overshoot_pct,
+            m.settling_time_s.map_or("not settled".into(), |t| format!("{t:.4} s")),
+            m.steady_state_error,
+            m.final_velocity,
+            m.iae,
+            m.steps
+        );
+    }
+    println!("  wrote {}/trace.csv and summary.json", out_dir.display());
+}

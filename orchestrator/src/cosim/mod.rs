@@ -1,0 +1,162 @@
+//! Multi-process runner: plant and controller run as separate processes and exchange one state
+//! and one command sample per tick over iceoryx2 (docs/protocol.md). This module is their
+//! supervisor and trace collector, never a hop in the per-tick path:
+//!
+//! 1. remove what crashed runs left behind ([`cleanup`]), create the run's services;
+//! 2. spawn `plant` (and `controller`, unless it is external) and admit them ([`admission`]);
+//! 3. send Start with the schedule, then drain every state and command sample into the trace
+//!    ([`collector`]) while watching the participants ([`processes`]) and sending heartbeats;
+//! 4. send Stop, reap the children, remove what dead participants left in shared memory, report
+//!    latency, jitter, CPU and bad commands ([`report`]).
+//!
+//! Faults and how each is detected: docs/reliability.md.
+//!
+//! [`run_multi_process`] is the entry point. Rows are pushed to the trace as ticks complete, so
+//! a failed run keeps them; [`run_multi_process_keeping_figures`] also keeps the bus figures
+//! ([`BusReport`]) of those ticks.
+
+mod admission;
+mod cleanup;
+mod collector;
+mod processes;
+mod report;
+mod session;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+pub use imp_bus::realtime::RealtimeSettings;
+pub use imp_bus::{WaitSettings, WaitStrategy};
+pub use processes::locate_binary;
+pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
+
+use crate::scenario::Scenario;
+use crate::trace::TraceWriter;
+use imp_schemas::StopReason;
+
+/// Settings of a multi-process run that are not part of the scenario.
+#[derive(Debug, Clone)]
+pub struct BusOptions {
+    /// Services live under `imp/<run_id>/`; `None` = a fresh id (printed to stderr).
+    pub run_id: Option<String>,
+    /// Wait strategy of the spawned participants (`strategy: None` = default for the pacing).
+    pub wait: WaitSettings,
+    /// Attach an external controller instead of spawning one (also implied by
+    /// `[controller] kind = "external"`).
+    pub external_controller: bool,
+    /// How long to wait for the external controller to say hello.
+    pub attach_timeout: Duration,
+    /// Directory holding the `plant` and `controller` binaries; `None` = next to this executable.
+    pub bin_dir: Option<PathBuf>,
+    /// Abort when no tick completes for this long; `None` = [`default_stall_timeout`].
+    pub stall_timeout: Option<Duration>,
+    /// Optional SCHED_FIFO / mlockall / CPU affinity of the spawned plant and controller
+    /// (passed as participant flags; each participant reports a refusal on stderr).
+    pub plant_realtime: RealtimeSettings,
+    pub controller_realtime: RealtimeSettings,
+    /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
+    pub latency_csv: Option<PathBuf>,
+}
+
+/// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
+/// (realtime), and a descheduled process on a loaded 2-core machine loses a few scheduler
+/// periods (~10 ms each), so 100 ms never fires by accident but still ends a hung run within a
+/// tenth of a second. Slow buses (dt > 1 ms) get 100 ticks of patience.
+pub fn default_stall_timeout(dt_s: f64) -> Duration {
+    Duration::from_millis(100).max(Duration::from_secs_f64(100.0 * dt_s))
+}
+
+impl Default for BusOptions {
+    fn default() -> Self {
+        BusOptions {
+            run_id: None,
+            wait: WaitSettings::default(),
+            external_controller: false,
+            attach_timeout: Duration::from_secs(60),
+            bin_dir: None,
+            stall_timeout: None,
+            plant_realtime: RealtimeSettings::default(),
+            controller_realtime: RealtimeSettings::default(),
+            latency_csv: None,
+        }
+    }
+}
+
+/// Why a multi-process run could not start or ended early.
+#[derive(Debug, thiserror::Error)]
+pub enum BusRunError {
+    #[error("plant: {0}")]
+    Plant(#[from] imp_plant::PlantConfigError),
+    #[error("cannot start a participant: {0}")]
+    Spawn(String),
+    #[error("bus: {0}")]
+    Bus(#[from] imp_bus::BusError),
+    #[error("timed out: {0}")]
+    Timeout(String),
+    #[error("participant lost: {0}")]
+    ParticipantLost(String),
+    /// A participant is alive but silent: `awaited` names it and what it owes.
+    #[error(
+        "no tick completed for {timeout:?}: {awaited} (last completed tick: {})",
+        last_completed_tick.map_or("none".into(), |tick| tick.to_string())
+    )]
+    Stalled {
+        timeout: Duration,
+        awaited: String,
+        last_completed_tick: Option<u64>,
+    },
+    #[error("interrupted by {}", imp_bus::signals::signal_name(*signal))]
+    Interrupted { signal: i32 },
+    #[error("protocol violation: {0}")]
+    Protocol(String),
+    #[error("bad command: {0}")]
+    BadCommand(#[from] imp_bus::CommandRejected),
+    #[error("writing the trace: {0}")]
+    Trace(#[from] std::io::Error),
+}
+
+impl BusRunError {
+    /// What the participants are told when this error ends the run.
+    fn stop_reason(&self) -> StopReason {
+        match self {
+            BusRunError::Interrupted { .. } => StopReason::Interrupted,
+            BusRunError::ParticipantLost(_) => StopReason::ParticipantLost,
+            BusRunError::Stalled { .. } | BusRunError::Timeout(_) => StopReason::Stalled,
+            _ => StopReason::Error,
+        }
+    }
+
+    /// The signal that interrupted the run (SIGINT, SIGTERM), if that is what ended it.
+    pub fn termination_signal(&self) -> Option<i32> {
+        match self {
+            BusRunError::Interrupted { signal } => Some(*signal),
+            _ => None,
+        }
+    }
+}
+
+/// A run that ended early, with the bus figures of the ticks it completed (`None` when it
+/// failed before Start).
+#[derive(Debug)]
+pub struct BusFailure {
+    pub error: BusRunError,
+    pub figures: Option<Box<BusReport>>,
+}
+
+/// Runs `scenario` with plant and controller as separate processes; see the module docs.
+pub fn run_multi_process(
+    scenario: &Scenario,
+    options: &BusOptions,
+    trace: &mut TraceWriter,
+) -> Result<BusReport, BusRunError> {
+    run_multi_process_keeping_figures(scenario, options, trace).map_err(|failure| failure.error)
+}
+
+/// [`run_multi_process`], keeping the figures of a failed run for its `summary.json`.
+pub fn run_multi_process_keeping_figures(
+    scenario: &Scenario,
+    options: &BusOptions,
+    trace: &mut TraceWriter,
+) -> Result<BusReport, BusFailure> {
+    session::run(scenario, options, trace)
+}

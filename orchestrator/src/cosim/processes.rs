@@ -1,0 +1,192 @@
+//! The participant processes: spawning the shipped binaries, watching them, CPU time, shutdown.
+
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use imp_schemas::Role;
+
+use super::BusRunError;
+
+/// A spawned participant that does not exit this long after the Stop of a completed run is
+/// killed (docs/protocol.md, section 7).
+pub const EXIT_GRACE: Duration = Duration::from_secs(5);
+/// The same after a failed run: a healthy participant sees Stop within a millisecond, and one
+/// that is hung (the usual reason for the failure) never will.
+pub const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
+
+/// Where the binaries the orchestrator spawns (`plant`, `controller`, the bench's `floor-peer`)
+/// live: `dir`, or next to the running executable (also when that is a test harness or bench in
+/// `target/<profile>/deps/`).
+pub fn locate_binary(name: &str, dir: Option<&Path>) -> Result<PathBuf, BusRunError> {
+    let candidates: Vec<PathBuf> = match dir {
+        Some(dir) => vec![dir.join(name)],
+        None => {
+            let exe = std::env::current_exe().map_err(|e| BusRunError::Spawn(e.to_string()))?;
+            exe.ancestors()
+                .skip(1)
+                .take(2)
+                .map(|d| d.join(name))
+                .collect()
+        }
+    };
+    candidates
+        .iter()
+        .find(|path| path.is_file())
+        .cloned()
+        .ok_or_else(|| {
+            BusRunError::Spawn(format!(
+                "`{name}` binary not found (looked at {candidates:?}); build it with `cargo build --bins`"
+            ))
+        })
+}
+
+/// One participant: spawned by us (`child`) or attached from outside (only its pid is known).
+pub struct ParticipantProcess {
+    pub role: Role,
+    pub name: String,
+    pub pid: u32,
+    child: Option<Child>,
+}
+
+impl ParticipantProcess {
+    /// Starts `binary` in its own process group (a Ctrl-C in the terminal reaches only the
+    /// orchestrator, which then stops the run in order) with SIGTERM as its parent-death signal
+    /// (an orchestrator killed outright still ends it within a millisecond or two).
+    pub fn spawn(role: Role, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
+        // SAFETY: getpid has no preconditions.
+        let parent = unsafe { libc::getpid() };
+        let mut command = Command::new(binary);
+        command.args(args).process_group(0);
+        // SAFETY: the closure runs between fork and exec and only makes async-signal-safe calls.
+        // The parent-death signal fires when the spawning *thread* ends; run_multi_process reaps
+        // every child before it returns, so that is never before the run is over.
+        unsafe {
+            command.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The parent may have died before prctl took effect.
+                if libc::getppid() != parent {
+                    return Err(std::io::Error::other("orchestrator exited during spawn"));
+                }
+                Ok(())
+            })
+        };
+        let child = command
+            .spawn()
+            .map_err(|e| BusRunError::Spawn(format!("{}: {e}", binary.display())))?;
+        Ok(ParticipantProcess {
+            role,
+            name: role.as_str().to_string(),
+            pid: child.id(),
+            child: Some(child),
+        })
+    }
+
+    pub fn attached(role: Role, name: String, pid: u32) -> Self {
+        ParticipantProcess {
+            role,
+            name,
+            pid,
+            child: None,
+        }
+    }
+
+    pub fn is_spawned(&self) -> bool {
+        self.child.is_some()
+    }
+
+    /// `Some(why)` once the process has ended.
+    pub fn ended(&mut self) -> Option<String> {
+        match self.child.as_mut() {
+            Some(child) => match child.try_wait() {
+                Ok(Some(status)) => Some(format!(
+                    "{} (pid {}) exited ({status})",
+                    self.name, self.pid
+                )),
+                Ok(None) => None,
+                Err(e) => Some(format!(
+                    "{} (pid {}) cannot be watched: {e}",
+                    self.name, self.pid
+                )),
+            },
+            None => {
+                (!pid_alive(self.pid)).then(|| format!("{} (pid {}) is gone", self.name, self.pid))
+            }
+        }
+    }
+
+    /// After Stop: waits for a spawned process to exit (killing it after `grace`); returns
+    /// `Some(why)` unless it exited successfully. Attached processes are not ours.
+    pub fn reap(&mut self, grace: Duration) -> Option<String> {
+        let child = self.child.as_mut()?;
+        let give_up = Instant::now() + grace;
+        loop {
+            match child.try_wait() {
+                Ok(Some(status)) if status.success() => return None,
+                Ok(Some(status)) => return Some(format!("{} exited ({status})", self.name)),
+                Ok(None) if Instant::now() < give_up => {
+                    std::thread::sleep(Duration::from_millis(2))
+                }
+                Ok(None) | Err(_) => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Some(format!(
+                        "{} did not exit within {grace:?} after Stop and was killed",
+                        self.name
+                    ));
+                }
+            }
+        }
+    }
+}
+
+impl Drop for ParticipantProcess {
+    /// Never leave a spawned participant behind, whatever path ended the run.
+    fn drop(&mut self) {
+        if let Some(child) = self.child.as_mut() {
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
+
+/// `/proc/<pid>/stat` split after the command name (which may contain spaces).
+fn proc_stat_fields(pid: u32) -> Option<Vec<String>> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let after_name = &text[text.rfind(')')? + 1..];
+    Some(after_name.split_whitespace().map(str::to_string).collect())
+}
+
+/// Alive = exists and is not a zombie.
+fn pid_alive(pid: u32) -> bool {
+    proc_stat_fields(pid).is_some_and(|fields| fields.first().map(String::as_str) != Some("Z"))
+}
+
+/// User + system CPU time of a live process [s] (clock-tick resolution, usually 10 ms).
+pub fn cpu_s(pid: u32) -> Option<f64> {
+    let fields = proc_stat_fields(pid)?;
+    // Fields 14 and 15 of proc(5); index 0 here is field 3 (state).
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let ticks_per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    Some((utime + stime) / ticks_per_s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_own_cpu_time_and_liveness() {
+        let pid = std::process::id();
+        assert!(pid_alive(pid));
+        assert!(cpu_s(pid).is_some_and(|s| s >= 0.0));
+        assert!(!pid_alive(u32::MAX));
+    }
+}

@@ -1,0 +1,487 @@
+//! One multi-process run from service creation to Stop: the phases listed in the module docs.
+
+use std::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use imp_bus::clock::{monotonic_ns, process_cpu_s};
+use imp_bus::services::{Access, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES};
+use imp_bus::signals::termination_signal;
+use imp_bus::{RunId, WaitSettings, HEARTBEAT_PERIOD};
+use imp_controller::ControllerConfig;
+use imp_plant::Plant;
+use imp_schemas::{
+    CommandSample, ControlSample, Hello, Pacing, Role, StartParams, StateSample, StopReason,
+    Verdict,
+};
+
+use super::admission::{Admission, Expect};
+use super::collector::Collector;
+use super::processes::{
+    cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
+};
+use super::report::{BusReport, CpuSeconds, DeadTime};
+use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
+use crate::latency_csv::LatencyLog;
+use crate::scenario::Scenario;
+use crate::trace::TraceWriter;
+
+/// Sleep between two drains of the trace buffers (and between admission polls); also how often
+/// participant deaths and signals are noticed.
+const POLL: Duration = Duration::from_millis(1);
+/// Spawned participants must be admitted within this time.
+const SPAWN_ADMISSION_TIMEOUT: Duration = Duration::from_secs(10);
+/// Realtime tick 0 starts this long after Start is sent, so every participant has it in time.
+const START_LEAD_NS: u64 = 20_000_000;
+
+pub fn run(
+    scenario: &Scenario,
+    options: &BusOptions,
+    trace: &mut TraceWriter,
+) -> Result<BusReport, BusFailure> {
+    let before_start = |error: BusRunError| BusFailure {
+        error,
+        figures: None,
+    };
+    imp_bus::init_iceoryx_logging();
+    report_cleanup(cleanup::remove_dead_nodes(), "left by earlier runs");
+    let dt_s = scenario.dt_s();
+    let plant_config = scenario.plant_config();
+    let plant = Plant::new(&plant_config, dt_s).map_err(|e| before_start(e.into()))?;
+    let tau_s = plant.time_constant_s();
+    let valve_dead_time_s = plant_config
+        .valve
+        .resolve(tau_s)
+        .map_err(|e| before_start(e.into()))?
+        .dead_time_s;
+    let external =
+        options.external_controller || matches!(scenario.controller, ControllerConfig::External(_));
+    let run_id = match &options.run_id {
+        Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
+        None => RunId::generate(),
+    };
+    let start = StartParams {
+        steps: scenario.steps(),
+        dt_s,
+        tau_s,
+        epoch_ns: 0,
+        command_saturation: plant.command_saturation(),
+        pacing: scenario.bus.pacing,
+        transport_delay_ticks: scenario.transport_delay_ticks() as u32,
+    };
+
+    let mut session = Session::open(&run_id).map_err(before_start)?;
+    let outcome = session.drive(scenario, options, external, start, trace);
+    let cpu_s = session.cpu_seconds();
+    let reason = match &outcome {
+        Ok(()) => StopReason::Completed,
+        Err(e) => e.stop_reason(),
+    };
+    let exit_problems = session.stop(reason);
+    let (collected, latency_log_error) = match session.collector.take().map(Collector::finish) {
+        Some(Ok(collected)) => (Some(collected), None),
+        Some(Err(e)) => (None, Some(e)),
+        None => (None, None),
+    };
+    drop(session);
+    // A participant killed during the run left its node behind, and with it our services.
+    report_cleanup(cleanup::remove_dead_nodes(), "of participants that died");
+
+    let error = match outcome {
+        Err(e) => Some(e),
+        Ok(()) if latency_log_error.is_some() => latency_log_error,
+        Ok(()) => exit_problems
+            .into_iter()
+            .next()
+            .map(BusRunError::ParticipantLost),
+    };
+    let wait_strategy = match options.wait.strategy {
+        Some(strategy) => strategy.to_string(),
+        None => imp_bus::WaitStrategy::default_for(start.pacing).to_string(),
+    };
+    let figures = collected.map(|collected| BusReport {
+        mode: scenario.bus.pacing.to_string(),
+        run_id: run_id.to_string(),
+        wait_strategy: if external {
+            format!("{wait_strategy} (plant), external controller")
+        } else {
+            wait_strategy
+        },
+        ticks: collected.ticks,
+        ticks_per_s: collected.ticks_per_s,
+        dead_time: DeadTime::new(valve_dead_time_s, dt_s, &collected.latency_ns),
+        latency_ns: collected.latency_ns,
+        jitter_ns: collected.jitter_ns,
+        deadline_misses: collected.deadline_misses,
+        bad_commands: collected.bad_commands,
+        cpu_s,
+    });
+    match error {
+        None => Ok(figures.expect("a completed run went through Start")),
+        Some(error) => Err(BusFailure {
+            error,
+            figures: figures.map(Box::new),
+        }),
+    }
+}
+
+fn report_cleanup(removed: usize, whose: &str) {
+    if removed > 0 {
+        eprintln!("orchestrator: removed the iceoryx2 resources of {removed} dead node(s) {whose}");
+    }
+}
+
+/// The orchestrator's node, services and ports of one run, plus the participant processes.
+struct Session {
+    run_id: RunId,
+    /// Owns the services and ports below.
+    _node: Node<ipc::Service>,
+    services: LoopServices,
+    hellos: Subscriber<ipc::Service, Hello, ()>,
+    verdicts: Publisher<ipc::Service, Verdict, ()>,
+    control: Publisher<ipc::Service, ControlSample, ()>,
+    states: Subscriber<ipc::Service, StateSample, ()>,
+    commands: Subscriber<ipc::Service, CommandSample, ()>,
+    processes: Vec<ParticipantProcess>,
+    admission: Admission,
+    /// Exists from Start on; kept after a failure for the figures of the completed ticks.
+    collector: Option<Collector>,
+    next_heartbeat_ns: u64,
+    // Declared last: dropped after the ports that use it.
+    _handshake: HandshakeServices,
+}
+
+/// Wraps an iceoryx2 error with what the orchestrator was doing.
+fn ice<E: std::fmt::Debug>(context: &str) -> impl FnOnce(E) -> BusRunError + '_ {
+    move |e| BusRunError::Bus(imp_bus::BusError::iceoryx(context, e))
+}
+
+impl Session {
+    fn open(run_id: &RunId) -> Result<Session, BusRunError> {
+        let node = imp_bus::signals::create_node("imp-orchestrator")?;
+        let handshake = HandshakeServices::new(&node, run_id, Access::Create)?;
+        let services = LoopServices::new(&node, run_id, Access::Create)?;
+        Ok(Session {
+            hellos: handshake
+                .hello
+                .subscriber_builder()
+                .create()
+                .map_err(ice("hello subscriber"))?,
+            verdicts: handshake
+                .verdict
+                .publisher_builder()
+                .create()
+                .map_err(ice("verdict publisher"))?,
+            control: services
+                .control
+                .publisher_builder()
+                .create()
+                .map_err(ice("control publisher"))?,
+            states: services
+                .state
+                .subscriber_builder()
+                .buffer_size(TRACE_BUFFER_SAMPLES)
+                .create()
+                .map_err(ice("state subscriber"))?,
+            commands: services
+                .command
+                .subscriber_builder()
+                .buffer_size(TRACE_BUFFER_SAMPLES)
+                .create()
+                .map_err(ice("command subscriber"))?,
+            run_id: run_id.clone(),
+            _node: node,
+            services,
+            processes: Vec::new(),
+            admission: Admission::new(run_id.as_str(), Expect::Anyone, Expect::Anyone),
+            collector: None,
+            next_heartbeat_ns: 0,
+            _handshake: handshake,
+        })
+    }
+
+    /// Spawn, admit, start, collect (into `self.collector`).
+    fn drive(
+        &mut self,
+        scenario: &Scenario,
+        options: &BusOptions,
+        external: bool,
+        mut start: StartParams,
+        trace: &mut TraceWriter,
+    ) -> Result<(), BusRunError> {
+        let plant = self.spawn(Role::Plant, options, &plant_tables(scenario))?;
+        let controller = match external {
+            true => Expect::Anyone,
+            false => self.spawn(Role::Controller, options, &controller_table(scenario))?,
+        };
+        self.admission = Admission::new(self.run_id.as_str(), plant, controller);
+        let admission_timeout = if external {
+            eprintln!(
+                "orchestrator: run {}: waiting up to {:?} for an external controller on imp/{}/* (docs/protocol.md)",
+                self.run_id, options.attach_timeout, self.run_id
+            );
+            options.attach_timeout
+        } else {
+            SPAWN_ADMISSION_TIMEOUT
+        };
+        self.admit(admission_timeout)?;
+
+        let now = monotonic_ns();
+        start.epoch_ns = match start.pacing {
+            Pacing::Realtime => now + START_LEAD_NS,
+            Pacing::Afap => now,
+        };
+        self.control
+            .send_copy(ControlSample::start(&start, now))
+            .map_err(ice("send Start"))?;
+        let stall_timeout = options
+            .stall_timeout
+            .unwrap_or_else(|| default_stall_timeout(start.dt_s));
+        let latency_log = options
+            .latency_csv
+            .as_deref()
+            .map(LatencyLog::create)
+            .transpose()?;
+        let mut collector = Collector::new(start, latency_log);
+        let outcome = self.collect(&mut collector, trace, stall_timeout);
+        self.collector = Some(collector);
+        outcome
+    }
+
+    fn spawn(
+        &mut self,
+        role: Role,
+        options: &BusOptions,
+        config_json: &str,
+    ) -> Result<Expect, BusRunError> {
+        let binary = locate_binary(role.as_str(), options.bin_dir.as_deref())?;
+        let process = ParticipantProcess::spawn(
+            role,
+            &binary,
+            &[
+                participant_args(&self.run_id, &options.wait, config_json),
+                match role {
+                    Role::Plant => options.plant_realtime,
+                    _ => options.controller_realtime,
+                }
+                .to_args(),
+            ]
+            .concat(),
+        )?;
+        let pid = process.pid;
+        self.processes.push(process);
+        Ok(Expect::Pid(pid))
+    }
+
+    /// Until both roles are admitted and all their ports exist (so nobody misses Start).
+    fn admit(&mut self, timeout: Duration) -> Result<(), BusRunError> {
+        let deadline_ns = monotonic_ns() + timeout.as_nanos() as u64;
+        while !(self.admission.complete() && self.topology_complete()) {
+            self.serve()?;
+            if monotonic_ns() > deadline_ns {
+                let missing: Vec<&str> = [Role::Plant, Role::Controller]
+                    .into_iter()
+                    .filter(|role| self.admission.admitted(*role).is_none())
+                    .map(Role::as_str)
+                    .collect();
+                return Err(BusRunError::Timeout(format!(
+                    "run {}: no {} joined within {timeout:?}",
+                    self.run_id,
+                    if missing.is_empty() {
+                        "complete set of ports".to_string()
+                    } else {
+                        missing.join(" or ")
+                    }
+                )));
+            }
+            pause()?;
+        }
+        Ok(())
+    }
+
+    fn topology_complete(&self) -> bool {
+        let state = self.services.state.dynamic_config();
+        let command = self.services.command.dynamic_config();
+        state.number_of_publishers() == 1
+            && state.number_of_subscribers() == 2
+            && command.number_of_publishers() == 1
+            && command.number_of_subscribers() == 2
+            && self
+                .services
+                .control
+                .dynamic_config()
+                .number_of_subscribers()
+                == 2
+    }
+
+    /// Drains the trace buffers until every tick is in, supervising in between: the per-tick
+    /// watchdog (`stall_timeout` without a new row), participant deaths, signals.
+    fn collect(
+        &mut self,
+        collector: &mut Collector,
+        trace: &mut TraceWriter,
+        stall_timeout: Duration,
+    ) -> Result<(), BusRunError> {
+        let mut progress = (collector.rows_written(), monotonic_ns());
+        loop {
+            self.drain(collector, trace)?;
+            if collector.complete() {
+                return Ok(());
+            }
+            let now = monotonic_ns();
+            if collector.rows_written() != progress.0 {
+                progress = (collector.rows_written(), now);
+            } else if now - progress.1 > stall_timeout.as_nanos() as u64 {
+                return Err(BusRunError::Stalled {
+                    timeout: stall_timeout,
+                    awaited: collector.awaited(),
+                    last_completed_tick: collector.rows_written().checked_sub(1),
+                });
+            }
+            if let Err(e) = self.serve() {
+                // A plant that exited on a bad command saw it in the same send that filled our
+                // buffer: drain once more so the run reports the cause, not the exit.
+                self.drain(collector, trace)?;
+                return Err(e);
+            }
+            pause()?;
+        }
+    }
+
+    fn drain(
+        &mut self,
+        collector: &mut Collector,
+        trace: &mut TraceWriter,
+    ) -> Result<(), BusRunError> {
+        while let Some(state) = self.states.receive().map_err(ice("receive state"))? {
+            collector.on_state(*state, trace)?;
+        }
+        while let Some(command) = self.commands.receive().map_err(ice("receive command"))? {
+            collector.on_command(*command, trace)?;
+        }
+        Ok(())
+    }
+
+    /// Answers hellos, sends heartbeats, notices participants that died.
+    fn serve(&mut self) -> Result<(), BusRunError> {
+        while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
+            let Some(verdict) = self.admission.answer(&hello) else {
+                continue;
+            };
+            self.verdicts
+                .send_copy(verdict)
+                .map_err(ice("send verdict"))?;
+            self.attach_if_external(&hello);
+        }
+        let now = monotonic_ns();
+        if now >= self.next_heartbeat_ns {
+            self.control
+                .send_copy(ControlSample::heartbeat(now))
+                .map_err(ice("send heartbeat"))?;
+            self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
+        }
+        for process in &mut self.processes {
+            if let Some(why) = process.ended() {
+                return Err(BusRunError::ParticipantLost(why));
+            }
+        }
+        Ok(())
+    }
+
+    /// An admitted participant we did not spawn is watched from now on.
+    fn attach_if_external(&mut self, hello: &Hello) {
+        let Some(role) = Role::from_wire(hello.role) else {
+            return;
+        };
+        let Some(admitted) = self.admission.admitted(role) else {
+            return;
+        };
+        let known = self.processes.iter().any(|p| p.pid == admitted.pid);
+        if admitted.pid == hello.pid && !known {
+            eprintln!(
+                "orchestrator: external {} {:?} (pid {}) attached",
+                role.as_str(),
+                admitted.name,
+                admitted.pid
+            );
+            self.processes.push(ParticipantProcess::attached(
+                role,
+                admitted.name.clone(),
+                admitted.pid,
+            ));
+        }
+    }
+
+    fn cpu_seconds(&self) -> CpuSeconds {
+        let of = |role: Role| {
+            self.processes
+                .iter()
+                .find(|p| p.role == role)
+                .and_then(|p| cpu_s(p.pid))
+        };
+        CpuSeconds {
+            plant: of(Role::Plant),
+            controller: of(Role::Controller),
+            orchestrator: process_cpu_s(),
+        }
+    }
+
+    /// Sends Stop and reaps the spawned participants (killing those that do not exit in time);
+    /// returns what went wrong on their side.
+    fn stop(&mut self, reason: StopReason) -> Vec<String> {
+        if let Err(e) = self
+            .control
+            .send_copy(ControlSample::stop(reason, monotonic_ns()))
+        {
+            eprintln!("orchestrator: cannot send Stop ({e:?}); participants will time out");
+        }
+        let grace = match reason {
+            StopReason::Completed => EXIT_GRACE,
+            _ => EXIT_GRACE_AFTER_FAILURE,
+        };
+        let problems = self
+            .processes
+            .iter_mut()
+            .filter(|p| p.is_spawned())
+            .filter_map(|p| p.reap(grace))
+            .collect();
+        self.processes.clear();
+        problems
+    }
+}
+
+/// Sleeps one [`POLL`], then reports a termination signal that arrived meanwhile.
+fn pause() -> Result<(), BusRunError> {
+    std::thread::sleep(POLL);
+    termination_signal().map_or(Ok(()), |signal| Err(BusRunError::Interrupted { signal }))
+}
+
+/// `--run-id .. --wait .. --spin-margin-us .. --config ..` for a spawned participant.
+fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> Vec<String> {
+    vec![
+        "--run-id".into(),
+        run_id.to_string(),
+        "--wait".into(),
+        wait.strategy.map_or("auto".into(), |s| s.to_string()),
+        "--spin-margin-us".into(),
+        wait.spin_margin_us.to_string(),
+        "--config".into(),
+        config_json.into(),
+    ]
+}
+
+/// The scenario tables the `plant` binary reads (see plant/src/main.rs).
+fn plant_tables(scenario: &Scenario) -> String {
+    serde_json::json!({
+        "plant": scenario.plant,
+        "valve": scenario.valve,
+        "reference": scenario.reference,
+        "disturbance": scenario.disturbance,
+    })
+    .to_string()
+}
+
+fn controller_table(scenario: &Scenario) -> String {
+    serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
+}

@@ -1,0 +1,79 @@
+//! `controller`: a control law as a bus participant. Joins a run, waits for Start, then answers
+//! every state sample k with command k (docs/protocol.md).
+
+use std::process::ExitCode;
+
+use anyhow::{ensure, Context};
+use clap::Parser;
+use imp_bus::clock::monotonic_ns;
+use imp_bus::{BusError, ControllerParticipant};
+use imp_controller::{ControllerConfig, Measurement};
+use imp_participants::args::ParticipantArgs;
+use imp_schemas::{CommandSample, Pacing, StopReason, SCHEMA_VERSION};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "controller",
+    version,
+    about = "IMP controller as a co-simulation bus participant (started by the orchestrator)."
+)]
+struct Cli {
+    #[command(flatten)]
+    bus: ParticipantArgs,
+    /// The scenario's [controller] table as JSON, e.g. {"kind": "pid", ...}.
+    #[arg(long)]
+    config: String,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(&cli) {
+        Ok(StopReason::Completed) => ExitCode::SUCCESS,
+        Ok(reason) => {
+            eprintln!("controller: run stopped by the orchestrator ({reason:?})");
+            ExitCode::FAILURE
+        }
+        Err(e) => {
+            eprintln!("controller: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: &Cli) -> anyhow::Result<StopReason> {
+    let config: ControllerConfig = serde_json::from_str(&cli.config).context("parsing --config")?;
+    let mut bus = ControllerParticipant::join_as_controller(&cli.bus.join_options("controller")?)?;
+    let start = bus.wait_for_start()?;
+    // Same expression as the in-process runner, so the discretisation is bit-identical.
+    let dt_nd = start.dt_s / start.tau_s;
+    let mut controller = imp_controller::build(&config, dt_nd, start.command_saturation)?;
+
+    for tick in 0..start.steps {
+        if start.pacing == Pacing::Realtime {
+            bus.nap_before(start.tick_start_ns(tick));
+        }
+        let state = match bus.receive() {
+            Err(BusError::Stopped(reason)) => return Ok(reason),
+            other => other?,
+        };
+        ensure!(
+            state.tick == tick && !state.is_final(),
+            "expected state {tick}, got state {} (flags {:#x})",
+            state.tick,
+            state.flags
+        );
+        let command = controller.step(&Measurement {
+            tick,
+            reference: state.reference,
+            velocity: state.velocity,
+        });
+        bus.send(CommandSample {
+            schema_version: SCHEMA_VERSION,
+            reserved: 0,
+            tick,
+            command,
+            published_ns: monotonic_ns(),
+        })?;
+    }
+    Ok(bus.await_stop()?)
+}

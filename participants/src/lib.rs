@@ -1,0 +1,12 @@
+//! The plant and controller libraries joined to the bus.
+//!
+//! * `plant` and `controller` (src/bin/): the participant binaries the orchestrator spawns. Each
+//!   joins a run, waits for Start and then exchanges one state and one command sample per tick
+//!   (docs/protocol.md).
+//! * [`wire`]: the one mapping between plant outputs and state samples, used by the `plant`
+//!   binary, the orchestrator's trace collector and the benches.
+//! * `args` (feature `binaries`): the command-line flags every participant binary shares.
+
+#[cfg(feature = "binaries")]
+pub mod args;
+pub mod wire;

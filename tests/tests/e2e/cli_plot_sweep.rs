@@ -1,0 +1,142 @@
+//! The figure and sweep subcommands end to end, through the real `orchestrator` binary:
+//! `run --plot` on a multi-process run (with its latency picture), `plot` of one run and of an
+//! overlay, and a small in-process `sweep` with its sweep.csv.
+
+use crate::support::{binaries_dir, exclusive, workspace_root};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn orchestrator(args: &[&str]) -> Output {
+    Command::new(binaries_dir().join("orchestrator"))
+        .current_dir(workspace_root())
+        .args(args)
+        .output()
+        .expect("orchestrator starts")
+}
+
+fn succeeds(args: &[&str]) -> String {
+    let output = orchestrator(args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{args:?} failed:\n{stderr}");
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
+
+#[test]
+fn run_with_plot_writes_time_panels_and_the_latency_picture() {
+    let _bus = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("pi");
+    succeeds(&[
+        "run",
+        "scenarios/pi.toml",
+        "--out",
+        path(&run),
+        "--pacing",
+        "afap",
+        "--duration-s",
+        "0.2",
+        "--plot",
+    ]);
+    for file in ["plot.png", "plot.svg", "latency.png", "latency.svg"] {
+        assert!(run.join(file).is_file(), "{file} missing");
+    }
+    let latency = std::fs::read_to_string(run.join("latency.csv")).unwrap();
+    assert_eq!(latency.lines().next(), Some("tick,latency_ns,jitter_ns"));
+    assert_eq!(latency.lines().count(), 1 + 200, "one row per tick");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["valve_dead_time_s"], 0.015);
+    // Re-plotting the directory gives the same files again.
+    std::fs::remove_file(run.join("latency.png")).unwrap();
+    succeeds(&["plot", path(&run)]);
+    assert!(run.join("latency.png").is_file());
+}
+
+#[test]
+fn plot_overlays_several_runs_with_a_legend_naming_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut runs = Vec::new();
+    for name in ["pi", "hinf", "tdof"] {
+        let run = dir.path().join(name);
+        succeeds(&[
+            "run",
+            &format!("scenarios/{name}.toml"),
+            "--in-process",
+            "--out",
+            path(&run),
+        ]);
+        assert!(
+            !run.join("latency.csv").exists(),
+            "in-process runs have no bus latency"
+        );
+        runs.push(run);
+    }
+    let out = dir.path().join("overlay.svg");
+    let mut args = vec!["plot"];
+    args.extend(runs.iter().map(|r| path(r)));
+    args.extend(["--out", path(&out)]);
+    succeeds(&args);
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        svg.contains("pi vs hinf vs tdof"),
+        "legend/title names each run"
+    );
+}
+
+#[test]
+fn sweep_writes_one_csv_row_per_grid_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let stdout = succeeds(&[
+        "sweep",
+        "scenarios/pi.toml",
+        "scenarios/hinf.toml",
+        "--param",
+        "bus.transport_delay_ticks=0:20:3",
+        "--set",
+        "disturbance.kind=none",
+        "--in-process",
+        "--out",
+        path(&out),
+    ]);
+    assert!(stdout.contains("first unstable"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("series,bus.transport_delay_ticks,overshoot_pct,"));
+    let points: Vec<(&str, &str)> = lines[1..]
+        .iter()
+        .map(|l| {
+            let mut fields = l.split(',');
+            (fields.next().unwrap(), fields.next().unwrap())
+        })
+        .collect();
+    let expected: Vec<(&str, &str)> = ["pi", "hinf"]
+        .iter()
+        .flat_map(|s| ["0", "10", "20"].map(|d| (*s, d)))
+        .collect();
+    assert_eq!(points, expected);
+    assert!(out.join("sweep.png").is_file() && out.join("sweep.svg").is_file());
+}
+
+#[test]
+fn sweep_of_an_unknown_key_names_it_and_runs_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let output = orchestrator(&[
+        "sweep",
+        "scenarios/pi.toml",
+        "--param",
+        "controller.kpp=0.1,0.2",
+        "--in-process",
+        "--out",
+        path(&out),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("`controller.kpp`"), "{stderr}");
+    assert!(!out.exists());
+}

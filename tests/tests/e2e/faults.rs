@@ -1,0 +1,275 @@
+//! Fault injection with real processes: participants killed or stopped mid-run, the
+//! orchestrator killed, SIGINT/SIGTERM, and 20 crash-and-restart cycles. Each test drives the
+//! real `orchestrator` binary; the bounds asserted are generous (shared 2-core machine), the
+//! measured ones are printed (`--nocapture`) and recorded in docs/reliability.md.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::fault_support::{
+    alive, children, random_between, send, wait_gone, Ended, OrchestratorRun, Outputs, PATIENCE,
+};
+use crate::support::{binaries_dir, exclusive, iceoryx_files, workspace_root};
+use imp_orchestrator::scenario::Scenario;
+
+/// 3 s of realtime ticks at 1 kHz: long enough to strike anywhere in the middle.
+const REALTIME_RUN: [&str; 4] = ["--pacing", "realtime", "--duration-s", "3"];
+
+/// Starts a realtime run and waits until it is ticking, plus a random part of a second.
+fn ticking_run(extra: &[&str]) -> (OrchestratorRun, u32, u32) {
+    let args: Vec<&str> = REALTIME_RUN.iter().chain(extra).copied().collect();
+    let run = OrchestratorRun::start("pi.toml", &args);
+    let (plant, controller) = (run.participant("plant"), run.participant("controller"));
+    std::thread::sleep(random_between(
+        Duration::from_millis(150),
+        Duration::from_millis(900),
+    ));
+    (run, plant, controller)
+}
+
+/// A failed run wrote a summary with the reason and the last tick in its trace, plus the bus
+/// figures of the completed ticks.
+fn assert_failed_summary(outputs: &Outputs, reason_mentions: &str) {
+    let summary = &outputs.summary;
+    assert_eq!(summary["status"], "failed", "{summary}");
+    let reason = summary["reason"].as_str().unwrap();
+    assert!(reason.contains(reason_mentions), "{reason}");
+    assert!(outputs.trace_rows > 0, "no trace rows recorded");
+    assert_eq!(
+        summary["last_completed_tick"].as_u64(),
+        Some(outputs.trace_rows - 1),
+        "{summary}"
+    );
+    assert_eq!(summary["ticks"].as_u64(), Some(outputs.trace_rows));
+    assert!(summary["latency_ns"]["p50"].as_u64().is_some(), "{summary}");
+}
+
+fn kill_participant_mid_run(victim: &str) {
+    let _one_at_a_time = exclusive();
+    let (run, plant, controller) = ticking_run(&[]);
+    let (victim_pid, survivor) = match victim {
+        "plant" => (plant, controller),
+        _ => (controller, plant),
+    };
+    let killed_at = send("KILL", victim_pid);
+    let (ended, outputs) = run.wait(killed_at);
+    eprintln!(
+        "{victim} SIGKILL -> orchestrator exited after {:?}",
+        ended.elapsed
+    );
+    assert_eq!(ended.status.code(), Some(1), "{}", ended.stderr);
+    assert!(
+        ended
+            .stderr
+            .contains(&format!("participant lost: {victim}")),
+        "{}",
+        ended.stderr
+    );
+    assert_failed_summary(&outputs, victim);
+    assert!(
+        !alive(survivor),
+        "the surviving participant is still running"
+    );
+}
+
+#[test]
+fn a_killed_plant_stops_the_run_and_is_named() {
+    kill_participant_mid_run("plant");
+}
+
+#[test]
+fn a_killed_controller_stops_the_run_and_is_named() {
+    kill_participant_mid_run("controller");
+}
+
+fn stop_participant_mid_run(victim: &str, awaited: &str) {
+    let _one_at_a_time = exclusive();
+    let (run, plant, controller) = ticking_run(&[]);
+    let victim_pid = if victim == "plant" { plant } else { controller };
+    let stopped_at = send("STOP", victim_pid);
+    let (ended, outputs) = run.wait(stopped_at);
+    eprintln!(
+        "{victim} SIGSTOP -> orchestrator exited after {:?} (default watchdog 100 ms + 1 s exit grace)",
+        ended.elapsed
+    );
+    assert_eq!(ended.status.code(), Some(1), "{}", ended.stderr);
+    assert!(
+        ended.stderr.contains("no tick completed"),
+        "{}",
+        ended.stderr
+    );
+    assert!(ended.stderr.contains(awaited), "{}", ended.stderr);
+    assert_failed_summary(&outputs, awaited);
+    assert!(
+        !alive(plant) && !alive(controller),
+        "the stopped participant was not ended"
+    );
+}
+
+#[test]
+fn a_stopped_controller_trips_the_tick_watchdog() {
+    stop_participant_mid_run("controller", "the controller has not answered state");
+}
+
+#[test]
+fn a_stopped_plant_trips_the_tick_watchdog() {
+    stop_participant_mid_run("plant", "the plant has not published state");
+}
+
+#[test]
+fn spawned_participants_exit_when_the_orchestrator_is_killed() {
+    let _one_at_a_time = exclusive();
+    let (run, plant, controller) = ticking_run(&[]);
+    let killed_at = send("KILL", run.pid());
+    let plant_after = wait_gone(plant, killed_at);
+    let controller_after = wait_gone(controller, killed_at);
+    eprintln!(
+        "orchestrator SIGKILL -> plant gone after {plant_after:?}, controller after {controller_after:?}"
+    );
+    let (ended, _) = run.wait(killed_at);
+    assert_eq!(ended.status.code(), None, "killed by a signal");
+}
+
+/// The shipped `controller` binary attached from outside (no parent-death signal): it relies on
+/// iceoryx2's dead-node detection.
+fn external_controller_command(run_id: &str) -> Command {
+    let scenario = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
+    let mut command = Command::new(binaries_dir().join("controller"));
+    command
+        .args(["--run-id", run_id, "--name", "external-controller"])
+        .arg("--config")
+        .arg(serde_json::to_string(&scenario.controller).unwrap());
+    command
+}
+
+fn rust_external_controller_command(run_id: &str) -> Command {
+    let mut command = Command::new(binaries_dir().join("rust-external-controller"));
+    command.args(["--run-id", run_id]);
+    command
+}
+
+fn external_controller_exits_when_the_orchestrator_is_killed(command: fn(&str) -> Command) {
+    let _one_at_a_time = exclusive();
+    let run = OrchestratorRun::start(
+        "pi.toml",
+        &[&REALTIME_RUN[..], &["--external-controller"]].concat(),
+    );
+    let mut controller = command(&run.run_id)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = run.participant("plant");
+    // Attached and ticking: the run's trace grows only once the controller answers.
+    std::thread::sleep(random_between(
+        Duration::from_millis(400),
+        Duration::from_millis(900),
+    ));
+    assert!(
+        controller.try_wait().unwrap().is_none(),
+        "controller ended early"
+    );
+    let killed_at = send("KILL", run.pid());
+    let status = loop {
+        if let Some(status) = controller.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            killed_at.elapsed() < PATIENCE,
+            "external controller still running"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let elapsed = killed_at.elapsed();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(controller.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    eprintln!("orchestrator SIGKILL -> external controller exited after {elapsed:?}: {stderr}");
+    assert!(!status.success());
+    assert!(stderr.contains("gone"), "{stderr}");
+    wait_gone(plant, killed_at);
+    let _ = run.wait(killed_at);
+}
+
+#[test]
+fn the_external_controller_binary_exits_when_the_orchestrator_is_killed() {
+    external_controller_exits_when_the_orchestrator_is_killed(external_controller_command);
+}
+
+#[test]
+fn the_rust_external_controller_exits_when_the_orchestrator_is_killed() {
+    external_controller_exits_when_the_orchestrator_is_killed(rust_external_controller_command);
+}
+
+fn signal_stops_the_run_cleanly(signal: &str, exit_code: i32) {
+    let _one_at_a_time = exclusive();
+    let (run, plant, controller) = ticking_run(&[]);
+    let sent_at = send(signal, run.pid());
+    let (ended, outputs): (Ended, Outputs) = run.wait(sent_at);
+    eprintln!(
+        "SIG{signal} -> orchestrator exited after {:?}",
+        ended.elapsed
+    );
+    assert_eq!(ended.status.code(), Some(exit_code), "{}", ended.stderr);
+    assert_failed_summary(&outputs, &format!("interrupted by SIG{signal}"));
+    assert!(!alive(plant) && !alive(controller));
+}
+
+#[test]
+fn sigint_stops_the_run_cleanly_with_exit_code_130() {
+    signal_stops_the_run_cleanly("INT", 130);
+}
+
+#[test]
+fn sigterm_stops_the_run_cleanly_with_exit_code_143() {
+    signal_stops_the_run_cleanly("TERM", 143);
+}
+
+/// A short afap run that must succeed.
+fn clean_run() {
+    let run = OrchestratorRun::start("pi.toml", &["--pacing", "afap"]);
+    let started = Instant::now();
+    let (ended, outputs) = run.wait(started);
+    assert!(
+        ended.status.success(),
+        "run after a crash failed: {}",
+        ended.stderr
+    );
+    assert_eq!(outputs.summary["status"], "completed");
+}
+
+#[test]
+fn twenty_crash_and_restart_cycles_leave_no_iceoryx_files_behind() {
+    let _one_at_a_time = exclusive();
+    clean_run();
+    let baseline = iceoryx_files();
+    for cycle in 0..20 {
+        let victim = ["plant", "controller", "orchestrator"][cycle % 3];
+        let run = OrchestratorRun::start("pi.toml", &REALTIME_RUN);
+        let participants = [run.participant("plant"), run.participant("controller")];
+        std::thread::sleep(random_between(
+            Duration::from_millis(50),
+            Duration::from_millis(300),
+        ));
+        let pid = match victim {
+            "plant" => participants[0],
+            "controller" => participants[1],
+            _ => run.pid(),
+        };
+        let killed_at = send("KILL", pid);
+        for participant in participants {
+            wait_gone(participant, killed_at);
+        }
+        let (ended, _) = run.wait(killed_at);
+        assert!(
+            !ended.status.success(),
+            "cycle {cycle}: the run survived the kill"
+        );
+        clean_run();
+        let grown: Vec<_> = iceoryx_files().difference(&baseline).cloned().collect();
+        assert!(
+            grown.is_empty(),
+            "cycle {cycle} ({victim} killed) left iceoryx2 files: {grown:?}"
+        );
+    }
+    assert!(children(std::process::id()).is_empty());
+}

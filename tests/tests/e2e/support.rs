@@ -1,0 +1,161 @@
+//! Helpers shared by the end-to-end tests: where the real binaries are, how to run a scenario
+//! both ways, and what a run leaves behind in shared memory.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::{Mutex, MutexGuard, Once};
+
+use imp_orchestrator::cosim::{run_multi_process, BusOptions, BusReport, BusRunError};
+use imp_orchestrator::inprocess::run_in_process;
+use imp_orchestrator::scenario::{Pacing, Scenario};
+use imp_orchestrator::trace::TraceWriter;
+
+/// The workspace root (parent of `tests/`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// `target/<profile>/`, where cargo puts the `plant`, `controller`, `orchestrator` and
+/// `rust-external-controller` binaries. They belong to other packages, so `CARGO_BIN_EXE_*` is
+/// not available for them: the first call builds them (same profile as this test) and later
+/// calls reuse them.
+pub fn binaries_dir() -> PathBuf {
+    static BUILD: Once = Once::new();
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps/<test>")
+        .to_path_buf();
+    BUILD.call_once(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut build = Command::new(cargo);
+        build.current_dir(workspace_root()).args([
+            "build",
+            "-p",
+            "imp-participants",
+            "-p",
+            "imp-cli",
+            "-p",
+            "rust-external-controller",
+            "--bins",
+        ]);
+        if dir.file_name().is_some_and(|name| name == "release") {
+            build.arg("--release");
+        }
+        let status = build.status().expect("cargo runs");
+        assert!(status.success(), "building the participant binaries failed");
+    });
+    dir
+}
+
+/// Bus runs share the machine's two cores and /dev/shm; run them one at a time.
+pub fn exclusive() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Loads a scenario file with its pacing (and optionally duration) overridden.
+pub fn scenario(path: &Path, pacing: Pacing, duration_s: Option<f64>) -> Scenario {
+    let mut scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
+    scenario.bus.pacing = pacing;
+    if let Some(duration_s) = duration_s {
+        scenario.duration_s = duration_s;
+    }
+    scenario
+}
+
+/// `BusOptions` for tests: binaries from [`binaries_dir`], everything else default.
+pub fn bus_options() -> BusOptions {
+    BusOptions {
+        bin_dir: Some(binaries_dir()),
+        ..BusOptions::default()
+    }
+}
+
+/// Runs `scenario` over the bus, writing `trace.csv` into `dir`.
+pub fn run_bus(
+    scenario: &Scenario,
+    options: &BusOptions,
+    dir: &Path,
+) -> Result<BusReport, BusRunError> {
+    let mut trace = TraceWriter::create(&dir.join("trace.csv")).expect("trace file");
+    let report = run_multi_process(scenario, options, &mut trace);
+    trace.finish().expect("trace flushed");
+    report
+}
+
+/// Runs `scenario` in this process, writing `trace.csv` into `dir`.
+pub fn run_reference(scenario: &Scenario, dir: &Path) {
+    let mut trace = TraceWriter::create(&dir.join("trace.csv")).expect("trace file");
+    run_in_process(scenario, &mut trace).unwrap_or_else(|e| panic!("in-process run: {e}"));
+    trace.finish().expect("trace flushed");
+}
+
+/// Every file iceoryx2 keeps for services and nodes: `/dev/shm/iox2_*` and `/tmp/iceoryx2/**`.
+pub fn iceoryx_files() -> BTreeSet<PathBuf> {
+    fn walk(dir: &Path, into: &mut BTreeSet<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                walk(&path, into);
+            } else {
+                into.insert(path);
+            }
+        }
+    }
+    let mut files = BTreeSet::new();
+    walk(Path::new("/tmp/iceoryx2"), &mut files);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        files.extend(entries.flatten().map(|e| e.path()).filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("iox2_"))
+        }));
+    }
+    files
+}
+
+/// Processes whose executable is one of ours and whose parent is this test process.
+pub fn our_children() -> Vec<u32> {
+    let me = std::process::id().to_string();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            let after_name = stat.rsplit(')').next().unwrap_or("");
+            after_name.split_whitespace().nth(1) == Some(me.as_str())
+        })
+        .collect()
+}
+
+/// A run id no other test (or test run) uses.
+pub fn unique_run_id(label: &str) -> String {
+    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!("test-{label}-{}-{n}", std::process::id())
+}
+
+/// The Python interpreter with the `iceoryx2` package: `$IMP_PYTHON`, the repo's `.venv`, or
+/// `python3`.
+pub fn python() -> PathBuf {
+    if let Some(path) = std::env::var_os("IMP_PYTHON") {
+        return path.into();
+    }
+    let venv = workspace_root().join(".venv/bin/python");
+    if venv.is_file() {
+        venv
+    } else {
+        "python3".into()
+    }
+}
