@@ -5,7 +5,7 @@
 use crate::scenario::Scenario;
 use crate::trace::{TraceRow, TraceWriter};
 use imp_controller::Measurement;
-use imp_plant::wire::state_sample;
+use imp_participants::wire::state_sample;
 use imp_plant::Plant;
 use imp_recording::Recorder;
 use imp_schemas::{CommandSample, StateSample, SCHEMA_VERSION, STATE_FLAG_FINAL};

@@ -5,36 +5,36 @@ use std::collections::BTreeMap;
 use imp_bus::{WaitSettings, WaitStrategy};
 use imp_recording::{MachineInfo, Recording, RunMetadata, RunMode};
 
-use crate::scenario::{Pacing, Scenario};
+use crate::scenario::{Scenario, ScenarioSource};
 use crate::sweep::{apply_overrides, Override, OverrideError};
 
-/// A scenario as the user gave it: the file's text plus command-line settings on top.
+/// A scenario as the user gave it: the file's text plus command-line settings on top, which is
+/// what a recording keeps so the run can be repeated from it alone.
 #[derive(Debug, Clone)]
-pub struct ScenarioSource {
-    pub name: String,
-    pub text: String,
-    /// Where `text` came from, for error messages.
-    pub origin: String,
+pub struct RecordedScenario {
+    pub source: ScenarioSource,
     /// `KEY=VALUE` settings applied in order (`bus.pacing=afap`, `duration_s=0.5`).
     pub overrides: Vec<Override>,
 }
 
-impl ScenarioSource {
+impl RecordedScenario {
     /// The scenario, parsed and validated with the overrides applied.
     pub fn scenario(&self) -> Result<Scenario, OverrideError> {
         match self.overrides.is_empty() {
-            true => Ok(Scenario::parse(&self.text, &self.origin)?),
-            false => apply_overrides(&self.text, &self.origin, &self.overrides),
+            true => Ok(self.source.parse()?),
+            false => apply_overrides(&self.source.text, &self.source.origin, &self.overrides),
         }
     }
 
-    /// The scenario a recording was made with.
+    /// The scenario a recording was made with; `origin` names the recording in errors.
     pub fn of_recording(recording: &Recording, origin: &str) -> Result<Self, OverrideError> {
         let metadata = &recording.metadata;
-        Ok(ScenarioSource {
-            name: metadata.scenario_name.clone(),
-            text: metadata.scenario_toml.clone(),
-            origin: format!("{origin} (recorded scenario)"),
+        Ok(RecordedScenario {
+            source: ScenarioSource {
+                name: metadata.scenario_name.clone(),
+                text: metadata.scenario_toml.clone(),
+                origin: format!("{origin} (recorded scenario)"),
+            },
             overrides: metadata
                 .scenario_overrides
                 .iter()
@@ -51,9 +51,10 @@ pub struct BusSettings {
     pub external_controller: bool,
 }
 
-/// The `run` metadata of a run of `source` (already parsed into `scenario`).
+/// The `run` metadata of a run of `recorded` (already parsed into `scenario`); `bus` is `None`
+/// for an in-process run.
 pub fn run_metadata(
-    source: &ScenarioSource,
+    recorded: &RecordedScenario,
     scenario: &Scenario,
     bus: Option<BusSettings>,
 ) -> RunMetadata {
@@ -72,14 +73,10 @@ pub fn run_metadata(
         ),
     ]);
     if let Some(bus) = bus {
-        let pacing = match scenario.bus.pacing {
-            Pacing::Realtime => imp_schemas::Pacing::Realtime,
-            Pacing::Afap => imp_schemas::Pacing::Afap,
-        };
         let strategy = bus
             .wait
             .strategy
-            .unwrap_or_else(|| WaitStrategy::default_for(pacing));
+            .unwrap_or_else(|| WaitStrategy::default_for(scenario.bus.pacing));
         options.extend([
             ("wait_strategy".to_string(), strategy.to_string()),
             (
@@ -93,9 +90,9 @@ pub fn run_metadata(
         ]);
     }
     RunMetadata {
-        scenario_name: source.name.clone(),
-        scenario_toml: source.text.clone(),
-        scenario_overrides: source.overrides.iter().map(Override::to_string).collect(),
+        scenario_name: recorded.source.name.clone(),
+        scenario_toml: recorded.source.text.clone(),
+        scenario_overrides: recorded.overrides.iter().map(Override::to_string).collect(),
         schema_version: imp_schemas::SCHEMA_VERSION,
         program_version: env!("CARGO_PKG_VERSION").to_string(),
         mode: match bus {
