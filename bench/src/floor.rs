@@ -32,7 +32,7 @@ use imp_bus::wait::{WaitSettings, WaitStrategy, Waiter};
 use imp_bus::RunId;
 use imp_controller::{Controller, ControllerConfig, Measurement};
 use imp_plant::Plant;
-use imp_schemas::{CommandSample, Pacing, StateSample, SCHEMA_VERSION, STATE_FLAG_FINAL};
+use imp_schemas::{CommandSample, Pacing, StateSample, STATE_FLAG_FINAL};
 use serde::{Deserialize, Serialize};
 
 use imp_orchestrator::cosim::Percentiles;
@@ -463,13 +463,7 @@ pub fn run_peer(spec_json: &str) -> Result<(), FloorError> {
             }),
             None => 0.0,
         };
-        CommandSample {
-            schema_version: SCHEMA_VERSION,
-            reserved: 0,
-            tick: state.tick,
-            command,
-            published_ns: monotonic_ns(),
-        }
+        CommandSample::new(state.tick, command, monotonic_ns())
     };
     match spec.transport {
         Transport::Iceoryx2 => {

@@ -119,13 +119,7 @@ mod tests {
     use super::*;
 
     fn sample(tick: u64, command: f64) -> CommandSample {
-        CommandSample {
-            schema_version: imp_schemas::SCHEMA_VERSION,
-            reserved: 0,
-            tick,
-            command,
-            published_ns: 0,
-        }
+        CommandSample::new(tick, command, 0)
     }
 
     #[test]

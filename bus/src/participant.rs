@@ -288,9 +288,22 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     }
 }
 
-/// Handshake: send [`Hello`] until the orchestrator's [`imp_schemas::Verdict`] for our nonce
-/// arrives. Uses only the frozen layouts, so a schema mismatch gets a readable refusal.
+/// Handshake: send a [`Hello`] for `role` until the orchestrator's [`imp_schemas::Verdict`] for
+/// its nonce arrives. Uses only the frozen layouts, so a schema mismatch gets a readable refusal.
 fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Result<(), BusError> {
+    let nonce = monotonic_ns() ^ (u64::from(std::process::id()) << 40);
+    let hello = Hello::new(role, std::process::id(), nonce, &options.name);
+    handshake(node, options, hello)
+}
+
+/// Sends `hello` until the verdict for its nonce arrives: `Ok` when admitted,
+/// [`BusError::Refused`] with the orchestrator's reason otherwise. [`say_hello`] is the normal
+/// use; a test participant can say hello as a build of another schema.
+pub fn handshake(
+    node: &Node<ipc::Service>,
+    options: &JoinOptions,
+    hello: Hello,
+) -> Result<(), BusError> {
     let run = &options.run_id;
     let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
     let services = loop {
@@ -315,8 +328,7 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
         .publisher_builder()
         .create()
         .map_err(|e| BusError::iceoryx("hello publisher", e))?;
-    let nonce = monotonic_ns() ^ (u64::from(std::process::id()) << 40);
-    let hello = Hello::new(role, std::process::id(), nonce, &options.name);
+    let nonce = hello.nonce;
     let mut next_hello_ns = 0;
     loop {
         let now = monotonic_ns();

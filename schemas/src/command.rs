@@ -15,3 +15,16 @@ pub struct CommandSample {
     /// CLOCK_MONOTONIC [ns] just before `send`.
     pub published_ns: u64,
 }
+
+impl CommandSample {
+    /// The command for `tick` in this build's schema, stamped with `published_ns`.
+    pub fn new(tick: u64, command: f64, published_ns: u64) -> CommandSample {
+        CommandSample {
+            schema_version: crate::SCHEMA_VERSION,
+            reserved: 0,
+            tick,
+            command,
+            published_ns,
+        }
+    }
+}

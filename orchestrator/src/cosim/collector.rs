@@ -5,10 +5,10 @@
 use std::collections::VecDeque;
 
 use hdrhistogram::Histogram;
-use imp_bus::{BadCommandCounts, CommandGate};
+use imp_bus::CommandGate;
 use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
 
-use super::report::Percentiles;
+use super::report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 use super::BusRunError;
 use crate::latency_csv::LatencyLog;
 use crate::trace::{TraceRow, TraceWriter};
@@ -36,14 +36,14 @@ pub struct Collector {
     pending_jitter_ns: Option<u64>,
 }
 
-/// Statistics of the completed ticks.
-pub struct Collected {
-    pub ticks: u64,
-    pub ticks_per_s: f64,
-    pub latency_ns: Percentiles,
-    pub jitter_ns: Option<Percentiles>,
-    pub deadline_misses: u64,
-    pub bad_commands: BadCommandCounts,
+/// What the session knows of a run that the collector does not.
+pub struct RunFacts {
+    pub mode: String,
+    pub run_id: String,
+    pub wait_strategy: String,
+    pub cpu_s: CpuSeconds,
+    pub valve_dead_time_s: f64,
+    pub bus_step_s: f64,
 }
 
 /// Durations up to a minute at 3 significant digits; longer ones saturate (and are a failure
@@ -179,8 +179,8 @@ impl Collector {
         Ok(())
     }
 
-    /// Statistics of the completed ticks; flushes `latency.csv`.
-    pub fn finish(mut self) -> Result<Collected, BusRunError> {
+    /// The bus figures of the completed ticks; flushes `latency.csv`.
+    pub fn finish(mut self, run: RunFacts) -> Result<BusReport, BusRunError> {
         if let Some(log) = self.latency_log.as_mut() {
             log.flush()?;
         }
@@ -188,14 +188,20 @@ impl Collector {
             .last_published_ns
             .unwrap_or(0)
             .saturating_sub(self.first_published_ns.unwrap_or(0));
-        Ok(Collected {
+        let latency_ns = Percentiles::of(&self.latency_ns);
+        Ok(BusReport {
+            mode: run.mode,
+            run_id: run.run_id,
+            wait_strategy: run.wait_strategy,
             ticks: self.rows_written,
             ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
-            latency_ns: Percentiles::of(&self.latency_ns),
+            dead_time: DeadTime::new(run.valve_dead_time_s, run.bus_step_s, &latency_ns),
+            latency_ns,
             jitter_ns: (self.start.pacing == Pacing::Realtime)
                 .then(|| Percentiles::of(&self.jitter_ns)),
             deadline_misses: self.deadline_misses,
             bad_commands: self.gate.counts(),
+            cpu_s: run.cpu_s,
         })
     }
 }

@@ -17,11 +17,11 @@ use imp_schemas::{
 };
 
 use super::admission::{Admission, Expect};
-use super::collector::Collector;
+use super::collector::{Collector, RunFacts};
 use super::processes::{
     cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
 };
-use super::report::{BusReport, CpuSeconds, DeadTime};
+use super::report::{BusReport, CpuSeconds};
 use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
 use crate::latency_csv::LatencyLog;
 use crate::scenario::Scenario;
@@ -79,8 +79,24 @@ pub fn run(
         Err(e) => e.stop_reason(),
     };
     let exit_problems = session.stop(reason);
-    let (collected, latency_log_error) = match session.collector.take().map(Collector::finish) {
-        Some(Ok(collected)) => (Some(collected), None),
+    let wait_strategy = match options.wait.strategy {
+        Some(strategy) => strategy.to_string(),
+        None => imp_bus::WaitStrategy::default_for(start.pacing).to_string(),
+    };
+    let run = RunFacts {
+        mode: scenario.bus.pacing.to_string(),
+        run_id: run_id.to_string(),
+        wait_strategy: if external {
+            format!("{wait_strategy} (plant), external controller")
+        } else {
+            wait_strategy
+        },
+        cpu_s,
+        valve_dead_time_s,
+        bus_step_s: dt_s,
+    };
+    let (figures, latency_log_error) = match session.collector.take().map(|c| c.finish(run)) {
+        Some(Ok(figures)) => (Some(figures), None),
         Some(Err(e)) => (None, Some(e)),
         None => (None, None),
     };
@@ -96,27 +112,6 @@ pub fn run(
             .next()
             .map(BusRunError::ParticipantLost),
     };
-    let wait_strategy = match options.wait.strategy {
-        Some(strategy) => strategy.to_string(),
-        None => imp_bus::WaitStrategy::default_for(start.pacing).to_string(),
-    };
-    let figures = collected.map(|collected| BusReport {
-        mode: scenario.bus.pacing.to_string(),
-        run_id: run_id.to_string(),
-        wait_strategy: if external {
-            format!("{wait_strategy} (plant), external controller")
-        } else {
-            wait_strategy
-        },
-        ticks: collected.ticks,
-        ticks_per_s: collected.ticks_per_s,
-        dead_time: DeadTime::new(valve_dead_time_s, dt_s, &collected.latency_ns),
-        latency_ns: collected.latency_ns,
-        jitter_ns: collected.jitter_ns,
-        deadline_misses: collected.deadline_misses,
-        bad_commands: collected.bad_commands,
-        cpu_s,
-    });
     match error {
         None => Ok(figures.expect("a completed run went through Start")),
         Some(error) => Err(BusFailure {

@@ -9,7 +9,7 @@ use imp_bus::clock::monotonic_ns;
 use imp_bus::{BusError, ControllerParticipant};
 use imp_controller::{ControllerConfig, Measurement};
 use imp_participants::args::ParticipantArgs;
-use imp_schemas::{CommandSample, Pacing, StopReason, SCHEMA_VERSION};
+use imp_schemas::{CommandSample, Pacing, StopReason};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -67,13 +67,7 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
             reference: state.reference,
             velocity: state.velocity,
         });
-        bus.send(CommandSample {
-            schema_version: SCHEMA_VERSION,
-            reserved: 0,
-            tick,
-            command,
-            published_ns: monotonic_ns(),
-        })?;
+        bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
     }
     Ok(bus.await_stop()?)
 }

@@ -10,10 +10,10 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
-use imp_bus::services::{Access, HandshakeServices};
+use imp_bus::participant::handshake;
 use imp_bus::{BusError, ControllerParticipant, JoinOptions, RunId, WaitSettings};
 use imp_controller::{ControllerConfig, Measurement};
-use imp_schemas::{CommandSample, Hello, Role, StopReason, HELLO_MAGIC, SCHEMA_VERSION};
+use imp_schemas::{CommandSample, Hello, Role, StopReason, SCHEMA_VERSION};
 
 /// The first bad command goes out at this tick, then one every [`BAD_TICK_EVERY`] ticks.
 const FIRST_BAD_TICK: u64 = 100;
@@ -118,12 +118,7 @@ fn main() -> ExitCode {
 }
 
 fn run(run_id: &str, kind: Misbehave) -> Result<StopReason, BusError> {
-    let mut bus = ControllerParticipant::join_as_controller(&JoinOptions {
-        run_id: RunId::new(run_id)?,
-        name: "misbehaving-controller".into(),
-        join_timeout: JOIN_TIMEOUT,
-        wait: WaitSettings::default(),
-    })?;
+    let mut bus = ControllerParticipant::join_as_controller(&join_options(run_id)?)?;
     let start = bus.wait_for_start()?;
     let config: ControllerConfig = serde_json::from_str(PI).expect("PI config parses");
     let mut pi = imp_controller::build(&config, start.dt_s / start.tau_s, start.command_saturation)
@@ -139,59 +134,36 @@ fn run(run_id: &str, kind: Misbehave) -> Result<StopReason, BusError> {
             velocity: state.velocity,
         });
         for (tick, command) in kind.commands(tick, command, start.command_saturation) {
-            bus.send(CommandSample {
-                schema_version: SCHEMA_VERSION,
-                reserved: 0,
-                tick,
-                command,
-                published_ns: monotonic_ns(),
-            })?;
+            bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
         }
     }
     bus.await_stop()
 }
 
-/// Says hello as a controller built against the next schema version and reports the verdict.
+/// Says hello as a controller built against the next schema version; the orchestrator's
+/// refusal comes back as the error.
 fn hello_with_next_schema(run_id: &str) -> Result<StopReason, BusError> {
     use iceoryx2::prelude::*;
-    let run = RunId::new(run_id)?;
     let node = NodeBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| BusError::iceoryx("node", e))?;
-    let deadline_ns = monotonic_ns() + JOIN_TIMEOUT.as_nanos() as u64;
-    let services = loop {
-        match HandshakeServices::new(&node, &run, Access::Open) {
-            Ok(services) => break services,
-            Err(e) if monotonic_ns() > deadline_ns => return Err(e),
-            Err(_) => std::thread::sleep(Duration::from_millis(10)),
-        }
-    };
-    let verdicts = services
-        .verdict
-        .subscriber_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
-    let hellos = services
-        .hello
-        .publisher_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("hello publisher", e))?;
-    let nonce = monotonic_ns();
-    let mut hello = Hello::new(Role::Controller, std::process::id(), nonce, "misbehaving");
+    let options = join_options(run_id)?;
+    let mut hello = Hello::new(
+        Role::Controller,
+        std::process::id(),
+        monotonic_ns(),
+        &options.name,
+    );
     hello.schema_version = SCHEMA_VERSION + 1;
-    while monotonic_ns() < deadline_ns {
-        hellos
-            .send_copy(hello)
-            .map_err(|e| BusError::iceoryx("send hello", e))?;
-        std::thread::sleep(Duration::from_millis(50));
-        while let Some(verdict) = verdicts
-            .receive()
-            .map_err(|e| BusError::iceoryx("receive verdict", e))?
-        {
-            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
-                return Err(BusError::Refused(verdict.message()));
-            }
-        }
-    }
-    Err(BusError::Timeout("no verdict".into()))
+    handshake(&node, &options, hello)?;
+    Err(BusError::Protocol("admitted with the wrong schema".into()))
+}
+
+fn join_options(run_id: &str) -> Result<JoinOptions, BusError> {
+    Ok(JoinOptions {
+        run_id: RunId::new(run_id)?,
+        name: "misbehaving-controller".into(),
+        join_timeout: JOIN_TIMEOUT,
+        wait: WaitSettings::default(),
+    })
 }
