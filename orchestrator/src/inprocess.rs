@@ -8,7 +8,7 @@ use imp_controller::Measurement;
 use imp_participants::wire::state_sample;
 use imp_plant::Plant;
 use imp_recording::Recorder;
-use imp_schemas::{CommandSample, StateSample, SCHEMA_VERSION, STATE_FLAG_FINAL};
+use imp_schemas::{CommandSample, StateSample, STATE_FLAG_FINAL};
 
 /// Why a run could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -73,14 +73,7 @@ pub fn run_in_process_recording(
         if let Some(recorder) = recorder.as_deref_mut() {
             let log_time_ns = output.tick * dt_ns;
             recorder.state(&state_sample(&output), log_time_ns)?;
-            let sample = CommandSample {
-                schema_version: SCHEMA_VERSION,
-                reserved: 0,
-                tick: output.tick,
-                command,
-                published_ns: 0,
-            };
-            recorder.command(&sample, log_time_ns)?;
+            recorder.command(&CommandSample::new(output.tick, command, 0), log_time_ns)?;
         }
         if !command.is_finite() {
             return Err(RunError::NonFiniteCommand {

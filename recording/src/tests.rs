@@ -42,13 +42,11 @@ fn state(tick: u64) -> StateSample {
 }
 
 fn command(tick: u64) -> CommandSample {
-    CommandSample {
-        schema_version: imp_schemas::SCHEMA_VERSION,
-        reserved: 0,
+    CommandSample::new(
         tick,
-        command: f64::from_bits(0x8000_0000_0000_0000 | tick),
-        published_ns: 1_000_500 + tick * 1000,
-    }
+        f64::from_bits(0x8000_0000_0000_0000 | tick),
+        1_000_500 + tick * 1000,
+    )
 }
 
 /// Bit patterns of every f64 field, so NaN compares equal to itself.

@@ -82,14 +82,9 @@ fn record(kp: f64, perturbed_tick: Option<u64>) -> Recording {
             true => command + 1e-3,
             false => command,
         };
-        let sent = CommandSample {
-            schema_version: imp_schemas::SCHEMA_VERSION,
-            reserved: 0,
-            tick,
-            command: recorded,
-            published_ns: 0,
-        };
-        recorder.command(&sent, tick).unwrap();
+        recorder
+            .command(&CommandSample::new(tick, recorded, 0), tick)
+            .unwrap();
         plant.step(command);
     }
     recorder
