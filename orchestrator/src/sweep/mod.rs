@@ -75,8 +75,9 @@ pub fn plan(
 #[derive(Debug, Clone)]
 pub enum Runner {
     InProcess,
-    /// Separate plant and controller processes, a fresh run id each.
-    MultiProcess(BusOptions),
+    /// Separate plant and controller processes, a fresh run id each (boxed: the options are
+    /// large next to the empty variant).
+    MultiProcess(Box<BusOptions>),
 }
 
 /// Runs `cases` on `jobs` threads (each multi-process run spawns its own participants) and
