@@ -5,8 +5,9 @@
 //! equal to 0.0 and so turn -0.0 into +0.0 on the way back. A `double` is the 8 bytes of the
 //! f64 (wire type fixed64), so every bit, NaN payloads included, survives the round trip.
 //!
-//! One macro declares each message once; it derives the `prost` encoding and the descriptor
-//! that goes into the recording, so the two cannot disagree.
+//! One macro declares each message once; it derives the `prost` encoding, the descriptor that
+//! goes into the recording and, for messages that mirror a wire struct field for field, the
+//! conversions both ways, so none of them can disagree.
 
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
@@ -26,10 +27,28 @@ fn proto_type(name: &str) -> Type {
     }
 }
 
+/// `From` both ways between a message and the wire struct it mirrors (nothing without one).
+macro_rules! mirror {
+    (; $name:ident; $($field:ident),*) => {};
+    ($wire:path; $name:ident; $($field:ident),*) => {
+        impl From<&$wire> for $name {
+            fn from(wire: &$wire) -> Self {
+                $name { $( $field: wire.$field, )* }
+            }
+        }
+
+        impl From<&$name> for $wire {
+            fn from(message: &$name) -> Self {
+                $wire { $( $field: message.$field, )* }
+            }
+        }
+    };
+}
+
 macro_rules! proto_messages {
     ($(
         $(#[$meta:meta])*
-        message $name:ident {
+        message $name:ident $(mirrors $wire:path)? {
             $( $field:ident : $rust:ty = $proto:ident $tag:literal, )*
         }
     )*) => {
@@ -39,6 +58,8 @@ macro_rules! proto_messages {
             pub struct $name {
                 $( #[prost($proto, required, tag = $tag)] pub $field: $rust, )*
             }
+
+            mirror!($($wire)?; $name; $($field),*);
         )*
 
         /// The descriptors of every message above, in declaration order.
@@ -65,7 +86,7 @@ macro_rules! proto_messages {
 
 proto_messages! {
     /// `imp::StateSample`: plant -> controller, once per tick plus the final sample.
-    message StateSample {
+    message StateSample mirrors imp_schemas::StateSample {
         schema_version: u32 = uint32 "1",
         flags: u32 = uint32 "2",
         tick: u64 = uint64 "3",
@@ -85,7 +106,7 @@ proto_messages! {
     }
 
     /// `imp::CommandSample`: controller -> plant, one per non-final state.
-    message CommandSample {
+    message CommandSample mirrors imp_schemas::CommandSample {
         schema_version: u32 = uint32 "1",
         reserved: u32 = uint32 "2",
         tick: u64 = uint64 "3",
@@ -94,7 +115,7 @@ proto_messages! {
     }
 
     /// `imp::ControlSample`: orchestrator -> participants (Start, Stop, Heartbeat).
-    message ControlSample {
+    message ControlSample mirrors imp_schemas::ControlSample {
         schema_version: u32 = uint32 "1",
         kind: u32 = uint32 "2",
         steps: u64 = uint64 "3",
@@ -143,116 +164,6 @@ pub fn file_descriptor_set() -> Vec<u8> {
         ..Default::default()
     };
     prost::Message::encode_to_vec(&FileDescriptorSet { file: vec![file] })
-}
-
-impl From<&imp_schemas::StateSample> for StateSample {
-    fn from(s: &imp_schemas::StateSample) -> Self {
-        StateSample {
-            schema_version: s.schema_version,
-            flags: s.flags,
-            tick: s.tick,
-            t_s: s.t_s,
-            reference: s.reference,
-            velocity: s.velocity,
-            pressure: s.pressure,
-            valve_area: s.valve_area,
-            position: s.position,
-            disturbance: s.disturbance,
-            shaft_torque_nm: s.shaft_torque_nm,
-            hydraulic_power_w: s.hydraulic_power_w,
-            pump_efficiency: s.pump_efficiency,
-            published_ns: s.published_ns,
-            prev_command_received_ns: s.prev_command_received_ns,
-            prev_loop_latency_ns: s.prev_loop_latency_ns,
-        }
-    }
-}
-
-impl From<&StateSample> for imp_schemas::StateSample {
-    fn from(s: &StateSample) -> Self {
-        imp_schemas::StateSample {
-            schema_version: s.schema_version,
-            flags: s.flags,
-            tick: s.tick,
-            t_s: s.t_s,
-            reference: s.reference,
-            velocity: s.velocity,
-            pressure: s.pressure,
-            valve_area: s.valve_area,
-            position: s.position,
-            disturbance: s.disturbance,
-            shaft_torque_nm: s.shaft_torque_nm,
-            hydraulic_power_w: s.hydraulic_power_w,
-            pump_efficiency: s.pump_efficiency,
-            published_ns: s.published_ns,
-            prev_command_received_ns: s.prev_command_received_ns,
-            prev_loop_latency_ns: s.prev_loop_latency_ns,
-        }
-    }
-}
-
-impl From<&imp_schemas::CommandSample> for CommandSample {
-    fn from(c: &imp_schemas::CommandSample) -> Self {
-        CommandSample {
-            schema_version: c.schema_version,
-            reserved: c.reserved,
-            tick: c.tick,
-            command: c.command,
-            published_ns: c.published_ns,
-        }
-    }
-}
-
-impl From<&CommandSample> for imp_schemas::CommandSample {
-    fn from(c: &CommandSample) -> Self {
-        imp_schemas::CommandSample {
-            schema_version: c.schema_version,
-            reserved: c.reserved,
-            tick: c.tick,
-            command: c.command,
-            published_ns: c.published_ns,
-        }
-    }
-}
-
-impl From<&imp_schemas::ControlSample> for ControlSample {
-    fn from(c: &imp_schemas::ControlSample) -> Self {
-        ControlSample {
-            schema_version: c.schema_version,
-            kind: c.kind,
-            steps: c.steps,
-            dt_s: c.dt_s,
-            tau_s: c.tau_s,
-            epoch_ns: c.epoch_ns,
-            command_min: c.command_min,
-            command_max: c.command_max,
-            pacing: c.pacing,
-            transport_delay_ticks: c.transport_delay_ticks,
-            stop_reason: c.stop_reason,
-            reserved: c.reserved,
-            sent_ns: c.sent_ns,
-        }
-    }
-}
-
-impl From<&ControlSample> for imp_schemas::ControlSample {
-    fn from(c: &ControlSample) -> Self {
-        imp_schemas::ControlSample {
-            schema_version: c.schema_version,
-            kind: c.kind,
-            steps: c.steps,
-            dt_s: c.dt_s,
-            tau_s: c.tau_s,
-            epoch_ns: c.epoch_ns,
-            command_min: c.command_min,
-            command_max: c.command_max,
-            pacing: c.pacing,
-            transport_delay_ticks: c.transport_delay_ticks,
-            stop_reason: c.stop_reason,
-            reserved: c.reserved,
-            sent_ns: c.sent_ns,
-        }
-    }
 }
 
 impl From<&imp_schemas::Hello> for Hello {

@@ -11,6 +11,7 @@ mod comparison;
 
 use imp_bus::{CommandGate, CommandRejected};
 use imp_controller::{Controller, Measurement};
+use imp_participants::wire::plant_output;
 use imp_plant::{Plant, PlantOutput};
 use imp_recording::Recording;
 use imp_schemas::{CommandSample, StateSample};
@@ -124,22 +125,6 @@ fn outputs(output: &PlantOutput) -> [(&'static str, f64); 10] {
     ]
 }
 
-fn state_outputs(state: &StateSample) -> [(&'static str, f64); 10] {
-    outputs(&PlantOutput {
-        tick: state.tick,
-        t_s: state.t_s,
-        reference: state.reference,
-        velocity: state.velocity,
-        pressure: state.pressure,
-        valve_area: state.valve_area,
-        position: state.position,
-        disturbance: state.disturbance,
-        shaft_torque_nm: state.shaft_torque_nm,
-        hydraulic_power_w: state.hydraulic_power_w,
-        pump_efficiency: state.pump_efficiency,
-    })
-}
-
 /// Drives `plant` with the recorded commands, as the live plant applied them (same gate, in
 /// arrival order), and compares every output of every state, the final one included. The plant
 /// must be built as the recorded run built it (same config, bus step, transport delay).
@@ -156,7 +141,7 @@ pub fn replay_plant(recording: &Recording, plant: &mut Plant) -> Result<Comparis
     let mut comparison = Comparison::default();
     for state in states.iter().copied().chain([final_state]) {
         let replayed = outputs(&plant.output());
-        let values: Vec<(&str, f64, f64)> = state_outputs(state)
+        let values: Vec<(&str, f64, f64)> = outputs(&plant_output(state))
             .iter()
             .zip(replayed)
             .map(|(&(name, recorded), (_, replayed))| (name, recorded, replayed))
