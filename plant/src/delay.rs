@@ -1,9 +1,11 @@
 //! Exact delays of the piecewise-constant bus command: the whole-tick transport FIFO and the
 //! valve dead time, both built on one ring buffer of past commands.
 
+use serde::{Deserialize, Serialize};
+
 /// The most recent bus commands, newest first; zeros before the first push (valve closed
 /// before t = 0). Fixed capacity, so pushing never allocates.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DelayLine {
     history: Vec<f64>,
     newest: usize,
@@ -23,6 +25,11 @@ impl DelayLine {
         self.history[self.newest] = command;
     }
 
+    /// How many commands the line holds (the lag it was built for, plus one).
+    pub fn capacity(&self) -> usize {
+        self.history.len()
+    }
+
     /// The command pushed `lag_ticks` pushes ago (0 = the latest).
     pub fn lagged(&self, lag_ticks: usize) -> f64 {
         let len = self.history.len();
@@ -35,7 +42,7 @@ impl DelayLine {
 /// Over bus step [t_k, t_k + dt) the delayed command is u_{k−N−1} on [t_k, t_k + f·dt) and
 /// u_{k−N} on [t_k + f·dt, t_{k+1}): two constant segments, integrated separately, so the delay
 /// is exact (no interpolation) for any t_d.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DeadTime {
     line: DelayLine,
     whole_ticks: usize,
@@ -57,6 +64,13 @@ impl DeadTime {
             whole_ticks,
             fraction,
         }
+    }
+
+    /// Whether `other` delays by the same amount (and so may take over its history).
+    pub fn same_delay(&self, other: &DeadTime) -> bool {
+        self.whole_ticks == other.whole_ticks
+            && self.fraction.to_bits() == other.fraction.to_bits()
+            && self.line.capacity() == other.line.capacity()
     }
 
     /// Records this tick's command and returns the delayed command over the step as two

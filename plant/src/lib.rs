@@ -17,6 +17,6 @@ pub mod wire;
 
 pub use config::{Fidelity, LinearParams, NonlinearParams, PlantConfig, PlantConfigError};
 pub use linear_model::LinearModel;
-pub use plant::{Plant, PlantOutput};
+pub use plant::{Plant, PlantOutput, PlantState, PlantStateError};
 pub use signal::Signal;
 pub use valve::{ValveConfig, ValvePreset};

@@ -1,5 +1,8 @@
 //! The bus participant's physics: holds a command over one bus step and integrates.
 
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
 use crate::config::{check, Fidelity, LinearParams, PlantConfig, PlantConfigError};
 use crate::cylinder::Cylinder;
 use crate::delay::{DeadTime, DelayLine};
@@ -41,6 +44,31 @@ const POSITION: usize = 2;
 const SPOOL: usize = 3;
 const SPOOL_RATE: usize = 4;
 
+/// Everything that evolves during a run, so that a run can be saved, rolled back and branched
+/// (the FMU state of imp-fmu-export). The configuration is not part of it: a state is restored
+/// into a plant built from the same configuration and bus step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantState {
+    /// [P, v, y, spool x, dx/dt] in the fidelity's units.
+    state: [f64; 5],
+    tick: u64,
+    bus_step_s: f64,
+    /// F̂ added to the disturbance signal.
+    load_force_hat: f64,
+    transport: DelayLine,
+    transport_ticks: usize,
+    dead_time: DeadTime,
+}
+
+/// A saved state that does not fit the plant it is restored into.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlantStateError {
+    #[error("the state was saved with bus step {saved_s} s, this plant steps {plant_s} s")]
+    BusStep { saved_s: f64, plant_s: f64 },
+    #[error("the state was saved with a different valve dead time")]
+    DeadTime,
+}
+
 pub struct Plant {
     cylinder: Cylinder,
     groups: LinearParams,
@@ -54,6 +82,8 @@ pub struct Plant {
     dead_time: DeadTime,
     reference: Signal,
     disturbance: Signal,
+    /// External load F̂, held over each step and added to `disturbance`.
+    load_force_hat: f64,
 }
 
 impl Plant {
@@ -83,6 +113,7 @@ impl Plant {
             dead_time: DeadTime::new(valve.dead_time_s, bus_step_s),
             reference: config.reference.with_default_start(0.0),
             disturbance: config.disturbance.with_default_start(5.0 * tau),
+            load_force_hat: 0.0,
         })
     }
 
@@ -113,7 +144,9 @@ impl Plant {
             pressure: self.state[PRESSURE],
             valve_area: self.cylinder.valve_area(area_hat),
             position: self.state[POSITION],
-            disturbance: self.cylinder.disturbance(self.disturbance.value_at(t_s)),
+            disturbance: self
+                .cylinder
+                .disturbance(self.disturbance.value_at(t_s) + self.load_force_hat),
             shaft_torque_nm: power.shaft_torque_nm,
             hydraulic_power_w: power.hydraulic_power_w,
             pump_efficiency: power.pump_efficiency,
@@ -160,6 +193,7 @@ impl Plant {
             valve,
             state,
             disturbance,
+            load_force_hat,
             internal_step_s,
             ..
         } = self;
@@ -171,11 +205,53 @@ impl Plant {
             let [dp, dv, dy] = cylinder.derivative(
                 [x[PRESSURE], x[VELOCITY], x[POSITION]],
                 Valve::area(x[SPOOL]),
-                disturbance.value_at(if t < end_s { t } else { end_s.next_down() }),
+                disturbance.value_at(if t < end_s { t } else { end_s.next_down() })
+                    + *load_force_hat,
             );
             let (dx, dx_rate) = valve.derivative(x[SPOOL], x[SPOOL_RATE], command);
             [dp, dv, dy, dx, dx_rate]
         });
+    }
+
+    /// External load F̂ = F/(P_dr A_A) added to the configured disturbance from now on, held
+    /// over every following step until set again (0 until then).
+    pub fn set_load_force_hat(&mut self, load_force_hat: f64) {
+        self.load_force_hat = load_force_hat;
+    }
+
+    /// A copy of everything that evolves during the run.
+    pub fn state(&self) -> PlantState {
+        PlantState {
+            state: self.state,
+            tick: self.tick,
+            bus_step_s: self.bus_step_s,
+            load_force_hat: self.load_force_hat,
+            transport: self.transport.clone(),
+            transport_ticks: self.transport_ticks,
+            dead_time: self.dead_time.clone(),
+        }
+    }
+
+    /// Continues from `saved` as if the run had never left it. `saved` must come from a plant
+    /// with the same bus step and valve dead time; other parameters may differ (a parameter
+    /// change mid-run keeps the state and applies from then on).
+    pub fn restore_state(&mut self, saved: &PlantState) -> Result<(), PlantStateError> {
+        if saved.bus_step_s.to_bits() != self.bus_step_s.to_bits() {
+            return Err(PlantStateError::BusStep {
+                saved_s: saved.bus_step_s,
+                plant_s: self.bus_step_s,
+            });
+        }
+        if !saved.dead_time.same_delay(&self.dead_time) {
+            return Err(PlantStateError::DeadTime);
+        }
+        self.state = saved.state;
+        self.tick = saved.tick;
+        self.load_force_hat = saved.load_force_hat;
+        self.transport = saved.transport.clone();
+        self.transport_ticks = saved.transport_ticks;
+        self.dead_time = saved.dead_time.clone();
+        Ok(())
     }
 
     /// Command range that maps onto the valve-area saturation [0, A_max] (for anti-windup).
