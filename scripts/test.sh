@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: installs what the tests need (the Python
-# iceoryx2 binding for the external-controller test), builds all binaries, runs the suite.
+# iceoryx2 binding for the external-controller test, FMPy for the FMU tests), builds all
+# binaries, runs the suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # The Python external-controller test runs .venv/bin/python (tests/src/lib.rs, `python()`).
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
+# FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings

@@ -60,6 +60,13 @@ pub struct PlantState {
     dead_time: DeadTime,
 }
 
+impl PlantState {
+    /// The bus step the state was taken with [s]: restore it into a plant with this step.
+    pub fn bus_step_s(&self) -> f64 {
+        self.bus_step_s
+    }
+}
+
 /// A saved state that does not fit the plant it is restored into.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum PlantStateError {
@@ -120,6 +127,11 @@ impl Plant {
     /// Time scale τ [s] that maps plant time to the controllers' nondimensional time.
     pub fn time_constant_s(&self) -> f64 {
         self.groups.time_constant_s
+    }
+
+    /// The communication step [s].
+    pub fn bus_step_s(&self) -> f64 {
+        self.bus_step_s
     }
 
     /// Upper bound on the RK4 step actually used [s].

@@ -1,0 +1,712 @@
+//! The FMI 3.0 C interface (fmi3Functions.h, co-simulation): every function an importer may
+//! look up is exported. Each call runs under `catch_unwind`, so no input can abort the host:
+//! failures are logged through the importer's callback and returned as fmi3Error, a panic as
+//! fmi3Fatal (after which the instance refuses every call but fmi3FreeInstance).
+
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use crate::instance::{CallResult, PlantFmu, SavedState};
+use crate::model_description::instantiation_token;
+
+type Status = i32;
+const OK: Status = 0;
+const ERROR: Status = 3;
+const FATAL: Status = 4;
+
+/// fmi3LogMessageCallback.
+type LogMessage = Option<
+    unsafe extern "C" fn(
+        instance_environment: *mut c_void,
+        status: Status,
+        category: *const c_char,
+        message: *const c_char,
+    ),
+>;
+
+/// What an fmi3Instance points to.
+struct Handle {
+    fmu: PlantFmu,
+    environment: *mut c_void,
+    log_message: LogMessage,
+    name: String,
+    /// Set by a panic: the instance state can no longer be trusted.
+    broken: bool,
+}
+
+impl Handle {
+    fn log(&self, status: Status, message: &str) {
+        log(
+            self.log_message,
+            self.environment,
+            status,
+            &format!("{}: {message}", self.name),
+        );
+    }
+}
+
+fn log(log_message: LogMessage, environment: *mut c_void, status: Status, message: &str) {
+    let Some(callback) = log_message else { return };
+    let category = if status == OK {
+        c"logEvents"
+    } else {
+        c"logStatusError"
+    };
+    let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
+    // SAFETY: the importer's callback, with two valid NUL-terminated strings.
+    unsafe { callback(environment, status, category.as_ptr(), text.as_ptr()) };
+}
+
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Runs `body` on the instance behind `instance`, turning errors and panics into statuses.
+///
+/// # Safety
+/// `instance` is null or a pointer returned by fmi3InstantiateCoSimulation and not yet freed.
+unsafe fn guard(
+    instance: *mut c_void,
+    call: &str,
+    body: impl FnOnce(&mut PlantFmu) -> CallResult<()>,
+) -> Status {
+    if instance.is_null() {
+        return ERROR;
+    }
+    // SAFETY: by the contract above.
+    let handle = unsafe { &mut *(instance as *mut Handle) };
+    if handle.broken {
+        handle.log(
+            ERROR,
+            &format!("{call}: the instance failed earlier; free it"),
+        );
+        return ERROR;
+    }
+    match catch_unwind(AssertUnwindSafe(|| body(&mut handle.fmu))) {
+        Ok(Ok(())) => OK,
+        Ok(Err(message)) => {
+            handle.log(ERROR, &format!("{call}: {message}"));
+            ERROR
+        }
+        Err(panic) => {
+            handle.broken = true;
+            handle.log(
+                FATAL,
+                &format!("{call}: internal error: {}", panic_text(&*panic)),
+            );
+            FATAL
+        }
+    }
+}
+
+/// A C array as a slice (an empty one for n = 0, whatever the pointer).
+///
+/// # Safety
+/// For n > 0, `pointer` points to n valid elements.
+unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> CallResult<&'a [T]> {
+    match (n, pointer.is_null()) {
+        (0, _) => Ok(&[]),
+        (_, true) => Err("null array".into()),
+        // SAFETY: by the contract above.
+        _ => Ok(unsafe { std::slice::from_raw_parts(pointer, n) }),
+    }
+}
+
+/// # Safety
+/// As `slice`, and the elements are writable.
+unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> CallResult<&'a mut [T]> {
+    match (n, pointer.is_null()) {
+        (0, _) => Ok(&mut []),
+        (_, true) => Err("null array".into()),
+        // SAFETY: by the contract above.
+        _ => Ok(unsafe { std::slice::from_raw_parts_mut(pointer, n) }),
+    }
+}
+
+/// # Safety
+/// `pointer` is null or a valid writable pointer.
+unsafe fn write<T>(pointer: *mut T, value: T) -> CallResult<()> {
+    if pointer.is_null() {
+        return Err("null output pointer".into());
+    }
+    // SAFETY: by the contract above.
+    unsafe { pointer.write(value) };
+    Ok(())
+}
+
+/// # Safety
+/// `text` is null or NUL-terminated.
+unsafe fn text(text: *const c_char) -> String {
+    if text.is_null() {
+        String::new()
+    } else {
+        // SAFETY: by the contract above.
+        unsafe { CStr::from_ptr(text) }
+            .to_string_lossy()
+            .into_owned()
+    }
+}
+
+#[no_mangle]
+pub extern "C" fn fmi3GetVersion() -> *const c_char {
+    c"3.0".as_ptr()
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetDebugLogging(
+    instance: *mut c_void,
+    _logging_on: bool,
+    _n_categories: usize,
+    _categories: *const *const c_char,
+) -> Status {
+    // Errors are always logged; there is nothing else to log.
+    unsafe { guard(instance, "fmi3SetDebugLogging", |_| Ok(())) }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
+    instance_name: *const c_char,
+    token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: bool,
+    _logging_on: bool,
+    _event_mode_used: bool,
+    _early_return_allowed: bool,
+    _required_intermediate_variables: *const u32,
+    _n_required_intermediate_variables: usize,
+    instance_environment: *mut c_void,
+    log_message: LogMessage,
+    _intermediate_update: *const c_void,
+) -> *mut c_void {
+    let result = catch_unwind(|| {
+        // SAFETY: NUL-terminated strings from the importer.
+        let (name, token) = unsafe { (text(instance_name), text(token)) };
+        if token != instantiation_token() {
+            log(
+                log_message,
+                instance_environment,
+                ERROR,
+                &format!(
+                    "{name}: fmi3InstantiateCoSimulation: instantiation token {token} does not \
+                     match this binary's {} (modelDescription.xml from another build?)",
+                    instantiation_token()
+                ),
+            );
+            return std::ptr::null_mut();
+        }
+        Box::into_raw(Box::new(Handle {
+            fmu: PlantFmu::new(),
+            environment: instance_environment,
+            log_message,
+            name,
+            broken: false,
+        })) as *mut c_void
+    });
+    result.unwrap_or(std::ptr::null_mut())
+}
+
+fn refuse_interface(log_message: LogMessage, environment: *mut c_void, call: &str) -> *mut c_void {
+    log(
+        log_message,
+        environment,
+        ERROR,
+        &format!("{call}: this FMU implements co-simulation only"),
+    );
+    std::ptr::null_mut()
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3InstantiateModelExchange(
+    _instance_name: *const c_char,
+    _instantiation_token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: bool,
+    _logging_on: bool,
+    instance_environment: *mut c_void,
+    log_message: LogMessage,
+) -> *mut c_void {
+    refuse_interface(
+        log_message,
+        instance_environment,
+        "fmi3InstantiateModelExchange",
+    )
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
+    _instance_name: *const c_char,
+    _instantiation_token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: bool,
+    _logging_on: bool,
+    instance_environment: *mut c_void,
+    log_message: LogMessage,
+    _clock_update: *const c_void,
+    _lock_preemption: *const c_void,
+    _unlock_preemption: *const c_void,
+) -> *mut c_void {
+    refuse_interface(
+        log_message,
+        instance_environment,
+        "fmi3InstantiateScheduledExecution",
+    )
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeInstance(instance: *mut c_void) {
+    if !instance.is_null() {
+        // SAFETY: allocated by fmi3InstantiateCoSimulation; the importer frees it once.
+        let handle = unsafe { Box::from_raw(instance as *mut Handle) };
+        let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterInitializationMode(
+    instance: *mut c_void,
+    _tolerance_defined: bool,
+    _tolerance: f64,
+    start_time: f64,
+    _stop_time_defined: bool,
+    _stop_time: f64,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3EnterInitializationMode", |fmu| {
+            fmu.enter_initialization(start_time)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3ExitInitializationMode(instance: *mut c_void) -> Status {
+    unsafe {
+        guard(
+            instance,
+            "fmi3ExitInitializationMode",
+            PlantFmu::exit_initialization,
+        )
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Terminate(instance: *mut c_void) -> Status {
+    unsafe { guard(instance, "fmi3Terminate", PlantFmu::terminate) }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Reset(instance: *mut c_void) -> Status {
+    unsafe {
+        guard(instance, "fmi3Reset", |fmu| {
+            fmu.reset();
+            Ok(())
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetFloat64(
+    instance: *mut c_void,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *mut f64,
+    n_values: usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3GetFloat64", |fmu| {
+            fmu.get_float64(
+                slice(value_references, n_value_references)?,
+                slice_mut(values, n_values)?,
+            )
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetFloat64(
+    instance: *mut c_void,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *const f64,
+    n_values: usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3SetFloat64", |fmu| {
+            fmu.set_float64(
+                slice(value_references, n_value_references)?,
+                slice(values, n_values)?,
+            )
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetInt64(
+    instance: *mut c_void,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *mut i64,
+    n_values: usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3GetInt64", |fmu| {
+            fmu.get_int64(
+                slice(value_references, n_value_references)?,
+                slice_mut(values, n_values)?,
+            )
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetInt64(
+    instance: *mut c_void,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *const i64,
+    n_values: usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3SetInt64", |fmu| {
+            fmu.set_int64(
+                slice(value_references, n_value_references)?,
+                slice(values, n_values)?,
+            )
+        })
+    }
+}
+
+/// Accessors of variable types this FMU has none of: fine for zero value references.
+macro_rules! no_variables_of_type {
+    ($($name:ident: $type_name:literal ($($arg:ident: $ty:ty),*);)*) => {$(
+        /// # Safety
+        /// FMI 3.0 calling convention.
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(
+            instance: *mut c_void,
+            value_references: *const u32,
+            n_value_references: usize,
+            $($arg: $ty),*
+        ) -> Status {
+            $(let _ = $arg;)*
+            unsafe {
+                guard(instance, stringify!($name), |_| {
+                    match slice(value_references, n_value_references)?.first() {
+                        None => Ok(()),
+                        Some(reference) => Err(format!(
+                            "value reference {reference}: this FMU has no {} variables \
+                             (Float64, and Int64 for the enumerations)",
+                            $type_name
+                        )),
+                    }
+                })
+            }
+        }
+    )*};
+}
+
+no_variables_of_type! {
+    fmi3GetFloat32: "Float32" (values: *mut f32, n_values: usize);
+    fmi3SetFloat32: "Float32" (values: *const f32, n_values: usize);
+    fmi3GetInt8: "Int8" (values: *mut i8, n_values: usize);
+    fmi3SetInt8: "Int8" (values: *const i8, n_values: usize);
+    fmi3GetUInt8: "UInt8" (values: *mut u8, n_values: usize);
+    fmi3SetUInt8: "UInt8" (values: *const u8, n_values: usize);
+    fmi3GetInt16: "Int16" (values: *mut i16, n_values: usize);
+    fmi3SetInt16: "Int16" (values: *const i16, n_values: usize);
+    fmi3GetUInt16: "UInt16" (values: *mut u16, n_values: usize);
+    fmi3SetUInt16: "UInt16" (values: *const u16, n_values: usize);
+    fmi3GetInt32: "Int32" (values: *mut i32, n_values: usize);
+    fmi3SetInt32: "Int32" (values: *const i32, n_values: usize);
+    fmi3GetUInt32: "UInt32" (values: *mut u32, n_values: usize);
+    fmi3SetUInt32: "UInt32" (values: *const u32, n_values: usize);
+    fmi3GetUInt64: "UInt64" (values: *mut u64, n_values: usize);
+    fmi3SetUInt64: "UInt64" (values: *const u64, n_values: usize);
+    fmi3GetBoolean: "Boolean" (values: *mut bool, n_values: usize);
+    fmi3SetBoolean: "Boolean" (values: *const bool, n_values: usize);
+    fmi3GetString: "String" (values: *mut *const c_char, n_values: usize);
+    fmi3SetString: "String" (values: *const *const c_char, n_values: usize);
+    fmi3GetBinary: "Binary" (value_sizes: *mut usize, values: *mut *const u8, n_values: usize);
+    fmi3SetBinary: "Binary" (value_sizes: *const usize, values: *const *const u8, n_values: usize);
+    fmi3GetClock: "Clock" (values: *mut bool);
+    fmi3SetClock: "Clock" (values: *const bool);
+    fmi3GetIntervalDecimal: "Clock" (intervals: *mut f64, qualifiers: *mut i32);
+    fmi3GetIntervalFraction: "Clock" (counters: *mut u64, resolutions: *mut u64, qualifiers: *mut i32);
+    fmi3GetShiftDecimal: "Clock" (shifts: *mut f64);
+    fmi3GetShiftFraction: "Clock" (counters: *mut u64, resolutions: *mut u64);
+    fmi3SetIntervalDecimal: "Clock" (intervals: *const f64);
+    fmi3SetIntervalFraction: "Clock" (counters: *const u64, resolutions: *const u64);
+    fmi3SetShiftDecimal: "Clock" (shifts: *const f64);
+    fmi3SetShiftFraction: "Clock" (counters: *const u64, resolutions: *const u64);
+}
+
+/// Functions of features this FMU does not declare (events, clocks, derivatives, model
+/// exchange): an importer that calls them anyway gets fmi3Error and a message.
+macro_rules! unsupported {
+    ($($name:ident($($arg:ident: $ty:ty),*);)*) => {$(
+        /// # Safety
+        /// FMI 3.0 calling convention.
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(instance: *mut c_void, $($arg: $ty),*) -> Status {
+            $(let _ = $arg;)*
+            unsafe {
+                guard(instance, stringify!($name), |_| {
+                    Err("not supported: this FMU is co-simulation only, without event mode, \
+                         clocks, dependencies or derivatives"
+                        .into())
+                })
+            }
+        }
+    )*};
+}
+
+unsupported! {
+    fmi3EnterEventMode();
+    fmi3EnterStepMode();
+    fmi3EnterConfigurationMode();
+    fmi3ExitConfigurationMode();
+    fmi3EvaluateDiscreteStates();
+    fmi3UpdateDiscreteStates(
+        discrete_states_need_update: *mut bool,
+        terminate_simulation: *mut bool,
+        nominals_changed: *mut bool,
+        values_changed: *mut bool,
+        next_event_time_defined: *mut bool,
+        next_event_time: *mut f64
+    );
+    fmi3GetNumberOfVariableDependencies(value_reference: u32, n_dependencies: *mut usize);
+    fmi3GetVariableDependencies(
+        dependent: u32,
+        element_indices_of_dependent: *mut usize,
+        independents: *mut u32,
+        element_indices_of_independents: *mut usize,
+        dependency_kinds: *mut i32,
+        n_dependencies: usize
+    );
+    fmi3GetDirectionalDerivative(
+        unknowns: *const u32,
+        n_unknowns: usize,
+        knowns: *const u32,
+        n_knowns: usize,
+        seed: *const f64,
+        n_seed: usize,
+        sensitivity: *mut f64,
+        n_sensitivity: usize
+    );
+    fmi3GetAdjointDerivative(
+        unknowns: *const u32,
+        n_unknowns: usize,
+        knowns: *const u32,
+        n_knowns: usize,
+        seed: *const f64,
+        n_seed: usize,
+        sensitivity: *mut f64,
+        n_sensitivity: usize
+    );
+    fmi3GetOutputDerivatives(
+        value_references: *const u32,
+        n_value_references: usize,
+        orders: *const i32,
+        values: *mut f64,
+        n_values: usize
+    );
+    fmi3EnterContinuousTimeMode();
+    fmi3CompletedIntegratorStep(
+        no_set_fmu_state_prior: bool,
+        enter_event_mode: *mut bool,
+        terminate_simulation: *mut bool
+    );
+    fmi3SetTime(time: f64);
+    fmi3SetContinuousStates(states: *const f64, n_states: usize);
+    fmi3GetContinuousStateDerivatives(derivatives: *mut f64, n_states: usize);
+    fmi3GetEventIndicators(indicators: *mut f64, n_indicators: usize);
+    fmi3GetContinuousStates(states: *mut f64, n_states: usize);
+    fmi3GetNominalsOfContinuousStates(nominals: *mut f64, n_states: usize);
+    fmi3GetNumberOfEventIndicators(n_indicators: *mut usize);
+    fmi3GetNumberOfContinuousStates(n_states: *mut usize);
+    fmi3ActivateModelPartition(clock_reference: u32, activation_time: f64);
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn fmi3DoStep(
+    instance: *mut c_void,
+    current_communication_point: f64,
+    communication_step_size: f64,
+    _no_set_fmu_state_prior_to_current_point: bool,
+    event_handling_needed: *mut bool,
+    terminate_simulation: *mut bool,
+    early_return: *mut bool,
+    last_successful_time: *mut f64,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3DoStep", |fmu| {
+            let result = fmu.do_step(current_communication_point, communication_step_size);
+            let reached = if result.is_ok() {
+                current_communication_point + communication_step_size
+            } else {
+                current_communication_point
+            };
+            write(event_handling_needed, false)?;
+            write(terminate_simulation, false)?;
+            write(early_return, false)?;
+            write(last_successful_time, reached)?;
+            result
+        })
+    }
+}
+
+/// # Safety
+/// `state` is null or a pointer this FMU returned from fmi3GetFMUState/DeserializeFMUState.
+unsafe fn saved<'a>(state: *mut c_void) -> CallResult<&'a SavedState> {
+    if state.is_null() {
+        Err("null FMU state".into())
+    } else {
+        // SAFETY: by the contract above.
+        Ok(unsafe { &*(state as *const SavedState) })
+    }
+}
+
+/// Stores `state` at `target`, replacing (and freeing) a state already there.
+///
+/// # Safety
+/// `target` is writable; `*target` is null or an FMU state of this FMU.
+unsafe fn store(target: *mut *mut c_void, state: SavedState) -> CallResult<()> {
+    if target.is_null() {
+        return Err("null FMU state pointer".into());
+    }
+    // SAFETY: by the contract above.
+    unsafe {
+        if (*target).is_null() {
+            *target = Box::into_raw(Box::new(state)) as *mut c_void;
+        } else {
+            *(*target as *mut SavedState) = state;
+        }
+    }
+    Ok(())
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetFMUState(instance: *mut c_void, state: *mut *mut c_void) -> Status {
+    unsafe { guard(instance, "fmi3GetFMUState", |fmu| store(state, fmu.save())) }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetFMUState(instance: *mut c_void, state: *mut c_void) -> Status {
+    unsafe {
+        guard(instance, "fmi3SetFMUState", |fmu| {
+            fmu.restore(saved(state)?)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeFMUState(
+    instance: *mut c_void,
+    state: *mut *mut c_void,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3FreeFMUState", |_| {
+            if !state.is_null() && !(*state).is_null() {
+                drop(Box::from_raw(*state as *mut SavedState));
+                *state = std::ptr::null_mut();
+            }
+            Ok(())
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
+    instance: *mut c_void,
+    state: *mut c_void,
+    size: *mut usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3SerializedFMUStateSize", |_| {
+            write(size, saved(state)?.serialize().len())
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializeFMUState(
+    instance: *mut c_void,
+    state: *mut c_void,
+    serialized_state: *mut u8,
+    size: usize,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3SerializeFMUState", |_| {
+            let bytes = saved(state)?.serialize();
+            if bytes.len() != size {
+                return Err(format!(
+                    "buffer of {size} bytes, the state needs {} (fmi3SerializedFMUStateSize)",
+                    bytes.len()
+                ));
+            }
+            slice_mut(serialized_state, size)?.copy_from_slice(&bytes);
+            Ok(())
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 calling convention.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3DeserializeFMUState(
+    instance: *mut c_void,
+    serialized_state: *const u8,
+    size: usize,
+    state: *mut *mut c_void,
+) -> Status {
+    unsafe {
+        guard(instance, "fmi3DeserializeFMUState", |_| {
+            let restored = SavedState::deserialize(slice(serialized_state, size)?)?;
+            store(state, restored)
+        })
+    }
+}
