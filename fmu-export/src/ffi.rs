@@ -710,3 +710,123 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    static MESSAGES: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+    unsafe extern "C" fn collect(
+        _environment: *mut c_void,
+        _status: Status,
+        _category: *const c_char,
+        message: *const c_char,
+    ) {
+        let text = unsafe { CStr::from_ptr(message) }
+            .to_string_lossy()
+            .into_owned();
+        MESSAGES.lock().unwrap().push(text);
+    }
+
+    fn instantiate(token: &CStr) -> *mut c_void {
+        unsafe {
+            fmi3InstantiateCoSimulation(
+                c"probe".as_ptr(),
+                token.as_ptr(),
+                std::ptr::null(),
+                false,
+                false,
+                false,
+                false,
+                std::ptr::null(),
+                0,
+                std::ptr::null_mut(),
+                Some(collect),
+                std::ptr::null(),
+            )
+        }
+    }
+
+    fn last_message() -> String {
+        MESSAGES.lock().unwrap().last().cloned().unwrap_or_default()
+    }
+
+    #[test]
+    fn misuse_returns_errors_with_messages_and_never_aborts() {
+        assert!(instantiate(c"{not this FMU}").is_null());
+        assert!(
+            last_message().contains("instantiation token"),
+            "{}",
+            last_message()
+        );
+
+        let token = CString::new(instantiation_token()).unwrap();
+        let instance = instantiate(&token);
+        assert!(!instance.is_null());
+        let mut flags = [false; 3];
+        let mut reached = 0.0;
+        let mut step = |instance| unsafe {
+            fmi3DoStep(
+                instance,
+                0.0,
+                1e-3,
+                false,
+                &mut flags[0],
+                &mut flags[1],
+                &mut flags[2],
+                &mut reached,
+            )
+        };
+        assert_eq!(step(instance), ERROR);
+        assert!(last_message().contains("fmi3DoStep"), "{}", last_message());
+        assert_eq!(step(std::ptr::null_mut()), ERROR);
+
+        let mut value = 0.0;
+        let missing = [9999u32];
+        assert_eq!(
+            unsafe { fmi3GetFloat64(instance, missing.as_ptr(), 1, &mut value, 1) },
+            ERROR
+        );
+        assert!(last_message().contains("9999"), "{}", last_message());
+        assert_eq!(
+            unsafe { fmi3GetInt8(instance, missing.as_ptr(), 0, std::ptr::null_mut(), 0) },
+            OK
+        );
+        assert_eq!(unsafe { fmi3EnterEventMode(instance) }, ERROR);
+
+        // A state through the C interface: get, size, serialise, deserialise, set, free.
+        let mut state: *mut c_void = std::ptr::null_mut();
+        assert_eq!(unsafe { fmi3GetFMUState(instance, &mut state) }, OK);
+        let mut size = 0;
+        assert_eq!(
+            unsafe { fmi3SerializedFMUStateSize(instance, state, &mut size) },
+            OK
+        );
+        let mut bytes = vec![0u8; size];
+        assert_eq!(
+            unsafe { fmi3SerializeFMUState(instance, state, bytes.as_mut_ptr(), size - 1) },
+            ERROR
+        );
+        assert_eq!(
+            unsafe { fmi3SerializeFMUState(instance, state, bytes.as_mut_ptr(), size) },
+            OK
+        );
+        let mut restored: *mut c_void = std::ptr::null_mut();
+        assert_eq!(
+            unsafe { fmi3DeserializeFMUState(instance, bytes.as_ptr(), size, &mut restored) },
+            OK
+        );
+        assert_eq!(unsafe { fmi3SetFMUState(instance, restored) }, OK);
+        assert_eq!(
+            unsafe { fmi3DeserializeFMUState(instance, bytes.as_ptr(), 3, &mut restored) },
+            ERROR
+        );
+        for mut s in [state, restored] {
+            assert_eq!(unsafe { fmi3FreeFMUState(instance, &mut s) }, OK);
+            assert!(s.is_null());
+        }
+        unsafe { fmi3FreeInstance(instance) };
+    }
+}

@@ -413,6 +413,23 @@ mod tests {
     }
 
     #[test]
+    fn a_tunable_parameter_changes_the_continuation_not_the_past() {
+        let mut fmu = running();
+        steps(&mut fmu, 0, 20);
+        let saved = fmu.save();
+        let unchanged = steps(&mut fmu, 20, 20);
+        fmu.restore(&saved).unwrap();
+        fmu.set_float64(&[reference_of("plant.nonlinear.mass_kg")], &[80.0])
+            .unwrap();
+        let heavier = steps(&mut fmu, 20, 20);
+        assert_ne!(heavier, unchanged);
+        let err = fmu
+            .set_int64(&[reference_of("plant.fidelity")], &[0])
+            .unwrap_err();
+        assert!(err.contains("fixed after initialisation"), "{err}");
+    }
+
+    #[test]
     fn corrupt_or_foreign_states_are_refused() {
         let mut bytes = running().save().serialize();
         bytes[0] = 99;
