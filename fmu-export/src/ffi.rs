@@ -327,84 +327,55 @@ pub unsafe extern "C" fn fmi3Reset(instance: *mut c_void) -> Status {
     }
 }
 
-/// # Safety
-/// FMI 3.0 calling convention.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetFloat64(
-    instance: *mut c_void,
-    value_references: *const u32,
-    n_value_references: usize,
-    values: *mut f64,
-    n_values: usize,
-) -> Status {
-    unsafe {
-        guard(instance, "fmi3GetFloat64", |fmu| {
-            fmu.get_float64(
-                slice(value_references, n_value_references)?,
-                slice_mut(values, n_values)?,
-            )
-        })
-    }
+/// The accessors of the types this FMU has variables of: Float64, and Int64 for the
+/// enumerations.
+macro_rules! accessors {
+    ($($get:ident, $set:ident: $ty:ty => $getter:ident, $setter:ident;)*) => {$(
+        /// # Safety
+        /// FMI 3.0 calling convention.
+        #[no_mangle]
+        pub unsafe extern "C" fn $get(
+            instance: *mut c_void,
+            value_references: *const u32,
+            n_value_references: usize,
+            values: *mut $ty,
+            n_values: usize,
+        ) -> Status {
+            unsafe {
+                guard(instance, stringify!($get), |fmu| {
+                    fmu.$getter(
+                        slice(value_references, n_value_references)?,
+                        slice_mut(values, n_values)?,
+                    )
+                })
+            }
+        }
+
+        /// # Safety
+        /// FMI 3.0 calling convention.
+        #[no_mangle]
+        pub unsafe extern "C" fn $set(
+            instance: *mut c_void,
+            value_references: *const u32,
+            n_value_references: usize,
+            values: *const $ty,
+            n_values: usize,
+        ) -> Status {
+            unsafe {
+                guard(instance, stringify!($set), |fmu| {
+                    fmu.$setter(
+                        slice(value_references, n_value_references)?,
+                        slice(values, n_values)?,
+                    )
+                })
+            }
+        }
+    )*};
 }
 
-/// # Safety
-/// FMI 3.0 calling convention.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetFloat64(
-    instance: *mut c_void,
-    value_references: *const u32,
-    n_value_references: usize,
-    values: *const f64,
-    n_values: usize,
-) -> Status {
-    unsafe {
-        guard(instance, "fmi3SetFloat64", |fmu| {
-            fmu.set_float64(
-                slice(value_references, n_value_references)?,
-                slice(values, n_values)?,
-            )
-        })
-    }
-}
-
-/// # Safety
-/// FMI 3.0 calling convention.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt64(
-    instance: *mut c_void,
-    value_references: *const u32,
-    n_value_references: usize,
-    values: *mut i64,
-    n_values: usize,
-) -> Status {
-    unsafe {
-        guard(instance, "fmi3GetInt64", |fmu| {
-            fmu.get_int64(
-                slice(value_references, n_value_references)?,
-                slice_mut(values, n_values)?,
-            )
-        })
-    }
-}
-
-/// # Safety
-/// FMI 3.0 calling convention.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt64(
-    instance: *mut c_void,
-    value_references: *const u32,
-    n_value_references: usize,
-    values: *const i64,
-    n_values: usize,
-) -> Status {
-    unsafe {
-        guard(instance, "fmi3SetInt64", |fmu| {
-            fmu.set_int64(
-                slice(value_references, n_value_references)?,
-                slice(values, n_values)?,
-            )
-        })
-    }
+accessors! {
+    fmi3GetFloat64, fmi3SetFloat64: f64 => get_float64, set_float64;
+    fmi3GetInt64, fmi3SetInt64: i64 => get_int64, set_int64;
 }
 
 /// Accessors of variable types this FMU has none of: fine for zero value references.

@@ -81,33 +81,37 @@ fn in_process(case: &Case, table: &[(f64, f64, f64)]) -> Vec<PlantOutput> {
     outputs
 }
 
-fn read_csv(path: &Path) -> Vec<Vec<f64>> {
+/// (the output columns after `time`, the rows).
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    text.lines()
-        .skip(1)
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let columns = header.split(',').skip(1).map(str::to_owned).collect();
+    let rows = lines
         .map(|line| line.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (columns, rows)
+}
+
+/// The FMU's outputs (CSV columns after `time`) from an in-process output, by name.
+fn fields(output: &PlantOutput, columns: &[String]) -> Vec<f64> {
+    let channels = output.channels();
+    std::iter::once(output.t_s)
+        .chain(columns.iter().map(|name| {
+            channels
+                .iter()
+                .find(|(channel, _)| channel == name)
+                .unwrap_or_else(|| panic!("no plant output `{name}`"))
+                .1
+        }))
         .collect()
 }
 
-fn fields(output: &PlantOutput) -> [f64; 9] {
-    [
-        output.t_s,
-        output.velocity,
-        output.pressure,
-        output.valve_area,
-        output.position,
-        output.disturbance,
-        output.shaft_torque_nm,
-        output.hydraulic_power_w,
-        output.pump_efficiency,
-    ]
-}
-
 /// max over all channels of |a − b| / max(|b| over the channel) (NaN must meet NaN).
-fn relative_difference(rows: &[Vec<f64>], expected: &[[f64; 9]]) -> f64 {
+fn relative_difference(rows: &[Vec<f64>], expected: &[Vec<f64>]) -> f64 {
     assert_eq!(rows.len(), expected.len());
     let mut worst: f64 = 0.0;
-    for channel in 1..9 {
+    for channel in 1..expected[0].len() {
         let scale = expected
             .iter()
             .map(|row| row[channel].abs())
@@ -157,8 +161,11 @@ fn check(case: Case) {
         "fmpy_check.py failed:\n{stdout}\n{stderr}"
     );
 
-    let expected: Vec<[f64; 9]> = in_process(&case, &table).iter().map(fields).collect();
-    let simulated = read_csv(&dir.path().join("simulation.csv"));
+    let (columns, simulated) = read_csv(&dir.path().join("simulation.csv"));
+    let expected: Vec<Vec<f64>> = in_process(&case, &table)
+        .iter()
+        .map(|output| fields(output, &columns))
+        .collect();
     for (row, want) in simulated.iter().zip(&expected) {
         assert!(
             (row[0] - want[0]).abs() <= 1e-9 * case.bus_step_s,
@@ -175,7 +182,7 @@ fn check(case: Case) {
     assert!(difference <= TOLERANCE, "{difference:e}");
 
     let half = table.len() / 2;
-    let continuation = read_csv(&dir.path().join("continuation.csv"));
+    let (_, continuation) = read_csv(&dir.path().join("continuation.csv"));
     assert_eq!(continuation.len(), table.len() - 1 - half);
     let continuation_difference = relative_difference(&continuation, &expected[half + 1..]);
     assert!(
@@ -188,7 +195,7 @@ fn check(case: Case) {
             .collect()
     };
     for branch in ["rolled_back.csv", "restored.csv"] {
-        let rows = read_csv(&dir.path().join(branch));
+        let (_, rows) = read_csv(&dir.path().join(branch));
         assert_eq!(
             bits(&rows),
             bits(&continuation),

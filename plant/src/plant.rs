@@ -37,6 +37,24 @@ pub struct PlantOutput {
     pub pump_efficiency: f64,
 }
 
+impl PlantOutput {
+    /// Every output but the tick, by field name (= trace column and FMU variable name).
+    pub fn channels(&self) -> [(&'static str, f64); 10] {
+        [
+            ("t_s", self.t_s),
+            ("reference", self.reference),
+            ("velocity", self.velocity),
+            ("pressure", self.pressure),
+            ("valve_area", self.valve_area),
+            ("position", self.position),
+            ("disturbance", self.disturbance),
+            ("shaft_torque_nm", self.shaft_torque_nm),
+            ("hydraulic_power_w", self.hydraulic_power_w),
+            ("pump_efficiency", self.pump_efficiency),
+        ]
+    }
+}
+
 /// State layout: [P, v, y, valve spool x, dx/dt].
 const PRESSURE: usize = 0;
 const VELOCITY: usize = 1;

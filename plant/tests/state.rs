@@ -11,35 +11,26 @@ const BUS_STEP_S: f64 = 0.0005;
 
 /// Nonlinear plant, fast valve (fractional dead time: 0.625 ms = 1.25 bus steps), with a
 /// transport delay, so every part of the state is non-trivial.
-fn busy_plant() -> Plant {
-    let config = quiet(PlantConfig {
+fn nonlinear_fast_valve() -> PlantConfig {
+    quiet(PlantConfig {
         fidelity: Fidelity::Nonlinear,
         valve: ValveConfig {
             preset: ValvePreset::Fast,
             ..ValveConfig::default()
         },
         ..PlantConfig::default()
-    });
-    let mut plant = Plant::new(&config, BUS_STEP_S).unwrap();
+    })
+}
+
+fn busy_plant() -> Plant {
+    let mut plant = Plant::new(&nonlinear_fast_valve(), BUS_STEP_S).unwrap();
     plant.set_transport_delay_ticks(3);
     plant
 }
 
 /// Every output as bits (NaN channels of the linear model compare equal to themselves).
 fn bits(output: &PlantOutput) -> [u64; 10] {
-    [
-        output.t_s,
-        output.reference,
-        output.velocity,
-        output.pressure,
-        output.valve_area,
-        output.position,
-        output.disturbance,
-        output.shaft_torque_nm,
-        output.hydraulic_power_w,
-        output.pump_efficiency,
-    ]
-    .map(f64::to_bits)
+    output.channels().map(|(_, value)| value.to_bits())
 }
 
 fn command(tick: usize) -> f64 {
@@ -72,14 +63,7 @@ fn restored_state_reproduces_the_continuation_bit_for_bit() {
 #[test]
 fn a_state_from_another_bus_step_or_dead_time_is_refused() {
     let saved = busy_plant().state();
-    let config = quiet(PlantConfig {
-        fidelity: Fidelity::Nonlinear,
-        valve: ValveConfig {
-            preset: ValvePreset::Fast,
-            ..ValveConfig::default()
-        },
-        ..PlantConfig::default()
-    });
+    let config = nonlinear_fast_valve();
     let mut other_step = Plant::new(&config, 2.0 * BUS_STEP_S).unwrap();
     assert!(matches!(
         other_step.restore_state(&saved),
