@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: installs what the tests need (the Python
-# iceoryx2 binding for the external-controller test, the PyPI mcap reader for the recording
-# test), builds all binaries, runs the suite.
+# iceoryx2 binding for the external-controller test, FMPy for the FMU tests, the PyPI mcap
+# reader for the recording test), builds all binaries, runs the suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,6 +10,8 @@ cd "$(dirname "$0")/.."
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
 # The independent run.mcap reader of the recording tests (recording/python/check_recording.py).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r recording/python/requirements.txt
+# FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
