@@ -11,9 +11,11 @@
 //! * [`command_gate`]: the policy for bad commands (non-finite, out of range, wrong tick).
 //! * [`orchestrator_watch`]: how a participant notices that the orchestrator is gone.
 //! * [`signals`]: SIGINT/SIGTERM as a polled flag, so they end a run through its shutdown path.
+//! * [`cleanup`]: removes what dead processes left in shared memory.
 //!
 //! The wire protocol itself is specified in `docs/protocol.md`.
 
+pub mod cleanup;
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod clock;

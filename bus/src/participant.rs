@@ -13,7 +13,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_schemas::{
     CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample, StopReason,
-    HELLO_MAGIC, SCHEMA_VERSION,
+    Verdict, HELLO_MAGIC, SCHEMA_VERSION,
 };
 
 use crate::clock::monotonic_ns;
@@ -72,9 +72,23 @@ pub type ControllerParticipant = Participant<CommandSample, StateSample>;
 
 impl PlantParticipant {
     pub fn join_as_plant(options: &JoinOptions) -> Result<Self, BusError> {
+        Self::join_on_behalf(options, own_hello(options, Role::Plant), |_| Ok(()))
+    }
+
+    /// Joins as the plant on behalf of a plant elsewhere: `hello` is that plant's (its name,
+    /// layout and nonce; this process's pid), and `on_verdict` sees the orchestrator's verdict
+    /// before any port exists (a link forwards it and waits until the real plant's ports exist,
+    /// so Start cannot overtake them).
+    pub fn join_on_behalf(
+        options: &JoinOptions,
+        hello: Hello,
+        on_verdict: impl FnOnce(&Verdict) -> Result<(), BusError>,
+    ) -> Result<Self, BusError> {
         Participant::join(
             options,
             Role::Plant,
+            hello,
+            on_verdict,
             |s| (&s.state, &s.state_ready),
             |s| (&s.command, &s.command_ready),
         )
@@ -83,13 +97,32 @@ impl PlantParticipant {
 
 impl ControllerParticipant {
     pub fn join_as_controller(options: &JoinOptions) -> Result<Self, BusError> {
+        Self::join_on_behalf(options, own_hello(options, Role::Controller), |_| Ok(()))
+    }
+
+    /// Joins as the controller on behalf of a controller elsewhere; see
+    /// [`PlantParticipant::join_on_behalf`].
+    pub fn join_on_behalf(
+        options: &JoinOptions,
+        hello: Hello,
+        on_verdict: impl FnOnce(&Verdict) -> Result<(), BusError>,
+    ) -> Result<Self, BusError> {
         Participant::join(
             options,
             Role::Controller,
+            hello,
+            on_verdict,
             |s| (&s.command, &s.command_ready),
             |s| (&s.state, &s.state_ready),
         )
     }
+}
+
+/// This process's hello for `role`, with a fresh nonce.
+fn own_hello(options: &JoinOptions, role: Role) -> Hello {
+    let pid = std::process::id();
+    let nonce = monotonic_ns() ^ (u64::from(pid) << 40);
+    Hello::new(role, pid, nonce, &options.name)
 }
 
 type Endpoint<'a, T> = (&'a PubSub<T>, &'a EventService);
@@ -97,16 +130,31 @@ type Endpoint<'a, T> = (&'a PubSub<T>, &'a EventService);
 impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy + 'static>
     Participant<Out, In>
 {
+    /// Says `hello` as `role`, hands the verdict to `on_verdict`, then creates every port. A
+    /// refusal is returned as [`BusError::Refused`] after `on_verdict` has seen it.
     fn join(
         options: &JoinOptions,
         role: Role,
+        hello: Hello,
+        on_verdict: impl FnOnce(&Verdict) -> Result<(), BusError>,
         output_of: impl Fn(&LoopServices) -> Endpoint<'_, Out>,
         input_of: impl Fn(&LoopServices) -> Endpoint<'_, In>,
     ) -> Result<Self, BusError> {
         crate::init_iceoryx_logging();
         crate::clock::request_precise_sleep();
+        if hello.role != role as u32 {
+            return Err(BusError::Protocol(format!(
+                "a hello with role {} cannot join as the {}",
+                hello.role,
+                role.as_str()
+            )));
+        }
         let node = signals::create_node(&format!("imp-{}", role.as_str()))?;
-        say_hello(&node, options, role)?;
+        let verdict = say_hello(&node, options, hello)?;
+        on_verdict(&verdict)?;
+        if !verdict.is_accepted() {
+            return Err(BusError::Refused(verdict.message()));
+        }
 
         let services = LoopServices::new(&node, &options.run_id, Access::Open)?;
         let control = services
@@ -154,12 +202,21 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     /// Blocks until the orchestrator sends Start; resolves the wait strategy for its pacing.
     pub fn wait_for_start(&mut self) -> Result<StartParams, BusError> {
         loop {
-            if let Some(start) = self.housekeeping(monotonic_ns())? {
-                self.waiter = Waiter::new(self.settings, start.pacing);
+            if let Some(start) = self.try_start()? {
                 return Ok(start);
             }
             self.idle()?;
         }
+    }
+
+    /// One look for Start, for a process that also waits on something else (a link); resolves
+    /// the wait strategy when it has come.
+    pub fn try_start(&mut self) -> Result<Option<StartParams>, BusError> {
+        let start = self.housekeeping(monotonic_ns())?;
+        if let Some(start) = start {
+            self.waiter = Waiter::new(self.settings, start.pacing);
+        }
+        Ok(start)
     }
 
     /// The strategy in force (known after Start).
@@ -179,6 +236,17 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
             .notify()
             .map_err(|e| BusError::iceoryx("notify", e))?;
         Ok(())
+    }
+
+    /// The next input sample if one has arrived; runs the housekeeping when it is due. For a
+    /// process that waits on more than the bus (a link), so never checks the orchestrator's node.
+    pub fn try_receive(&mut self) -> Result<Option<In>, BusError> {
+        self.housekeeping_if_due()?;
+        let sample = self
+            .input
+            .receive()
+            .map_err(|e| BusError::iceoryx("receive", e))?;
+        Ok(sample.map(|sample| *sample))
     }
 
     /// Waits for the next input sample. Once it is overdue, also asks whether the orchestrator
@@ -288,9 +356,13 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     }
 }
 
-/// Handshake: send [`Hello`] until the orchestrator's [`imp_schemas::Verdict`] for our nonce
-/// arrives. Uses only the frozen layouts, so a schema mismatch gets a readable refusal.
-fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Result<(), BusError> {
+/// Handshake: send `hello` until the orchestrator's [`Verdict`] for its nonce arrives. Uses only
+/// the frozen layouts, so a schema mismatch gets a readable refusal.
+fn say_hello(
+    node: &Node<ipc::Service>,
+    options: &JoinOptions,
+    hello: Hello,
+) -> Result<Verdict, BusError> {
     let run = &options.run_id;
     let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
     let services = loop {
@@ -315,8 +387,6 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
         .publisher_builder()
         .create()
         .map_err(|e| BusError::iceoryx("hello publisher", e))?;
-    let nonce = monotonic_ns() ^ (u64::from(std::process::id()) << 40);
-    let hello = Hello::new(role, std::process::id(), nonce, &options.name);
     let mut next_hello_ns = 0;
     loop {
         let now = monotonic_ns();
@@ -330,11 +400,8 @@ fn say_hello(node: &Node<ipc::Service>, options: &JoinOptions, role: Role) -> Re
             .receive()
             .map_err(|e| BusError::iceoryx("receive verdict", e))?
         {
-            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
-                return match verdict.is_accepted() {
-                    true => Ok(()),
-                    false => Err(BusError::Refused(verdict.message())),
-                };
+            if verdict.magic == HELLO_MAGIC && verdict.nonce == hello.nonce {
+                return Ok(*verdict);
             }
         }
         if now >= deadline_ns {

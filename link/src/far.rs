@@ -1,0 +1,505 @@
+//! The far side, on the host of the real participant: creates the run's services there with
+//! exactly the QoS the orchestrator would (`imp_bus::services`), admits the real participant
+//! with the orchestrator's verdict from across the link, plays the orchestrator (control,
+//! heartbeats) and the other participant (the samples from the near side) for it, and watches
+//! it locally: its liveness never depends on a process id seen from the other host.
+//!
+//! Timestamps: both hosts' CLOCK_MONOTONIC differ by an unknown offset. Start is re-based on
+//! arrival (`offset = now here − sent_ns there`, exact to the one-way delay), and every sample's
+//! timestamps are shifted by it, so the orchestrator's jitter and deadline figures keep their
+//! meaning; loop latencies are differences on one clock and need no shift.
+
+use std::process::{Child, Command};
+use std::time::Duration;
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use imp_bus::clock::monotonic_ns;
+use imp_bus::services::{
+    publisher_blocking_on_full_buffer, Access, EventService, HandshakeServices, LoopServices,
+    PubSub, LOOP_BUFFER_SAMPLES,
+};
+use imp_bus::wait::{WaitSettings, Waiter};
+use imp_bus::{BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+use imp_schemas::{
+    CommandSample, ControlKind, ControlSample, Hello, Role, StateSample, StopReason, Verdict,
+    HELLO_MAGIC,
+};
+
+use crate::session::{LinkSession, Side};
+use crate::wire::{LinkMessage, LoopSample};
+use crate::{LinkError, LinkSettings};
+
+/// How long the real participant may take to exit after Stop (docs/protocol.md, section 7).
+const EXIT_GRACE: Duration = Duration::from_secs(5);
+const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
+/// Housekeeping (heartbeats, participant watch, signals) at most this often while relaying.
+const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
+const IDLE_POLL: Duration = Duration::from_micros(500);
+
+#[derive(Debug, Clone)]
+pub struct FarOptions {
+    /// The role of the real participant hosted here.
+    pub role: Role,
+    /// The run on this host; the real participant joins it.
+    pub run_id: RunId,
+    /// How long to wait for the real participant's hello.
+    pub attach_timeout: Duration,
+    pub wait: WaitSettings,
+    /// Start the real participant with this command line (empty: it is started separately).
+    pub command: Vec<String>,
+    pub link: LinkSettings,
+}
+
+/// Runs the far side to the end of the run; returns how the real participant exited.
+pub fn run(options: &FarOptions) -> Result<String, LinkError> {
+    imp_bus::init_iceoryx_logging();
+    imp_bus::clock::request_precise_sleep();
+    imp_bus::cleanup::remove_dead_nodes();
+    let node = imp_bus::signals::create_node("imp-link-far")?;
+    let handshake = HandshakeServices::new(&node, &options.run_id, Access::Create)?;
+    let services = LoopServices::new(&node, &options.run_id, Access::Create)?;
+    let mut link = LinkSession::open(Side::Far, &options.link)?;
+    eprintln!(
+        "imp-link far: run {} on this host, {}; waiting up to {:?} for the {} (docs/protocol.md)",
+        options.run_id,
+        link.description(),
+        options.attach_timeout,
+        options.role.as_str()
+    );
+    let outcome = match options.role {
+        Role::Controller => Host::<StateSample, CommandSample>::new(
+            &handshake,
+            &services,
+            (&services.state, &services.state_ready),
+            &services.command,
+            options,
+        )
+        .and_then(|mut host| host.run(&mut link, options)),
+        Role::Plant => Host::<CommandSample, StateSample>::new(
+            &handshake,
+            &services,
+            (&services.command, &services.command_ready),
+            &services.state,
+            options,
+        )
+        .and_then(|mut host| host.run(&mut link, options)),
+    };
+    if let Err(e) = &outcome {
+        if !matches!(e, LinkError::Silent { .. } | LinkError::NearLost { .. }) {
+            let _ = link.send(&LinkMessage::Lost(format!("far side: {e}")));
+        }
+    }
+    drop((services, handshake, node));
+    // A participant killed during the run left its node, and with it its ports, behind.
+    imp_bus::cleanup::remove_dead_nodes();
+    link.close();
+    outcome
+}
+
+/// The real participant on this host.
+enum Local {
+    Spawned(Child),
+    /// Started separately; known by the pid in its hello.
+    Attached(u32),
+    /// Not yet admitted.
+    Unknown,
+}
+
+struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
+    role: Role,
+    /// The services, for who is connected to them.
+    control_service: &'a PubSub<ControlSample>,
+    output_service: &'a PubSub<ToLocal>,
+    input_service: &'a PubSub<FromLocal>,
+    hellos: Subscriber<ipc::Service, Hello, ()>,
+    verdicts: Publisher<ipc::Service, Verdict, ()>,
+    control: Publisher<ipc::Service, ControlSample, ()>,
+    output: Publisher<ipc::Service, ToLocal, ()>,
+    output_ready: Notifier<ipc::Service>,
+    input: Subscriber<ipc::Service, FromLocal, ()>,
+    local: Local,
+    /// Pid and name of the participant in the real participant's hello.
+    admitted: Option<(u32, String)>,
+    next_heartbeat_ns: u64,
+    next_housekeeping_ns: u64,
+    /// This host's clock minus the near host's.
+    clock_offset_ns: i64,
+}
+
+fn ice<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkError {
+    move |e| BusError::iceoryx(what, e).into()
+}
+
+impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal> {
+    fn new(
+        handshake: &HandshakeServices,
+        services: &'a LoopServices,
+        (output, output_events): (&'a PubSub<ToLocal>, &EventService),
+        input: &'a PubSub<FromLocal>,
+        options: &FarOptions,
+    ) -> Result<Self, LinkError> {
+        let local = match options.command.split_first() {
+            None => Local::Unknown,
+            Some((program, args)) => Local::Spawned(
+                Command::new(program)
+                    .args(args)
+                    .spawn()
+                    .map_err(|e| LinkError::BadInput(format!("cannot start {program}: {e}")))?,
+            ),
+        };
+        Ok(Host {
+            role: options.role,
+            control_service: &services.control,
+            output_service: output,
+            input_service: input,
+            hellos: handshake
+                .hello
+                .subscriber_builder()
+                .create()
+                .map_err(ice("hello subscriber"))?,
+            verdicts: handshake
+                .verdict
+                .publisher_builder()
+                .create()
+                .map_err(ice("verdict publisher"))?,
+            control: services
+                .control
+                .publisher_builder()
+                .create()
+                .map_err(ice("control publisher"))?,
+            output: publisher_blocking_on_full_buffer(output, ORCHESTRATOR_SILENCE_LIMIT)?,
+            output_ready: output_events
+                .notifier_builder()
+                .create()
+                .map_err(ice("notifier"))?,
+            input: input
+                .subscriber_builder()
+                .buffer_size(LOOP_BUFFER_SAMPLES)
+                .create()
+                .map_err(ice("subscriber"))?,
+            local,
+            admitted: None,
+            next_heartbeat_ns: 0,
+            next_housekeeping_ns: 0,
+            clock_offset_ns: 0,
+        })
+    }
+
+    fn run(&mut self, link: &mut LinkSession, options: &FarOptions) -> Result<String, LinkError> {
+        let outcome = self
+            .admit(link, options)
+            .and_then(|()| self.relay(link, options));
+        let (reason, grace) = match &outcome {
+            Ok(reason) => (*reason, EXIT_GRACE),
+            Err(LinkError::Bus(BusError::Terminated(_))) => {
+                (StopReason::Interrupted, EXIT_GRACE_AFTER_FAILURE)
+            }
+            Err(_) => (StopReason::ParticipantLost, EXIT_GRACE_AFTER_FAILURE),
+        };
+        let _ = self
+            .control
+            .send_copy(ControlSample::stop(reason, monotonic_ns()));
+        let exited = self.await_exit(link, grace);
+        let how = outcome?;
+        let report = format!("{} on the far host: {exited}", self.role.as_str());
+        link.send(&LinkMessage::Finished(report.clone()))?;
+        Ok(format!("stopped ({how:?}); {report}"))
+    }
+
+    /// Until the real participant is admitted by the orchestrator across the link and all its
+    /// ports exist; then tells the near side.
+    fn admit(&mut self, link: &mut LinkSession, options: &FarOptions) -> Result<(), LinkError> {
+        let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
+        // The hello being admitted; others are refused here (one participant per link).
+        let mut pending: Option<Hello> = None;
+        loop {
+            while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
+                if hello.magic != HELLO_MAGIC {
+                    continue;
+                }
+                match &pending {
+                    Some(first) if first.nonce != hello.nonce => {
+                        let why = format!(
+                            "this link carries one {} ({:?} is being admitted)",
+                            self.role.as_str(),
+                            first.name()
+                        );
+                        self.verdicts
+                            .send_copy(Verdict::new(hello.nonce, false, &why))
+                            .map_err(ice("send verdict"))?;
+                    }
+                    _ => {
+                        link.send(&LinkMessage::Hello(*hello))?;
+                        pending = Some(*hello);
+                    }
+                }
+            }
+            while let Some(message) = link.try_receive()? {
+                match message {
+                    LinkMessage::Verdict(verdict) => {
+                        let Some(hello) = pending.filter(|h| h.nonce == verdict.nonce) else {
+                            continue;
+                        };
+                        self.verdicts
+                            .send_copy(verdict)
+                            .map_err(ice("send verdict"))?;
+                        if !verdict.is_accepted() {
+                            // Let the participant read its refusal before the services go.
+                            std::thread::sleep(Duration::from_millis(300));
+                            return Err(LinkError::Participant(format!(
+                                "the orchestrator refused the {}: {}",
+                                self.role.as_str(),
+                                verdict.message()
+                            )));
+                        }
+                        if self.admitted.is_none() {
+                            eprintln!(
+                                "imp-link far: {} {:?} (pid {}) admitted",
+                                self.role.as_str(),
+                                hello.name(),
+                                hello.pid
+                            );
+                            self.admitted = Some((hello.pid, hello.name()));
+                            if matches!(self.local, Local::Unknown) {
+                                self.local = Local::Attached(hello.pid);
+                            }
+                        }
+                    }
+                    other => self.control_message(link, other)?,
+                }
+            }
+            if self.admitted.is_some() && self.topology_complete() {
+                return link.send(&LinkMessage::Ready);
+            }
+            self.housekeeping(link, monotonic_ns())?;
+            if monotonic_ns() > deadline_ns {
+                return Err(LinkError::Timeout(format!(
+                    "no {} joined run {} within {:?}",
+                    self.role.as_str(),
+                    options.run_id,
+                    options.attach_timeout
+                )));
+            }
+            std::thread::sleep(IDLE_POLL);
+        }
+    }
+
+    /// The participant's control subscriber, input subscriber and output publisher exist.
+    fn topology_complete(&self) -> bool {
+        self.output_service.dynamic_config().number_of_subscribers() >= 1
+            && self.input_publishers() >= 1
+            && self.control_subscribers() >= 1
+    }
+
+    fn input_publishers(&self) -> usize {
+        self.input_service.dynamic_config().number_of_publishers()
+    }
+
+    fn control_subscribers(&self) -> usize {
+        self.control_service
+            .dynamic_config()
+            .number_of_subscribers()
+    }
+
+    /// Start, then relay until Stop arrives from the near side; returns its reason.
+    fn relay(
+        &mut self,
+        link: &mut LinkSession,
+        options: &FarOptions,
+    ) -> Result<StopReason, LinkError> {
+        let start = loop {
+            if let Some(message) = link.try_receive()? {
+                match message {
+                    LinkMessage::Control(control) if control.kind() == Some(ControlKind::Start) => {
+                        break control
+                    }
+                    other => self.control_message(link, other)?,
+                }
+            }
+            self.housekeeping(link, monotonic_ns())?;
+            std::thread::sleep(Duration::from_micros(50));
+        };
+        let now = monotonic_ns();
+        self.clock_offset_ns = now.wrapping_sub(start.sent_ns) as i64;
+        let local_start = ControlSample {
+            epoch_ns: start.epoch_ns.wrapping_add_signed(self.clock_offset_ns),
+            sent_ns: now,
+            ..start
+        };
+        self.control
+            .send_copy(local_start)
+            .map_err(ice("send Start"))?;
+        let params = local_start.start_params().expect("a Start message");
+        let waiter = Waiter::new(options.wait, params.pacing);
+        let mut polls = 0u32;
+        loop {
+            let mut passed = None;
+            while let Some(message) = link.try_receive()? {
+                match ToLocal::from_message(&message) {
+                    Some(sample) => {
+                        self.output
+                            .send_copy(sample.shifted(self.clock_offset_ns))
+                            .map_err(ice("send"))?;
+                        self.output_ready.notify().map_err(ice("notify"))?;
+                        passed = Some(sample.next_state_tick());
+                    }
+                    None => match message {
+                        LinkMessage::Control(control)
+                            if control.kind() == Some(ControlKind::Stop) =>
+                        {
+                            return Ok(StopReason::from_wire(control.stop_reason));
+                        }
+                        other => self.control_message(link, other)?,
+                    },
+                }
+            }
+            if let Some(sample) = self.input.receive().map_err(ice("receive"))? {
+                let sample = sample.shifted(-self.clock_offset_ns);
+                link.send(&sample.into_message())?;
+                passed = Some(sample.next_state_tick());
+            }
+            let now = monotonic_ns();
+            if now >= self.next_housekeeping_ns {
+                self.housekeeping(link, now)?;
+            }
+            match passed {
+                Some(next_state) => {
+                    polls = 0;
+                    if let Some(tick) = next_state {
+                        waiter.nap_before(params.tick_start_ns(tick));
+                    }
+                }
+                None => {
+                    waiter.backoff(polls);
+                    polls = polls.saturating_add(1);
+                }
+            }
+        }
+    }
+
+    /// Messages that may come from the near side in any phase.
+    fn control_message(
+        &mut self,
+        link: &mut LinkSession,
+        message: LinkMessage,
+    ) -> Result<(), LinkError> {
+        match message {
+            LinkMessage::Alive | LinkMessage::Verdict(_) => Ok(()),
+            LinkMessage::Lost(why) => Err(LinkError::NearLost {
+                link: link.description().to_string(),
+                why,
+            }),
+            LinkMessage::Control(control) if control.kind() == Some(ControlKind::Stop) => {
+                Err(LinkError::NearLost {
+                    link: link.description().to_string(),
+                    why: format!(
+                        "the orchestrator stopped the run ({:?})",
+                        StopReason::from_wire(control.stop_reason)
+                    ),
+                })
+            }
+            other => Err(LinkError::Protocol(format!(
+                "unexpected {other:?} from the near side"
+            ))),
+        }
+    }
+
+    /// Heartbeats for the local participant, the link's liveness, the participant's, signals.
+    fn housekeeping(&mut self, link: &mut LinkSession, now: u64) -> Result<(), LinkError> {
+        self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
+        if now >= self.next_heartbeat_ns {
+            self.control
+                .send_copy(ControlSample::heartbeat(now))
+                .map_err(ice("send heartbeat"))?;
+            self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
+        }
+        link.keep_alive()?;
+        if let Some(why) = self.local_gone() {
+            return Err(LinkError::Participant(why));
+        }
+        match imp_bus::signals::termination_signal() {
+            Some(signal) => Err(BusError::Terminated(signal).into()),
+            None => Ok(()),
+        }
+    }
+
+    /// `Some(why)` once the real participant has ended.
+    fn local_gone(&mut self) -> Option<String> {
+        let role = self.role.as_str();
+        match &mut self.local {
+            Local::Spawned(child) => match child.try_wait() {
+                Ok(Some(status)) => Some(format!("{role} (pid {}) exited ({status})", child.id())),
+                Ok(None) => None,
+                Err(e) => Some(format!(
+                    "{role} (pid {}) cannot be watched: {e}",
+                    child.id()
+                )),
+            },
+            Local::Attached(pid) => {
+                (!process_exists(*pid)).then(|| format!("{role} (pid {pid}) is gone"))
+            }
+            Local::Unknown => None,
+        }
+    }
+
+    /// After Stop: until the real participant has exited (a spawned one is killed after
+    /// `grace`) or, when started separately, has dropped its ports.
+    /// The link stays alive meanwhile, so the near side can tell a slow exit from a lost link.
+    fn await_exit(&mut self, link: &mut LinkSession, grace: Duration) -> String {
+        let deadline_ns = monotonic_ns() + grace.as_nanos() as u64;
+        loop {
+            let now = monotonic_ns();
+            link.say_alive();
+            match &mut self.local {
+                Local::Spawned(child) => match child.try_wait() {
+                    Ok(Some(status)) => return format!("exited ({status})"),
+                    Ok(None) if now < deadline_ns => {}
+                    _ => {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        return format!("did not exit within {grace:?} after Stop and was killed");
+                    }
+                },
+                Local::Attached(pid) => {
+                    let pid = *pid;
+                    if !process_exists(pid) {
+                        return format!("exited (pid {pid})");
+                    }
+                    if self.control_subscribers() == 0 && self.input_publishers() == 0 {
+                        return format!("left the run (pid {pid})");
+                    }
+                    if now >= deadline_ns {
+                        return format!("still attached {grace:?} after Stop (pid {pid})");
+                    }
+                }
+                Local::Unknown => return "never joined".into(),
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+/// The process exists on this host (kill with signal 0 only checks).
+fn process_exists(pid: u32) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: signal 0 sends nothing; kill has no memory-safety preconditions.
+    let alive = unsafe { libc::kill(pid, 0) } == 0;
+    alive || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+impl<ToLocal: LoopSample, FromLocal: LoopSample> Drop for Host<'_, ToLocal, FromLocal> {
+    /// Never leave a spawned participant behind, whatever path ended the run.
+    fn drop(&mut self) {
+        if let Local::Spawned(child) = &mut self.local {
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}

@@ -1,0 +1,202 @@
+//! `imp-link`: one side of a cross-host link (docs/cross-host.md). Exit codes: 0 done, 1 the
+//! run or the link failed, 2 bad input, 128 + signal after SIGINT/SIGTERM.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
+use imp_link::far::FarOptions;
+use imp_link::near::NearOptions;
+use imp_link::{floor, LinkError, LinkSettings};
+use imp_schemas::Role;
+
+#[derive(Parser)]
+#[command(
+    name = "imp-link",
+    about = "Carries one co-simulation run between two hosts over zenoh"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Side,
+}
+
+#[derive(Subcommand)]
+enum Side {
+    /// Beside the orchestrator: join run RUN_ID as the stand-in of the remote participant.
+    Near {
+        #[command(flatten)]
+        link: LinkArgs,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// On the remote participant's host: host run RUN_ID there and admit the real participant.
+    Far {
+        #[command(flatten)]
+        link: LinkArgs,
+        #[command(flatten)]
+        run: RunArgs,
+        /// Start the participant with this command line (otherwise start it separately).
+        #[arg(last = true)]
+        participant: Vec<String>,
+    },
+    /// Raw zenoh floor, asking side: measures request/reply round trips (state out, command
+    /// back) and prints them as JSON.
+    FloorAsk {
+        #[command(flatten)]
+        link: LinkArgs,
+        #[arg(long, default_value_t = 10_000)]
+        round_trips: usize,
+        /// How long to wait for the answering side [s].
+        #[arg(long, default_value_t = 30.0)]
+        connect_timeout_s: f64,
+    },
+    /// Raw zenoh floor, answering side.
+    FloorAnswer {
+        #[command(flatten)]
+        link: LinkArgs,
+        /// Give up after this long without a request [s].
+        #[arg(long, default_value_t = 30.0)]
+        idle_limit_s: f64,
+    },
+}
+
+#[derive(clap::Args)]
+struct LinkArgs {
+    /// zenoh endpoint to listen on, e.g. tcp/192.0.2.10:7447 (repeatable).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// zenoh endpoint to connect to (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// zenoh config file (JSON5); --listen/--connect are added to it.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Both sides of one link use the same name.
+    #[arg(long, default_value = "imp")]
+    link_name: String,
+    /// The other side counts as gone after this long without a message [ms].
+    #[arg(long, default_value_t = imp_link::DEFAULT_SILENCE_LIMIT.as_millis() as u64)]
+    silence_limit_ms: u64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RoleArg {
+    Controller,
+    Plant,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Role of the participant on the far host.
+    #[arg(long, value_enum)]
+    role: RoleArg,
+    /// The run on this host.
+    #[arg(long)]
+    run_id: String,
+    /// How long to wait for the participant to say hello [s].
+    #[arg(long, default_value_t = 60.0)]
+    attach_timeout_s: f64,
+    /// Wait strategy: auto (sleep-spin in realtime, spin-yield in afap), spin, spin-yield,
+    /// sleep-spin or event (event waits like sleep-spin here: the link is polled).
+    #[arg(long, default_value = "auto", value_parser = parse_wait)]
+    wait: WaitChoice,
+    /// How long before a known deadline a sleeping strategy wakes up to spin [µs].
+    #[arg(long, default_value_t = DEFAULT_SPIN_MARGIN_US)]
+    spin_margin_us: u64,
+}
+
+/// An alias, so clap does not treat the flag as optional.
+type WaitChoice = Option<WaitStrategy>;
+
+fn parse_wait(text: &str) -> Result<WaitChoice, String> {
+    match text {
+        "auto" => Ok(None),
+        other => other.parse().map(Some),
+    }
+}
+
+impl LinkArgs {
+    fn settings(&self) -> LinkSettings {
+        LinkSettings {
+            zenoh_config: self.zenoh_config.clone(),
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            name: self.link_name.clone(),
+            silence_limit: Duration::from_millis(self.silence_limit_ms),
+        }
+    }
+}
+
+impl RunArgs {
+    fn role(&self) -> Role {
+        match self.role {
+            RoleArg::Controller => Role::Controller,
+            RoleArg::Plant => Role::Plant,
+        }
+    }
+
+    fn wait(&self) -> WaitSettings {
+        WaitSettings {
+            strategy: self.wait,
+            spin_margin_us: self.spin_margin_us,
+        }
+    }
+
+    fn attach_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.attach_timeout_s.max(0.0))
+    }
+}
+
+fn run(cli: Cli) -> Result<String, LinkError> {
+    match cli.command {
+        Side::Near { link, run } => imp_link::near::run(&NearOptions {
+            role: run.role(),
+            join: JoinOptions {
+                run_id: RunId::new(&run.run_id)?,
+                name: "imp-link".into(),
+                join_timeout: run.attach_timeout(),
+                wait: run.wait(),
+            },
+            attach_timeout: run.attach_timeout(),
+            link: link.settings(),
+        }),
+        Side::Far {
+            link,
+            run,
+            participant,
+        } => imp_link::far::run(&FarOptions {
+            role: run.role(),
+            run_id: RunId::new(&run.run_id)?,
+            attach_timeout: run.attach_timeout(),
+            wait: run.wait(),
+            command: participant,
+            link: link.settings(),
+        }),
+        Side::FloorAsk {
+            link,
+            round_trips,
+            connect_timeout_s,
+        } => floor::ask(
+            &link.settings(),
+            round_trips.max(1),
+            Duration::from_secs_f64(connect_timeout_s.max(0.0)),
+        )
+        .map(|floor| floor.json()),
+        Side::FloorAnswer { link, idle_limit_s } => floor::answer(
+            &link.settings(),
+            Duration::from_secs_f64(idle_limit_s.max(0.0)),
+        )
+        .map(|answered| format!("answered {answered} requests")),
+    }
+}
+
+fn main() {
+    match run(Cli::parse()) {
+        Ok(report) => println!("{report}"),
+        Err(e) => {
+            eprintln!("imp-link: {e}");
+            std::process::exit(e.exit_code());
+        }
+    }
+}

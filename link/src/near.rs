@@ -1,0 +1,289 @@
+//! The near side, on the orchestrator's host: joins the run as the stand-in of the participant
+//! on the other host, with its own pid and ports, and relays between the local bus and the link.
+//!
+//! Order (docs/cross-host.md): the far side's participant says hello → forwarded to the
+//! orchestrator under this process's pid → the verdict goes back → the far side reports its
+//! participant's ports ("ready") → only then does this process create its own ports, so the
+//! orchestrator's Start cannot overtake the remote ports. Per tick: one sample each way, polled
+//! on both the bus and the link, no discovery.
+
+use std::time::Duration;
+
+use imp_bus::clock::monotonic_ns;
+use imp_bus::wait::Waiter;
+use imp_bus::{BusError, ControllerParticipant, JoinOptions, Participant, PlantParticipant};
+use imp_schemas::{ControlSample, Hello, Role, StartParams, StopReason, Verdict};
+
+use crate::session::{LinkSession, Side};
+use crate::wire::{LinkMessage, LoopSample};
+use crate::{LinkError, LinkSettings};
+
+/// How long to wait, after Stop, for the far side to report that its participant has exited
+/// (it allows its participant 5 s after a completed run).
+const FINISH_WAIT: Duration = Duration::from_secs(7);
+/// Sleep between polls while nothing is time critical.
+const IDLE_POLL: Duration = Duration::from_micros(500);
+
+#[derive(Debug, Clone)]
+pub struct NearOptions {
+    /// The role of the participant on the other host.
+    pub role: Role,
+    /// The local run to join (`name` is ignored: the remote participant's name is used).
+    pub join: JoinOptions,
+    /// How long to wait for the far side's first hello.
+    pub attach_timeout: Duration,
+    pub link: LinkSettings,
+}
+
+/// Runs the near side to the end of the run; returns how the remote participant finished.
+pub fn run(options: &NearOptions) -> Result<String, LinkError> {
+    imp_bus::signals::install();
+    let mut link = LinkSession::open(Side::Near, &options.link)?;
+    eprintln!(
+        "imp-link near: {} waiting up to {:?} for the remote {}",
+        link.description(),
+        options.attach_timeout,
+        options.role.as_str()
+    );
+    let outcome = match options.role {
+        Role::Controller => stand_in(&mut link, options, |o, h, f| {
+            ControllerParticipant::join_on_behalf(o, h, f)
+        }),
+        Role::Plant => stand_in(&mut link, options, |o, h, f| {
+            PlantParticipant::join_on_behalf(o, h, f)
+        }),
+    };
+    if let Err(e) = &outcome {
+        // Tell the far side at once instead of letting it wait for the silence limit.
+        let _ = link.send(&LinkMessage::Lost(format!("near side: {e}")));
+    }
+    link.close();
+    outcome
+}
+
+type OnVerdict<'a> = &'a mut dyn FnMut(&Verdict) -> Result<(), BusError>;
+
+fn stand_in<Out: LoopSample, In: LoopSample>(
+    link: &mut LinkSession,
+    options: &NearOptions,
+    join: impl FnOnce(&JoinOptions, Hello, OnVerdict) -> Result<Participant<Out, In>, BusError>,
+) -> Result<String, LinkError> {
+    let remote = first_hello(link, options)?;
+    let mut hello = remote;
+    hello.pid = std::process::id();
+    hello.name = imp_schemas::encode_text(&format!("{} via link", remote.name()));
+
+    let mut link_error = None;
+    let mut on_verdict = |verdict: &Verdict| {
+        forward_verdict(link, options, &remote, verdict).map_err(|e| {
+            let message = e.to_string();
+            link_error = Some(e);
+            BusError::Protocol(message)
+        })
+    };
+    let joined = join(&options.join, hello, &mut on_verdict);
+    if let Some(e) = link_error {
+        return Err(e);
+    }
+    let mut participant = joined?;
+    let start = wait_for_start(link, &mut participant)?;
+    link.send(&LinkMessage::Control(ControlSample::start(
+        &start,
+        monotonic_ns(),
+    )))?;
+    match relay(link, &mut participant, &options.join, &start) {
+        Ok(()) => {}
+        Err(LinkError::Bus(BusError::Stopped(reason))) => return finish(link, reason),
+        Err(e) => return Err(e),
+    }
+    let reason = loop {
+        match participant.try_start() {
+            Ok(None) => {}
+            Ok(Some(_)) => {
+                return Err(BusError::Protocol("Start after the last tick".into()).into())
+            }
+            Err(BusError::Stopped(reason)) => break reason,
+            Err(e) => return Err(e.into()),
+        }
+        drain_idle(link)?;
+        std::thread::sleep(IDLE_POLL);
+    };
+    finish(link, reason)
+}
+
+/// The far side's participant's hello (it re-sends until it has a verdict).
+fn first_hello(link: &mut LinkSession, options: &NearOptions) -> Result<Hello, LinkError> {
+    let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
+    loop {
+        link.keep_alive()?;
+        match link.try_receive()? {
+            Some(LinkMessage::Hello(hello)) => return Ok(hello),
+            Some(LinkMessage::Alive) | None => {}
+            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+            Some(other) => return Err(unexpected(&other, "waiting for a hello")),
+        }
+        check_signals()?;
+        if monotonic_ns() > deadline_ns {
+            return Err(LinkError::Timeout(format!(
+                "{}: no {} said hello on the far side within {:?}",
+                link.description(),
+                options.role.as_str(),
+                options.attach_timeout
+            )));
+        }
+        std::thread::sleep(IDLE_POLL);
+    }
+}
+
+/// Sends the verdict across; after an admission, waits until the far side is ready.
+fn forward_verdict(
+    link: &mut LinkSession,
+    options: &NearOptions,
+    remote: &Hello,
+    verdict: &Verdict,
+) -> Result<(), LinkError> {
+    link.send(&LinkMessage::Verdict(*verdict))?;
+    if !verdict.is_accepted() {
+        return Ok(());
+    }
+    let deadline_ns = monotonic_ns() + options.join.join_timeout.as_nanos() as u64;
+    loop {
+        link.keep_alive()?;
+        match link.try_receive()? {
+            Some(LinkMessage::Ready) => return Ok(()),
+            // The verdict crossed a re-sent hello: answer it again.
+            Some(LinkMessage::Hello(hello)) if hello.nonce == remote.nonce => {
+                link.send(&LinkMessage::Verdict(*verdict))?
+            }
+            Some(LinkMessage::Alive) | None => {}
+            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+            Some(other) => return Err(unexpected(&other, "waiting for ready")),
+        }
+        check_signals()?;
+        if monotonic_ns() > deadline_ns {
+            return Err(LinkError::Timeout(format!(
+                "{}: the remote {} was admitted but its ports did not appear within {:?}",
+                link.description(),
+                options.role.as_str(),
+                options.join.join_timeout
+            )));
+        }
+        std::thread::sleep(IDLE_POLL);
+    }
+}
+
+fn wait_for_start<Out: LoopSample, In: LoopSample>(
+    link: &mut LinkSession,
+    participant: &mut Participant<Out, In>,
+) -> Result<StartParams, LinkError> {
+    loop {
+        if let Some(start) = participant.try_start()? {
+            return Ok(start);
+        }
+        drain_idle(link)?;
+        std::thread::sleep(IDLE_POLL);
+    }
+}
+
+/// Relays until the final state has passed. A Stop from the orchestrator comes back as
+/// `Err(Bus(Stopped))`.
+fn relay<Out: LoopSample, In: LoopSample>(
+    link: &mut LinkSession,
+    participant: &mut Participant<Out, In>,
+    join: &JoinOptions,
+    start: &StartParams,
+) -> Result<(), LinkError> {
+    let waiter = Waiter::new(join.wait, start.pacing);
+    let mut polls = 0u32;
+    loop {
+        let mut passed = None;
+        if let Some(sample) = participant.try_receive()? {
+            link.send(&sample.into_message())?;
+            passed = Some((sample.is_final(), sample.next_state_tick()));
+        }
+        while let Some(message) = link.try_receive()? {
+            match Out::from_message(&message) {
+                Some(sample) => {
+                    participant.send(sample)?;
+                    passed = Some((sample.is_final(), sample.next_state_tick()));
+                }
+                None => match message {
+                    LinkMessage::Alive => {}
+                    LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
+                    other => return Err(unexpected(&other, "relaying")),
+                },
+            }
+        }
+        link.keep_alive()?;
+        match passed {
+            Some((true, _)) => return Ok(()),
+            Some((false, next_state)) => {
+                polls = 0;
+                if let Some(tick) = next_state {
+                    waiter.nap_before(start.tick_start_ns(tick));
+                }
+            }
+            None => {
+                waiter.backoff(polls);
+                polls = polls.saturating_add(1);
+            }
+        }
+    }
+}
+
+/// Forwards Stop and waits for the far side's report on its participant.
+fn finish(link: &mut LinkSession, reason: StopReason) -> Result<String, LinkError> {
+    link.send(&LinkMessage::Control(ControlSample::stop(
+        reason,
+        monotonic_ns(),
+    )))?;
+    let deadline_ns = monotonic_ns() + FINISH_WAIT.as_nanos() as u64;
+    loop {
+        link.keep_alive()?;
+        match link.try_receive()? {
+            Some(LinkMessage::Finished(how)) => return Ok(format!("stopped ({reason:?}); {how}")),
+            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+            // A sample still in flight when the orchestrator stopped early.
+            Some(_) | None => {}
+        }
+        if monotonic_ns() > deadline_ns {
+            return Err(LinkError::Timeout(format!(
+                "{}: the far side did not report its participant's exit within {FINISH_WAIT:?}",
+                link.description()
+            )));
+        }
+        std::thread::sleep(IDLE_POLL);
+    }
+}
+
+/// Between bus polls while nothing is due from the link: keeps it alive, notices a loss.
+fn drain_idle(link: &mut LinkSession) -> Result<(), LinkError> {
+    link.keep_alive()?;
+    while let Some(message) = link.try_receive()? {
+        match message {
+            LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
+            // Re-sent hellos of the admitted participant, alive messages.
+            LinkMessage::Hello(_) | LinkMessage::Alive => {}
+            other => return Err(unexpected(&other, "waiting for Start or Stop")),
+        }
+    }
+    check_signals()
+}
+
+fn check_signals() -> Result<(), LinkError> {
+    match imp_bus::signals::termination_signal() {
+        Some(signal) => Err(BusError::Terminated(signal).into()),
+        None => Ok(()),
+    }
+}
+
+fn remote_lost(link: &LinkSession, why: String) -> LinkError {
+    LinkError::RemoteLost {
+        link: link.description().to_string(),
+        why,
+    }
+}
+
+fn unexpected(message: &LinkMessage, while_doing: &str) -> LinkError {
+    LinkError::Protocol(format!("unexpected {message:?} while {while_doing}"))
+}

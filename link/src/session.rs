@@ -1,0 +1,315 @@
+//! The zenoh session between the two link processes: one key per direction, express puts
+//! (never batched), reliable (zenoh's default) and blocking under congestion (lossless like the bus's state and
+//! command services), received by polling a FIFO channel, so the per-tick path has no discovery
+//! and no wake-up of our own thread. Both sides say [`LinkMessage::Alive`] every
+//! [`ALIVE_PERIOD`]; silence for [`LinkSettings::silence_limit`] means the other side, its host
+//! or the network between them is gone.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use imp_bus::clock::monotonic_ns;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::Sample;
+use zenoh::{Config, Session, Wait};
+
+use crate::wire::LinkMessage;
+use crate::LinkError;
+
+/// Each side sends at least one message this often.
+pub const ALIVE_PERIOD: Duration = Duration::from_millis(10);
+
+/// The default silence after which the other side counts as gone: six missed alive messages,
+/// well inside the orchestrator's 100 ms stall timeout.
+pub const DEFAULT_SILENCE_LIMIT: Duration = Duration::from_millis(60);
+
+/// Which end of the link this process is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// Beside the orchestrator: the stand-in that joins the run.
+    Near,
+    /// On the other host: hosts the real participant.
+    Far,
+}
+
+impl Side {
+    fn key(self) -> &'static str {
+        match self {
+            Side::Near => "to-near",
+            Side::Far => "to-far",
+        }
+    }
+
+    fn other(self) -> Side {
+        match self {
+            Side::Near => Side::Far,
+            Side::Far => Side::Near,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Side::Near => "near",
+            Side::Far => "far",
+        }
+    }
+}
+
+/// How to reach the other side.
+#[derive(Debug, Clone)]
+pub struct LinkSettings {
+    /// A zenoh config file (JSON5); endpoints below are added to it.
+    pub zenoh_config: Option<PathBuf>,
+    /// zenoh endpoints to listen on, e.g. `tcp/192.0.2.10:7447`.
+    pub listen: Vec<String>,
+    /// zenoh endpoints to connect to.
+    pub connect: Vec<String>,
+    /// Both sides of one link use the same name; keys live under `imp/link/<name>/`.
+    pub name: String,
+    pub silence_limit: Duration,
+}
+
+impl LinkSettings {
+    /// The endpoints, for messages that must name the link.
+    pub fn describe(&self) -> String {
+        let endpoints: Vec<&str> = self
+            .listen
+            .iter()
+            .chain(&self.connect)
+            .map(String::as_str)
+            .collect();
+        format!("zenoh link {:?} ({})", self.name, endpoints.join(", "))
+    }
+
+    /// Peer mode with the endpoints listed explicitly: no multicast or gossip scouting, so the
+    /// two sides find each other only where they are told to.
+    pub fn zenoh_config(&self) -> Result<Config, LinkError> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => Config::from_file(path).map_err(|e| {
+                LinkError::BadInput(format!("zenoh config {}: {e}", path.display()))
+            })?,
+            None => Config::default(),
+        };
+        let json = |value: &Vec<String>| {
+            format!(
+                "[{}]",
+                value
+                    .iter()
+                    .map(|e| format!("{e:?}"))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            )
+        };
+        let mut entries = vec![
+            ("mode", "\"peer\"".to_string()),
+            ("scouting/multicast/enabled", "false".into()),
+            ("scouting/gossip/enabled", "false".into()),
+            // Connect in the background and retry quickly: the other side may start later.
+            ("connect/timeout_ms", "0".into()),
+            ("connect/exit_on_failure", "false".into()),
+            (
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}".into(),
+            ),
+        ];
+        if !self.listen.is_empty() || self.zenoh_config.is_none() {
+            entries.push(("listen/endpoints", json(&self.listen)));
+        }
+        if !self.connect.is_empty() {
+            entries.push(("connect/endpoints", json(&self.connect)));
+        }
+        for (key, value) in entries {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| LinkError::BadInput(format!("zenoh config {key} = {value}: {e}")))?;
+        }
+        Ok(config)
+    }
+}
+
+/// One open link end.
+pub struct LinkSession {
+    side: Side,
+    description: String,
+    silence_limit_ns: u64,
+    publisher: Publisher<'static>,
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    /// `None` until the other side first speaks: silence counts only from then on.
+    last_heard_ns: Option<u64>,
+    next_alive_ns: u64,
+    // Declared last: dropped after the publisher and subscriber that use it.
+    session: Session,
+}
+
+impl LinkSession {
+    pub fn open(side: Side, settings: &LinkSettings) -> Result<LinkSession, LinkError> {
+        let description = settings.describe();
+        let failed = |what: &str, e: zenoh::Error| LinkError::Zenoh(format!("{what}: {e}"));
+        let session = zenoh::open(settings.zenoh_config()?)
+            .wait()
+            .map_err(|e| failed("open session", e))?;
+        let key = |to: Side| format!("imp/link/{}/{}", settings.name, to.key());
+        let publisher = session
+            .declare_publisher(key(side.other()))
+            .express(true)
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .wait()
+            .map_err(|e| failed("declare publisher", e))?;
+        let subscriber = session
+            .declare_subscriber(key(side))
+            .wait()
+            .map_err(|e| failed("declare subscriber", e))?;
+        let now = monotonic_ns();
+        Ok(LinkSession {
+            side,
+            description,
+            silence_limit_ns: settings.silence_limit.as_nanos() as u64,
+            publisher,
+            subscriber,
+            last_heard_ns: None,
+            next_alive_ns: now,
+            session,
+        })
+    }
+
+    /// `zenoh link "name" (endpoints)`.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    pub fn send(&mut self, message: &LinkMessage) -> Result<(), LinkError> {
+        self.put_raw(message.encode())?;
+        self.next_alive_ns = monotonic_ns() + ALIVE_PERIOD.as_nanos() as u64;
+        Ok(())
+    }
+
+    /// The next message from the other side, if one has arrived (alive messages included).
+    pub fn try_receive(&mut self) -> Result<Option<LinkMessage>, LinkError> {
+        let Some(bytes) = self.try_receive_raw()? else {
+            return Ok(None);
+        };
+        LinkMessage::decode(&bytes).map(Some).ok_or_else(|| {
+            LinkError::Protocol(format!(
+                "{}: {} bytes that are no link message",
+                self.description,
+                bytes.len()
+            ))
+        })
+    }
+
+    /// One put of `bytes` (the raw floor uses it directly).
+    pub(crate) fn put_raw(&self, bytes: Vec<u8>) -> Result<(), LinkError> {
+        self.publisher
+            .put(bytes)
+            .wait()
+            .map_err(|e| LinkError::Zenoh(format!("put on {}: {e}", self.description)))
+    }
+
+    /// The next payload from the other side, if one has arrived.
+    pub(crate) fn try_receive_raw(&mut self) -> Result<Option<Vec<u8>>, LinkError> {
+        let sample = self
+            .subscriber
+            .try_recv()
+            .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
+        Ok(sample.map(|sample| {
+            self.last_heard_ns = Some(monotonic_ns());
+            sample.payload().to_bytes().into_owned()
+        }))
+    }
+
+    /// Sends an alive message when one is due, ignoring the other side's silence and a failed
+    /// put (for a side that is shutting down and only wants to be heard while it does).
+    pub fn say_alive(&mut self) {
+        if monotonic_ns() >= self.next_alive_ns {
+            let _ = self.send(&LinkMessage::Alive);
+        }
+    }
+
+    /// Sends an alive message when one is due; `Err(Silent)` once the other side, after it
+    /// first spoke, has said nothing for the silence limit. Cheap enough to call on every poll.
+    pub fn keep_alive(&mut self) -> Result<(), LinkError> {
+        let now = monotonic_ns();
+        if now >= self.next_alive_ns {
+            self.send(&LinkMessage::Alive)?;
+        }
+        let silent_ns = self
+            .last_heard_ns
+            .map_or(0, |heard| now.saturating_sub(heard));
+        if silent_ns > self.silence_limit_ns {
+            return Err(LinkError::Silent {
+                link: self.description.clone(),
+                side: self.side.other().as_str(),
+                silent_ms: silent_ns / 1_000_000,
+            });
+        }
+        Ok(())
+    }
+
+    /// Closes the session, bounded: a cut network must not hold the process.
+    pub fn close(self) {
+        let LinkSession {
+            publisher,
+            subscriber,
+            session,
+            ..
+        } = self;
+        drop((publisher, subscriber));
+        let closing = std::thread::spawn(move || session.close().wait());
+        let deadline = std::time::Instant::now() + Duration::from_millis(500);
+        while !closing.is_finished() && std::time::Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(config: Option<&str>, listen: &[&str], connect: &[&str]) -> LinkSettings {
+        LinkSettings {
+            zenoh_config: config.map(|name| {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                    .join("zenoh")
+                    .join(name)
+            }),
+            listen: listen.iter().map(|e| e.to_string()).collect(),
+            connect: connect.iter().map(|e| e.to_string()).collect(),
+            name: "t".into(),
+            silence_limit: DEFAULT_SILENCE_LIMIT,
+        }
+    }
+
+    fn get(config: &Config, key: &str) -> String {
+        config.get_json(key).unwrap()
+    }
+
+    #[test]
+    fn shipped_configs_list_endpoints_and_never_scout() {
+        for (file, key) in [
+            ("host-a.json5", "listen/endpoints"),
+            ("host-b.json5", "connect/endpoints"),
+        ] {
+            let config = settings(Some(file), &[], &[]).zenoh_config().unwrap();
+            assert!(get(&config, key).contains("tcp/192.0.2.10:7447"), "{file}");
+            assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
+            assert_eq!(get(&config, "scouting/gossip/enabled"), "false");
+            assert_eq!(get(&config, "mode"), "\"peer\"");
+        }
+    }
+
+    #[test]
+    fn command_line_endpoints_replace_the_defaults() {
+        let config = settings(None, &[], &["tcp/127.0.0.1:7000"])
+            .zenoh_config()
+            .unwrap();
+        assert_eq!(get(&config, "listen/endpoints"), "[]");
+        assert!(get(&config, "connect/endpoints").contains("tcp/127.0.0.1:7000"));
+        assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
+        let bad = settings(None, &["no-such-protocol"], &[]).zenoh_config();
+        assert!(matches!(bad, Err(LinkError::BadInput(_))));
+    }
+}

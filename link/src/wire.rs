@@ -1,0 +1,261 @@
+//! What crosses the link: one tag byte, then the bus payload's own bytes (docs/protocol.md,
+//! section 3: `#[repr(C)]`, little-endian, no implicit padding), so a sample arrives on the
+//! other host exactly as it was published.
+
+use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
+
+/// One message between the two link processes.
+#[derive(Debug, Clone)]
+pub enum LinkMessage {
+    /// Far → near: the real participant's hello.
+    Hello(Hello),
+    /// Near → far: the orchestrator's answer to it.
+    Verdict(Verdict),
+    /// Far → near: the real participant is admitted and all its ports exist.
+    Ready,
+    /// Near → far: Start or Stop from the orchestrator.
+    Control(ControlSample),
+    State(StateSample),
+    Command(CommandSample),
+    /// Either way: nothing else to say; proves the other side and the network are alive.
+    Alive,
+    /// Far → near: the real participant is gone or failed (why); near → far: the run is over
+    /// for the near side (why).
+    Lost(String),
+    /// Far → near, after Stop: the real participant has exited (how).
+    Finished(String),
+}
+
+/// The bus payloads, copied byte for byte.
+///
+/// # Safety
+/// Implementors are `#[repr(C)]` plain data without padding (checked for every type by
+/// `schemas/tests/protocol_doc.rs`) whose fields accept every bit pattern (integers, floats,
+/// byte arrays).
+unsafe trait PlainBytes: Copy {
+    fn to_bytes(&self) -> &[u8] {
+        // SAFETY: plain data without padding (trait contract): every byte is initialised.
+        unsafe {
+            core::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>())
+        }
+    }
+
+    fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        // SAFETY: the length is checked, and every bit pattern is valid (trait contract).
+        (bytes.len() == size_of::<Self>())
+            .then(|| unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<Self>()) })
+    }
+}
+
+// SAFETY: see the trait; all five are the frozen or versioned wire layouts of docs/protocol.md.
+unsafe impl PlainBytes for Hello {}
+unsafe impl PlainBytes for Verdict {}
+unsafe impl PlainBytes for ControlSample {}
+unsafe impl PlainBytes for StateSample {}
+unsafe impl PlainBytes for CommandSample {}
+
+const HELLO: u8 = 1;
+const VERDICT: u8 = 2;
+const READY: u8 = 3;
+const CONTROL: u8 = 4;
+const STATE: u8 = 5;
+const COMMAND: u8 = 6;
+const ALIVE: u8 = 7;
+const LOST: u8 = 8;
+const FINISHED: u8 = 9;
+
+impl LinkMessage {
+    pub fn encode(&self) -> Vec<u8> {
+        let (tag, body): (u8, &[u8]) = match self {
+            LinkMessage::Hello(hello) => (HELLO, hello.to_bytes()),
+            LinkMessage::Verdict(verdict) => (VERDICT, verdict.to_bytes()),
+            LinkMessage::Ready => (READY, &[]),
+            LinkMessage::Control(control) => (CONTROL, control.to_bytes()),
+            LinkMessage::State(state) => (STATE, state.to_bytes()),
+            LinkMessage::Command(command) => (COMMAND, command.to_bytes()),
+            LinkMessage::Alive => (ALIVE, &[]),
+            LinkMessage::Lost(why) => (LOST, why.as_bytes()),
+            LinkMessage::Finished(how) => (FINISHED, how.as_bytes()),
+        };
+        let mut bytes = Vec::with_capacity(1 + body.len());
+        bytes.push(tag);
+        bytes.extend_from_slice(body);
+        bytes
+    }
+
+    /// `None` for anything that is not a message of this link (unknown tag, wrong length).
+    pub fn decode(bytes: &[u8]) -> Option<LinkMessage> {
+        let (&tag, body) = bytes.split_first()?;
+        let text = || String::from_utf8_lossy(body).into_owned();
+        Some(match tag {
+            HELLO => LinkMessage::Hello(Hello::from_bytes(body)?),
+            VERDICT => LinkMessage::Verdict(Verdict::from_bytes(body)?),
+            READY if body.is_empty() => LinkMessage::Ready,
+            CONTROL => LinkMessage::Control(ControlSample::from_bytes(body)?),
+            STATE => LinkMessage::State(StateSample::from_bytes(body)?),
+            COMMAND => LinkMessage::Command(CommandSample::from_bytes(body)?),
+            ALIVE if body.is_empty() => LinkMessage::Alive,
+            LOST => LinkMessage::Lost(text()),
+            FINISHED => LinkMessage::Finished(text()),
+            _ => return None,
+        })
+    }
+}
+
+/// A per-tick sample (state or command) as the link relays it.
+pub trait LoopSample: Copy + core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static {
+    const NAME: &'static str;
+    fn into_message(self) -> LinkMessage;
+    fn from_message(message: &LinkMessage) -> Option<Self>;
+    fn tick(&self) -> u64;
+    /// The plant's final state (not part of the trace, never answered).
+    fn is_final(&self) -> bool;
+    /// After command k has passed, state k + 1 is the next sample due.
+    fn next_state_tick(&self) -> Option<u64>;
+    /// The same sample with its CLOCK_MONOTONIC timestamps moved onto the other host's clock
+    /// (`+ offset_ns`); zero timestamps mean "none" and stay zero.
+    fn shifted(self, offset_ns: i64) -> Self;
+}
+
+fn shift(timestamp_ns: u64, offset_ns: i64) -> u64 {
+    match timestamp_ns {
+        0 => 0,
+        t => t.wrapping_add_signed(offset_ns),
+    }
+}
+
+impl LoopSample for StateSample {
+    const NAME: &'static str = "state";
+    fn into_message(self) -> LinkMessage {
+        LinkMessage::State(self)
+    }
+    fn from_message(message: &LinkMessage) -> Option<Self> {
+        match message {
+            LinkMessage::State(state) => Some(*state),
+            _ => None,
+        }
+    }
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+    fn is_final(&self) -> bool {
+        StateSample::is_final(self)
+    }
+    fn next_state_tick(&self) -> Option<u64> {
+        None
+    }
+    fn shifted(self, offset_ns: i64) -> Self {
+        StateSample {
+            published_ns: shift(self.published_ns, offset_ns),
+            prev_command_received_ns: shift(self.prev_command_received_ns, offset_ns),
+            ..self
+        }
+    }
+}
+
+impl LoopSample for CommandSample {
+    const NAME: &'static str = "command";
+    fn into_message(self) -> LinkMessage {
+        LinkMessage::Command(self)
+    }
+    fn from_message(message: &LinkMessage) -> Option<Self> {
+        match message {
+            LinkMessage::Command(command) => Some(*command),
+            _ => None,
+        }
+    }
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+    fn is_final(&self) -> bool {
+        false
+    }
+    fn next_state_tick(&self) -> Option<u64> {
+        Some(self.tick + 1)
+    }
+    fn shifted(self, offset_ns: i64) -> Self {
+        CommandSample {
+            published_ns: shift(self.published_ns, offset_ns),
+            ..self
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use imp_schemas::{Role, StopReason};
+
+    fn state(tick: u64) -> StateSample {
+        StateSample {
+            schema_version: imp_schemas::SCHEMA_VERSION,
+            flags: 0,
+            tick,
+            t_s: tick as f64 * 1e-3,
+            reference: 1.0,
+            velocity: 0.25,
+            pressure: 2.5e7,
+            valve_area: 1e-5,
+            position: 0.01,
+            disturbance: -3.0,
+            shaft_torque_nm: f64::NAN,
+            hydraulic_power_w: 123.0,
+            pump_efficiency: 0.8,
+            published_ns: 11,
+            prev_command_received_ns: 12,
+            prev_loop_latency_ns: 13,
+        }
+    }
+
+    /// Decoding then encoding again gives the same bytes: nothing is lost, NaN payloads included.
+    fn round_trips(message: LinkMessage) {
+        let bytes = message.encode();
+        let back =
+            LinkMessage::decode(&bytes).unwrap_or_else(|| panic!("{message:?} did not decode"));
+        assert_eq!(back.encode(), bytes, "{message:?}");
+    }
+
+    #[test]
+    fn every_message_survives_the_round_trip() {
+        let messages = [
+            LinkMessage::Hello(Hello::new(Role::Controller, 42, 7, "controller")),
+            LinkMessage::Verdict(Verdict::new(7, true, "welcome")),
+            LinkMessage::Ready,
+            LinkMessage::Control(ControlSample::stop(StopReason::Stalled, 5)),
+            LinkMessage::State(state(3)),
+            LinkMessage::Command(CommandSample {
+                schema_version: 1,
+                reserved: 0,
+                tick: 9,
+                command: -0.5,
+                published_ns: 99,
+            }),
+            LinkMessage::Alive,
+            LinkMessage::Lost("controller (pid 3) exited".into()),
+            LinkMessage::Finished("exit status: 0".into()),
+        ];
+        for message in messages {
+            round_trips(message);
+        }
+    }
+
+    #[test]
+    fn a_state_arrives_with_its_fields() {
+        let bytes = LinkMessage::State(state(3)).encode();
+        assert_eq!(bytes.len(), 1 + size_of::<StateSample>());
+        let Some(LinkMessage::State(back)) = LinkMessage::decode(&bytes) else {
+            panic!("state did not decode");
+        };
+        assert_eq!((back.tick, back.velocity, back.published_ns), (3, 0.25, 11));
+        assert!(back.shaft_torque_nm.is_nan());
+    }
+
+    #[test]
+    fn rejects_foreign_or_truncated_bytes() {
+        let mut truncated = LinkMessage::State(state(1)).encode();
+        truncated.pop();
+        for bytes in [&[][..], &[0xff, 1, 2], &truncated, &[READY, 0]] {
+            assert!(LinkMessage::decode(bytes).is_none(), "{bytes:?}");
+        }
+    }
+}

@@ -1,0 +1,197 @@
+#!/usr/bin/env bash
+# Two hosts on one machine (docs/cross-host.md): network namespaces A (orchestrator + plant) and
+# B (controller) joined by a veth pair, each with its own iceoryx2 domain (config/iceoryx2.toml
+# in its working directory: own root path and shared-memory prefix), so samples can only cross
+# through the zenoh link. Checks and measures:
+#   1. afap pi.toml and tdof.toml across the link give traces byte-identical to local runs;
+#   2. loop latency and ticks/s across the veth vs the raw zenoh floor over the same veth, and vs
+#      the same run on one host; realtime 1 kHz (default.toml) across the link;
+#   3. faults: remote controller killed, near or far link killed, veth down: detection time,
+#      exit code, reason, and nothing left on either host.
+# Needs root (ip netns). Sets up and tears down everything itself; every wait is bounded.
+# Usage: scripts/cross-host.sh [OUT_DIR]   (report: OUT_DIR/report.md, figures: OUT_DIR/*.json)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BIN=$ROOT/target/release
+OUT=$(realpath -m "${1:-runs/cross-host}")
+PY=${IMP_PYTHON:-python3}
+TAG=$$
+NS_A=imp-a-$TAG
+NS_B=imp-b-$TAG
+VETH_A=ia$TAG
+VETH_B=ib$TAG
+ADDR_A=10.231.$((TAG % 250)).1
+ADDR_B=10.231.$((TAG % 250)).2
+EP=tcp/$ADDR_A:7447
+WORK=$(mktemp -d /tmp/imp-cross-host.XXXXXX)
+PIDS=()
+FAILED=0
+
+cleanup() {
+  for pid in "${PIDS[@]}"; do kill -9 "$pid" 2>/dev/null || true; done
+  ip netns del "$NS_A" 2>/dev/null || true
+  ip netns del "$NS_B" 2>/dev/null || true
+  rm -rf "$WORK" /dev/shm/iox2a${TAG}_* /dev/shm/iox2b${TAG}_*
+}
+trap cleanup EXIT
+
+fail() { echo "FAIL: $*" >&2; FAILED=1; }
+
+mkdir -p "$OUT"
+rm -f "$OUT"/*.json "$OUT"/report.md
+
+ip netns add "$NS_A"
+ip netns add "$NS_B"
+ip link add "$VETH_A" type veth peer name "$VETH_B"
+ip link set "$VETH_A" netns "$NS_A"
+ip link set "$VETH_B" netns "$NS_B"
+ip -n "$NS_A" addr add "$ADDR_A/24" dev "$VETH_A"
+ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
+for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
+ip -n "$NS_A" link set "$VETH_A" up
+ip -n "$NS_B" link set "$VETH_B" up
+
+# One iceoryx2 domain per host: iceoryx2 reads config/iceoryx2.toml from the working directory.
+for host in a b; do
+  mkdir -p "$WORK/$host/config" "$WORK/$host/iox2"
+  printf '[global]\nroot-path = "%s/"\nprefix = "iox2%s%s_"\n' \
+    "$WORK/$host/iox2" "$host" "$TAG" >"$WORK/$host/config/iceoryx2.toml"
+done
+on_a() { ip netns exec "$NS_A" env -C "$WORK/a" "$@"; }
+on_b() { ip netns exec "$NS_B" env -C "$WORK/b" "$@"; }
+veth_bytes() { # tx+rx bytes of host A's end of the veth
+  ip -n "$NS_A" -s -j link show dev "$VETH_A" |
+    "$PY" -c 'import json,sys; s=json.load(sys.stdin)[0]["stats64"]; print(s["tx"]["bytes"]+s["rx"]["bytes"])'
+}
+now_ns() { date +%s%N; }
+child_of() { pgrep -P "$1" | head -1; } # `timeout` runs the command as its child
+leftovers() { # files of our iceoryx2 domains, processes of ours in the namespaces
+  local files procs
+  files=$(find "$WORK/a/iox2" "$WORK/b/iox2" -type f 2>/dev/null | wc -l)
+  # global_mgmt is iceoryx2's per-domain management segment, kept by design.
+  files=$((files + $(ls /dev/shm | grep "^iox2[ab]${TAG}_" | grep -vc global_mgmt || true)))
+  procs=$( (ip netns pids "$NS_A"; ip netns pids "$NS_B") | wc -l)
+  echo "$files files, $procs processes"
+}
+controller_json() { # the scenario's [controller] table as the controller binary's --config
+  "$PY" -c 'import json,sys,tomllib; print(json.dumps(tomllib.load(open(sys.argv[1],"rb"))["controller"]))' "$1"
+}
+
+# ---- 1. raw zenoh floor over the veth --------------------------------------------------------
+on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor >/dev/null &
+PIDS+=($!)
+on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
+  >"$OUT/floor.json"
+wait "${PIDS[-1]}" || fail "floor answering side"
+echo "floor: $(cat "$OUT/floor.json")"
+
+# ---- a run across the link: orchestrator + near on A, far + controller on B -------------------
+# link_run NAME SCENARIO [orchestrator args...] -- [controller command...]
+link_run() {
+  local name=$1 scenario=$2
+  shift 2
+  local orch_args=() ctl=()
+  while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
+  [ $# -gt 0 ] && shift
+  ctl=("$@")
+  [ ${#ctl[@]} -gt 0 ] || ctl=("$BIN/controller" --run-id "b-$name" --config "$(controller_json "$scenario")")
+  local before after
+  before=$(veth_bytes)
+  on_b timeout 120 "$BIN/imp-link" far --role controller --run-id "b-$name" --connect "$EP" \
+    -- "${ctl[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
+  FAR=$!
+  PIDS+=($FAR)
+  on_a timeout 120 "$BIN/imp-link" near --role controller --run-id "a-$name" --listen "$EP" \
+    >"$OUT/$name.near.out" 2>"$OUT/$name.near.err" &
+  NEAR=$!
+  PIDS+=($NEAR)
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --external-controller \
+    --run-id "a-$name" --attach-timeout-s 60 --out "$OUT/$name" "${orch_args[@]}" \
+    >"$OUT/$name.orchestrator.out" 2>"$OUT/$name.orchestrator.err" &
+  ORCH=$!
+  PIDS+=($ORCH)
+  RUN_BYTES_BEFORE=$before
+}
+# link_wait NAME: waits for the three processes of the last link_run; sets CODE_* and BYTES.
+link_wait() {
+  local name=$1
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  CODE_NEAR=0; wait "$NEAR" || CODE_NEAR=$?
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
+  echo "$name: orchestrator $CODE_ORCH, near $CODE_NEAR, far $CODE_FAR, veth $BYTES bytes"
+}
+summary() { "$PY" -c 'import json,sys; print(json.dumps(json.load(open(sys.argv[1]))["bus"]))' "$1/summary.json"; }
+
+# ---- 2. afap traces across the link == local ---------------------------------------------------
+for scen in pi tdof; do
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/$scen.toml" --pacing afap \
+    --out "$OUT/local-$scen" >"$OUT/local-$scen.out" 2>&1 || fail "local $scen"
+  link_run "link-$scen" "scenarios/$scen.toml" --pacing afap
+  link_wait "link-$scen"
+  [ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-$scen exit codes"
+  cmp "$OUT/local-$scen/trace.csv" "$OUT/link-$scen/trace.csv" || fail "link-$scen trace differs"
+  ticks=$(($(wc -l <"$OUT/link-$scen/trace.csv") - 1))
+  # Each tick crosses twice: a 121-byte state message out, a 33-byte command back.
+  [ "$BYTES" -ge $((ticks * (121 + 33))) ] || fail "link-$scen: only $BYTES bytes crossed the veth for $ticks ticks"
+  echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-$scen"),\"link\":$(summary "$OUT/link-$scen")}" \
+    >"$OUT/afap-$scen.json"
+done
+
+# ---- 3. realtime 1 kHz across the link (default scenario, 3 s) --------------------------------
+on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
+  >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
+link_run link-realtime scenarios/default.toml
+link_wait link-realtime
+[ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-realtime exit codes"
+cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime/trace.csv" || fail "link-realtime trace differs"
+echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\":$(summary "$OUT/link-realtime")}" \
+  >"$OUT/realtime.json"
+
+# ---- 4. faults (realtime default scenario, fault after 1 s) -----------------------------------
+fault() {
+  local name=$1 what=$2
+  link_run "fault-$name" scenarios/default.toml
+  sleep 1.0
+  local t0
+  t0=$(now_ns)
+  case $what in
+    controller) kill -9 "$(child_of "$(child_of "$FAR")")" ;;
+    near) kill -9 "$(child_of "$NEAR")" ;;
+    far) kill -9 "$(child_of "$FAR")" ;;
+    network) ip -n "$NS_A" link set "$VETH_A" down ;;
+  esac
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  local t1
+  t1=$(now_ns)
+  CODE_NEAR=0; wait "$NEAR" || CODE_NEAR=$?
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  [ "$what" = network ] && ip -n "$NS_A" link set "$VETH_A" up
+  local rows reason left
+  rows=$(($(wc -l <"$OUT/fault-$name/trace.csv") - 1))
+  reason=$(grep -h "orchestrator:.*\(lost\|stalled\|no tick\)" "$OUT/fault-$name.orchestrator.err" | tail -1 || true)
+  left=$(leftovers)
+  echo "fault $name: orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, near $CODE_NEAR, far $CODE_FAR; $rows rows kept; left: $left"
+  [ "$CODE_ORCH" = 1 ] || fail "fault $name: orchestrator exit $CODE_ORCH"
+  [ "$rows" -gt 500 ] || fail "fault $name: trace lost ($rows rows)"
+  "$PY" - "$OUT/fault-$name.json" "$name" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_NEAR" "$CODE_FAR" "$rows" "$left" \
+    "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.near.err" "$OUT/fault-$name.far.err" <<'EOF'
+import json, sys
+out, name, us, orch, near, far, rows, left, *errs = sys.argv[1:]
+last = lambda path: ([l.strip() for l in open(path) if l.strip()] or [""])[-1]
+json.dump({"fault": name, "orchestrator_exit_after_ms": int(us) / 1000, "exit_codes":
+           {"orchestrator": int(orch), "near": int(near), "far": int(far)}, "rows_kept": int(rows),
+           "left_behind": left, "orchestrator": last(errs[0]), "near": last(errs[1]), "far": last(errs[2])},
+          open(out, "w"), indent=1)
+EOF
+}
+fault controller controller
+fault near-link near
+fault far-link far
+fault network network
+
+echo "left behind after all runs: $(leftovers)"
+"$PY" "$ROOT/scripts/cross_host_report.py" "$OUT" >"$OUT/report.md"
+cat "$OUT/report.md"
+[ "$FAILED" = 0 ] && echo "cross-host: all checks passed" || { echo "cross-host: FAILED"; exit 1; }

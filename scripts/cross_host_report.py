@@ -1,0 +1,64 @@
+"""Markdown report of scripts/cross-host.sh from the JSON figures it wrote into OUT_DIR."""
+
+import json
+import pathlib
+import sys
+
+out = pathlib.Path(sys.argv[1])
+load = lambda name: json.loads((out / name).read_text())
+us = lambda ns: f"{ns / 1e3:.1f}"
+
+
+def latency(bus):
+    lat = bus["latency_ns"]
+    return f"{us(lat['p50'])} / {us(lat['p99'])} / {us(lat['p999'])}"
+
+
+floor = load("floor.json")
+lines = [
+    "# Cross-host run over a veth pair (scripts/cross-host.sh)",
+    "",
+    f"Raw zenoh floor over the same veth: {floor['round_trips']} request/reply round trips "
+    f"(121 B out, 33 B back), p50 / p99 / p99.9 = {floor['p50_us']:.1f} / {floor['p99_us']:.1f} / "
+    f"{floor['p999_us']:.1f} µs, {floor['round_trips_per_s']:.0f} round trips/s.",
+    "",
+    "| run | where | loop latency p50 / p99 / p99.9 [µs] | ticks/s | p50 over floor | veth bytes | trace |",
+    "|---|---|---|---:|---:|---:|---|",
+]
+for scen in ("pi", "tdof"):
+    fig = load(f"afap-{scen}.json")
+    for where in ("local", "link"):
+        bus = fig[where]
+        over = bus["latency_ns"]["p50"] / 1e3 - floor["p50_us"] if where == "link" else None
+        lines.append(
+            f"| {scen}.toml afap ({fig['ticks']} ticks) | {'one host' if where == 'local' else 'across the link'} "
+            f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
+            f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
+        )
+rt = load("realtime.json")
+lines += [
+    "",
+    "| realtime 1 kHz, default.toml | loop latency p50 / p99 / p99.9 [µs] | deadline misses | t_eff p50 / p99.9 [ms] | ω_b bound p50 / p99.9 [rad/s] |",
+    "|---|---|---:|---|---|",
+]
+for where in ("local", "link"):
+    bus = rt[where]
+    d = bus["dead_time"]
+    lines.append(
+        f"| {'one host' if where == 'local' else 'across the link'} | {latency(bus)} | "
+        f"{bus['deadline_misses']} / {bus['ticks']} | {d['t_eff_p50_s'] * 1e3:.3f} / {d['t_eff_p999_s'] * 1e3:.3f} | "
+        f"{d['bandwidth_bound_p50_rad_s']:.0f} / {d['bandwidth_bound_p999_rad_s']:.0f} |"
+    )
+lines += [
+    "",
+    "| fault (after 1 s of a 3 s realtime run) | orchestrator exits after | exit codes orch / near / far | rows kept | left behind | orchestrator says |",
+    "|---|---:|---|---:|---|---|",
+]
+for name in ("controller", "near-link", "far-link", "network"):
+    f = load(f"fault-{name}.json")
+    c = f["exit_codes"]
+    lines.append(
+        f"| {name} | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['near']} / {c['far']} "
+        f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} |"
+    )
+print("\n".join(lines))
