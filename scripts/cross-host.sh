@@ -65,7 +65,15 @@ veth_bytes() { # tx+rx bytes of host A's end of the veth
     "$PY" -c 'import json,sys; s=json.load(sys.stdin)[0]["stats64"]; print(s["tx"]["bytes"]+s["rx"]["bytes"])'
 }
 now_ns() { date +%s%N; }
-child_of() { pgrep -P "$1" | head -1; } # `timeout` runs the command as its child
+stamp() { while IFS= read -r line; do echo "$(now_ns) $line"; done; } # when each line was written
+descendant() { # descendant PID NAME: the process called NAME below PID (ip netns exec, timeout fork)
+  local child
+  for child in $(pgrep -P "$1"); do
+    if [ "$(cat "/proc/$child/comm" 2>/dev/null)" = "$2" ]; then echo "$child"; return 0; fi
+    descendant "$child" "$2" && return 0
+  done
+  return 1
+}
 leftovers() { # files of our iceoryx2 domains, processes of ours in the namespaces
   local files procs
   files=$(find "$WORK/a/iox2" "$WORK/b/iox2" -type f 2>/dev/null | wc -l)
@@ -108,7 +116,7 @@ link_run() {
   PIDS+=($NEAR)
   on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --external-controller \
     --run-id "a-$name" --attach-timeout-s 60 --out "$OUT/$name" "${orch_args[@]}" \
-    >"$OUT/$name.orchestrator.out" 2>"$OUT/$name.orchestrator.err" &
+    >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
   ORCH=$!
   PIDS+=($ORCH)
   RUN_BYTES_BEFORE=$before
@@ -122,7 +130,10 @@ link_wait() {
   BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
   echo "$name: orchestrator $CODE_ORCH, near $CODE_NEAR, far $CODE_FAR, veth $BYTES bytes"
 }
-summary() { "$PY" -c 'import json,sys; print(json.dumps(json.load(open(sys.argv[1]))["bus"]))' "$1/summary.json"; }
+summary() { # the bus figures of summary.json
+  "$PY" -c 'import json,sys; s=json.load(open(sys.argv[1]))
+print(json.dumps({k: s[k] for k in ("ticks","ticks_per_s","latency_ns","jitter_ns","deadline_misses","dead_time","cpu_s","wait_strategy")}))' "$1/summary.json"
+}
 
 # ---- 2. afap traces across the link == local ---------------------------------------------------
 for scen in pi tdof; do
@@ -154,13 +165,15 @@ fault() {
   local name=$1 what=$2
   link_run "fault-$name" scenarios/default.toml
   sleep 1.0
-  local t0
+  local t0 victim=
+  case $what in
+    controller) victim=$(descendant "$FAR" controller) ;;
+    near | far) victim=$(descendant "$([ "$what" = near ] && echo "$NEAR" || echo "$FAR")" imp-link) ;;
+  esac
   t0=$(now_ns)
   case $what in
-    controller) kill -9 "$(child_of "$(child_of "$FAR")")" ;;
-    near) kill -9 "$(child_of "$NEAR")" ;;
-    far) kill -9 "$(child_of "$FAR")" ;;
     network) ip -n "$NS_A" link set "$VETH_A" down ;;
+    *) kill -9 "$victim" ;;
   esac
   CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
   local t1
@@ -168,21 +181,25 @@ fault() {
   CODE_NEAR=0; wait "$NEAR" || CODE_NEAR=$?
   CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
   [ "$what" = network ] && ip -n "$NS_A" link set "$VETH_A" up
-  local rows reason left
+  sleep 0.2 # the stamp of the orchestrator's last line
+  local rows left t_stop
   rows=$(($(wc -l <"$OUT/fault-$name/trace.csv") - 1))
-  reason=$(grep -h "orchestrator:.*\(lost\|stalled\|no tick\)" "$OUT/fault-$name.orchestrator.err" | tail -1 || true)
+  # Detected = the plant on host A prints that the orchestrator stopped the run.
+  t_stop=$(grep -m1 "plant: .*stopped" "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f1)
   left=$(leftovers)
-  echo "fault $name: orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, near $CODE_NEAR, far $CODE_FAR; $rows rows kept; left: $left"
+  echo "fault $name: stopped after $(((${t_stop:-t1} - t0) / 1000000)) ms, orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, near $CODE_NEAR, far $CODE_FAR; $rows rows kept; left: $left"
   [ "$CODE_ORCH" = 1 ] || fail "fault $name: orchestrator exit $CODE_ORCH"
   [ "$rows" -gt 500 ] || fail "fault $name: trace lost ($rows rows)"
-  "$PY" - "$OUT/fault-$name.json" "$name" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_NEAR" "$CODE_FAR" "$rows" "$left" \
+  "$PY" - "$OUT/fault-$name.json" "$name" "$(((${t_stop:-t1} - t0) / 1000))" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_NEAR" "$CODE_FAR" "$rows" "$left" \
     "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.near.err" "$OUT/fault-$name.far.err" <<'EOF'
 import json, sys
-out, name, us, orch, near, far, rows, left, *errs = sys.argv[1:]
+out, name, stop_us, exit_us, orch, near, far, rows, left, *errs = sys.argv[1:]
 last = lambda path: ([l.strip() for l in open(path) if l.strip()] or [""])[-1]
-json.dump({"fault": name, "orchestrator_exit_after_ms": int(us) / 1000, "exit_codes":
+unstamped = lambda line: line.split(" ", 1)[-1]
+json.dump({"fault": name, "stopped_after_ms": int(stop_us) / 1000,
+           "orchestrator_exit_after_ms": int(exit_us) / 1000, "exit_codes":
            {"orchestrator": int(orch), "near": int(near), "far": int(far)}, "rows_kept": int(rows),
-           "left_behind": left, "orchestrator": last(errs[0]), "near": last(errs[1]), "far": last(errs[2])},
+           "left_behind": left, "orchestrator": unstamped(last(errs[0])), "near": last(errs[1]), "far": last(errs[2])},
           open(out, "w"), indent=1)
 EOF
 }

@@ -51,14 +51,14 @@ for where in ("local", "link"):
     )
 lines += [
     "",
-    "| fault (after 1 s of a 3 s realtime run) | orchestrator exits after | exit codes orch / near / far | rows kept | left behind | orchestrator says |",
-    "|---|---:|---|---:|---|---|",
+    "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orch / near / far | rows kept | left behind | orchestrator says |",
+    "|---|---:|---:|---|---:|---|---|",
 ]
 for name in ("controller", "near-link", "far-link", "network"):
     f = load(f"fault-{name}.json")
     c = f["exit_codes"]
     lines.append(
-        f"| {name} | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['near']} / {c['far']} "
+        f"| {name} | {f['stopped_after_ms']:.0f} ms | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['near']} / {c['far']} "
         f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} |"
     )
 print("\n".join(lines))

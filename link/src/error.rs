@@ -14,6 +14,8 @@ pub enum LinkError {
         side: &'static str,
         silent_ms: u64,
     },
+    #[error("{link}: the {side} side's zenoh session ended (process gone or connection closed)")]
+    Closed { link: String, side: &'static str },
     #[error("{link}: the far side reports: {why}")]
     RemoteLost { link: String, why: String },
     #[error("{link}: the near side ended the run: {why}")]

@@ -88,14 +88,20 @@ pub fn run(options: &FarOptions) -> Result<String, LinkError> {
         .and_then(|mut host| host.run(&mut link, options)),
     };
     if let Err(e) = &outcome {
-        if !matches!(e, LinkError::Silent { .. } | LinkError::NearLost { .. }) {
+        if !matches!(
+            e,
+            LinkError::Silent { .. } | LinkError::Closed { .. } | LinkError::NearLost { .. }
+        ) {
             let _ = link.send(&LinkMessage::Lost(format!("far side: {e}")));
         }
     }
     drop((services, handshake, node));
     // A participant killed during the run left its node, and with it its ports, behind.
     imp_bus::cleanup::remove_dead_nodes();
-    link.close();
+    match outcome {
+        Ok(_) => link.close(),
+        Err(_) => link.abandon(),
+    }
     outcome
 }
 
@@ -192,6 +198,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         let outcome = self
             .admit(link, options)
             .and_then(|()| self.relay(link, options));
+        link.set_ticking(false);
         let (reason, grace) = match &outcome {
             Ok(reason) => (*reason, EXIT_GRACE),
             Err(LinkError::Bus(BusError::Terminated(_))) => {
@@ -322,6 +329,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             self.housekeeping(link, monotonic_ns())?;
             std::thread::sleep(Duration::from_micros(50));
         };
+        link.set_ticking(true);
         let now = monotonic_ns();
         self.clock_offset_ns = now.wrapping_sub(start.sent_ns) as i64;
         let local_start = ControlSample {
@@ -335,6 +343,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         let params = local_start.start_params().expect("a Start message");
         let waiter = Waiter::new(options.wait, params.pacing);
         let mut polls = 0u32;
+        // After the final state only Stop is due: poll without spinning.
+        let mut final_passed = false;
         loop {
             let mut passed = None;
             while let Some(message) = link.try_receive()? {
@@ -344,6 +354,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                             .send_copy(sample.shifted(self.clock_offset_ns))
                             .map_err(ice("send"))?;
                         self.output_ready.notify().map_err(ice("notify"))?;
+                        final_passed |= sample.is_final();
                         passed = Some(sample.next_state_tick());
                     }
                     None => match message {
@@ -359,6 +370,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             if let Some(sample) = self.input.receive().map_err(ice("receive"))? {
                 let sample = sample.shifted(-self.clock_offset_ns);
                 link.send(&sample.into_message())?;
+                final_passed |= sample.is_final();
                 passed = Some(sample.next_state_tick());
             }
             let now = monotonic_ns();
@@ -372,6 +384,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                         waiter.nap_before(params.tick_start_ns(tick));
                     }
                 }
+                None if final_passed => std::thread::sleep(IDLE_POLL),
                 None => {
                     waiter.backoff(polls);
                     polls = polls.saturating_add(1);

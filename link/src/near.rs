@@ -53,11 +53,14 @@ pub fn run(options: &NearOptions) -> Result<String, LinkError> {
             PlantParticipant::join_on_behalf(o, h, f)
         }),
     };
-    if let Err(e) = &outcome {
-        // Tell the far side at once instead of letting it wait for the silence limit.
-        let _ = link.send(&LinkMessage::Lost(format!("near side: {e}")));
+    match &outcome {
+        Ok(_) => link.close(),
+        Err(e) => {
+            // Tell the far side at once instead of letting it wait for the silence limit.
+            let _ = link.send(&LinkMessage::Lost(format!("near side: {e}")));
+            link.abandon();
+        }
     }
-    link.close();
     outcome
 }
 
@@ -91,7 +94,10 @@ fn stand_in<Out: LoopSample, In: LoopSample>(
         &start,
         monotonic_ns(),
     )))?;
-    match relay(link, &mut participant, &options.join, &start) {
+    link.set_ticking(true);
+    let relayed = relay(link, &mut participant, &options.join, &start);
+    link.set_ticking(false);
+    match relayed {
         Ok(()) => {}
         Err(LinkError::Bus(BusError::Stopped(reason))) => return finish(link, reason),
         Err(e) => return Err(e),
@@ -115,13 +121,13 @@ fn stand_in<Out: LoopSample, In: LoopSample>(
 fn first_hello(link: &mut LinkSession, options: &NearOptions) -> Result<Hello, LinkError> {
     let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
     loop {
-        link.keep_alive()?;
         match link.try_receive()? {
             Some(LinkMessage::Hello(hello)) => return Ok(hello),
             Some(LinkMessage::Alive) | None => {}
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for a hello")),
         }
+        link.keep_alive()?;
         check_signals()?;
         if monotonic_ns() > deadline_ns {
             return Err(LinkError::Timeout(format!(
@@ -148,7 +154,6 @@ fn forward_verdict(
     }
     let deadline_ns = monotonic_ns() + options.join.join_timeout.as_nanos() as u64;
     loop {
-        link.keep_alive()?;
         match link.try_receive()? {
             Some(LinkMessage::Ready) => return Ok(()),
             // The verdict crossed a re-sent hello: answer it again.
@@ -159,6 +164,7 @@ fn forward_verdict(
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for ready")),
         }
+        link.keep_alive()?;
         check_signals()?;
         if monotonic_ns() > deadline_ns {
             return Err(LinkError::Timeout(format!(
@@ -239,13 +245,15 @@ fn finish(link: &mut LinkSession, reason: StopReason) -> Result<String, LinkErro
     )))?;
     let deadline_ns = monotonic_ns() + FINISH_WAIT.as_nanos() as u64;
     loop {
-        link.keep_alive()?;
-        match link.try_receive()? {
-            Some(LinkMessage::Finished(how)) => return Ok(format!("stopped ({reason:?}); {how}")),
-            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
-            // A sample still in flight when the orchestrator stopped early.
-            Some(_) | None => {}
+        while let Some(message) = link.try_receive()? {
+            match message {
+                LinkMessage::Finished(how) => return Ok(format!("stopped ({reason:?}); {how}")),
+                LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
+                // A sample still in flight when the orchestrator stopped early.
+                _ => {}
+            }
         }
+        link.keep_alive()?;
         if monotonic_ns() > deadline_ns {
             return Err(LinkError::Timeout(format!(
                 "{}: the far side did not report its participant's exit within {FINISH_WAIT:?}",
@@ -258,7 +266,6 @@ fn finish(link: &mut LinkSession, reason: StopReason) -> Result<String, LinkErro
 
 /// Between bus polls while nothing is due from the link: keeps it alive, notices a loss.
 fn drain_idle(link: &mut LinkSession) -> Result<(), LinkError> {
-    link.keep_alive()?;
     while let Some(message) = link.try_receive()? {
         match message {
             LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
@@ -267,6 +274,7 @@ fn drain_idle(link: &mut LinkSession) -> Result<(), LinkError> {
             other => return Err(unexpected(&other, "waiting for Start or Stop")),
         }
     }
+    link.keep_alive()?;
     check_signals()
 }
 

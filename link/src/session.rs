@@ -2,17 +2,21 @@
 //! (never batched), reliable (zenoh's default) and blocking under congestion (lossless like the bus's state and
 //! command services), received by polling a FIFO channel, so the per-tick path has no discovery
 //! and no wake-up of our own thread. Both sides say [`LinkMessage::Alive`] every
-//! [`ALIVE_PERIOD`]; silence for [`LinkSettings::silence_limit`] means the other side, its host
-//! or the network between them is gone.
+//! [`ALIVE_PERIOD`]; silence for [`LinkSettings::silence_limit`] while the ticks run (for
+//! [`SETUP_SILENCE_LIMIT`] before and after) means the other side, its host or the network
+//! between them is gone. A process that ends (killed included) closes its TCP connection, and
+//! zenoh withdraws its liveliness token at once: that is noticed within a poll, long before
+//! the silence limit, which remains for a cut network or a hung host.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
 use zenoh::handlers::FifoChannelHandler;
+use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
-use zenoh::sample::Sample;
+use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Config, Session, Wait};
 
 use crate::wire::LinkMessage;
@@ -22,8 +26,14 @@ use crate::LinkError;
 pub const ALIVE_PERIOD: Duration = Duration::from_millis(10);
 
 /// The default silence after which the other side counts as gone: six missed alive messages,
-/// well inside the orchestrator's 100 ms stall timeout.
+/// inside the orchestrator's 100 ms stall timeout, above the scheduling gaps of a loaded
+/// 2-core machine while samples flow every tick (outside the loop [`SETUP_SILENCE_LIMIT`] holds).
 pub const DEFAULT_SILENCE_LIMIT: Duration = Duration::from_millis(60);
+
+/// The silence limit outside the tick loop (admission, Start, Stop and exit), where nothing is
+/// time critical and creating ports or a process exit may take tens of milliseconds: the bus's
+/// own limit for a silent orchestrator.
+pub const SETUP_SILENCE_LIMIT: Duration = imp_bus::ORCHESTRATOR_SILENCE_LIMIT;
 
 /// Which end of the link this process is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,9 +143,16 @@ impl LinkSettings {
 pub struct LinkSession {
     side: Side,
     description: String,
+    /// [`LinkSettings::silence_limit`] while the ticks run.
+    loop_silence_limit_ns: u64,
+    /// The limit in force: the loop's or [`SETUP_SILENCE_LIMIT`].
     silence_limit_ns: u64,
     publisher: Publisher<'static>,
     subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    /// Withdrawn by zenoh when this process's session ends.
+    _token: LivelinessToken,
+    /// The other side's token: appears when it connects, is withdrawn when its session ends.
+    other_token: Subscriber<FifoChannelHandler<Sample>>,
     /// `None` until the other side first speaks: silence counts only from then on.
     last_heard_ns: Option<u64>,
     next_alive_ns: u64,
@@ -162,13 +179,27 @@ impl LinkSession {
             .declare_subscriber(key(side))
             .wait()
             .map_err(|e| failed("declare subscriber", e))?;
+        let token_key = |of: Side| format!("imp/link/{}/session/{}", settings.name, of.as_str());
+        let token = session
+            .liveliness()
+            .declare_token(token_key(side))
+            .wait()
+            .map_err(|e| failed("declare liveliness token", e))?;
+        let other_token = session
+            .liveliness()
+            .declare_subscriber(token_key(side.other()))
+            .wait()
+            .map_err(|e| failed("declare liveliness subscriber", e))?;
         let now = monotonic_ns();
         Ok(LinkSession {
             side,
             description,
-            silence_limit_ns: settings.silence_limit.as_nanos() as u64,
+            loop_silence_limit_ns: settings.silence_limit.as_nanos() as u64,
+            silence_limit_ns: SETUP_SILENCE_LIMIT.as_nanos() as u64,
             publisher,
             subscriber,
+            _token: token,
+            other_token,
             last_heard_ns: None,
             next_alive_ns: now,
             session,
@@ -220,6 +251,15 @@ impl LinkSession {
         }))
     }
 
+    /// `true` while the ticks run: the short silence limit applies; otherwise
+    /// [`SETUP_SILENCE_LIMIT`].
+    pub fn set_ticking(&mut self, ticking: bool) {
+        self.silence_limit_ns = match ticking {
+            true => self.loop_silence_limit_ns,
+            false => SETUP_SILENCE_LIMIT.as_nanos() as u64,
+        };
+    }
+
     /// Sends an alive message when one is due, ignoring the other side's silence and a failed
     /// put (for a side that is shutting down and only wants to be heard while it does).
     pub fn say_alive(&mut self) {
@@ -228,12 +268,26 @@ impl LinkSession {
         }
     }
 
-    /// Sends an alive message when one is due; `Err(Silent)` once the other side, after it
-    /// first spoke, has said nothing for the silence limit. Cheap enough to call on every poll.
+    /// Sends an alive message when one is due; `Err(Closed)` once the other side's session has
+    /// ended, `Err(Silent)` once the other side, after it first spoke, has said nothing for the
+    /// silence limit. Cheap enough to call on every poll; call it after draining
+    /// [`LinkSession::try_receive`], so the last messages of a side that closed are read first.
     pub fn keep_alive(&mut self) -> Result<(), LinkError> {
         let now = monotonic_ns();
         if now >= self.next_alive_ns {
             self.send(&LinkMessage::Alive)?;
+        }
+        while let Some(change) = self
+            .other_token
+            .try_recv()
+            .map_err(|e| LinkError::Zenoh(format!("liveliness on {}: {e}", self.description)))?
+        {
+            if change.kind() == SampleKind::Delete {
+                return Err(LinkError::Closed {
+                    link: self.description.clone(),
+                    side: self.side.other().as_str(),
+                });
+            }
         }
         let silent_ns = self
             .last_heard_ns
@@ -248,15 +302,25 @@ impl LinkSession {
         Ok(())
     }
 
+    /// After a failure: leaves the session without zenoh's goodbye, which waits for the other
+    /// side; the process is about to exit, and the kernel closes the connection then. Those
+    /// watching this process (the orchestrator, the far side's liveliness subscriber) see it gone
+    /// at once instead of after a bounded close.
+    pub fn abandon(self) {
+        std::mem::forget(self);
+    }
+
     /// Closes the session, bounded: a cut network must not hold the process.
     pub fn close(self) {
         let LinkSession {
             publisher,
             subscriber,
+            _token,
+            other_token,
             session,
             ..
         } = self;
-        drop((publisher, subscriber));
+        drop((publisher, subscriber, _token, other_token));
         let closing = std::thread::spawn(move || session.close().wait());
         let deadline = std::time::Instant::now() + Duration::from_millis(500);
         while !closing.is_finished() && std::time::Instant::now() < deadline {
