@@ -150,6 +150,32 @@ for scen in pi tdof; do
     >"$OUT/afap-$scen.json"
 done
 
+# ---- 2b. the shipped external controllers, unchanged, across the link == on one host ----------
+# external NAME COMMAND... (RUN in COMMAND is replaced by the run id)
+external() {
+  local name=$1 local_cmd=() link_cmd=() word
+  shift
+  for word in "$@"; do local_cmd+=("${word/RUN/a-local-$name}"); link_cmd+=("${word/RUN/b-link-$name}"); done
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/pi.toml" --pacing afap --external-controller \
+    --run-id "a-local-$name" --out "$OUT/local-$name" >"$OUT/local-$name.out" 2>&1 &
+  local orch=$!
+  PIDS+=($orch)
+  on_a timeout 120 "${local_cmd[@]}" >"$OUT/local-$name.controller.out" 2>&1 || fail "local $name controller"
+  wait "$orch" || fail "local $name"
+  link_run "link-$name" scenarios/pi.toml --pacing afap -- "${link_cmd[@]}"
+  link_wait "link-$name"
+  [ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-$name exit codes"
+  cmp "$OUT/local-$name/trace.csv" "$OUT/link-$name/trace.csv" || fail "link-$name trace differs"
+  echo "{\"controller\":\"$name\",\"local\":$(summary "$OUT/local-$name"),\"link\":$(summary "$OUT/link-$name")}" \
+    >"$OUT/external-$name.json"
+}
+external rust "$BIN/rust-external-controller" --run-id RUN
+if [ -x "$ROOT/.venv/bin/python" ]; then
+  external python "$ROOT/.venv/bin/python" "$ROOT/examples/python/pi_controller.py" --run-id RUN
+else
+  echo "skipped: the Python example across the link (no .venv; scripts/test.sh makes it)"
+fi
+
 # ---- 3. realtime 1 kHz across the link (default scenario, 3 s) --------------------------------
 on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"

@@ -35,6 +35,15 @@ for scen in ("pi", "tdof"):
             f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
             f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
         )
+for name in ("rust", "python"):
+    if (out / f"external-{name}.json").exists():
+        fig = load(f"external-{name}.json")
+        for where in ("local", "link"):
+            bus = fig[where]
+            lines.append(
+                f"| pi.toml afap, {name} external controller | {'one host' if where == 'local' else 'across the link'} "
+                f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | | | {'byte-identical' if where == 'link' else 'reference'} |"
+            )
 rt = load("realtime.json")
 lines += [
     "",

@@ -13,3 +13,8 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 # End-to-end tests spawn the plant, controller and orchestrator binaries from target/release.
 cargo build --workspace --release --bins
 cargo test --workspace --release
+
+# Two hosts on one machine over zenoh (network namespaces, root): docs/cross-host.md.
+command -v ip >/dev/null && command -v pgrep >/dev/null ||
+  { apt-get update -qq && apt-get install -y -qq iproute2 procps; }
+bash scripts/cross-host.sh runs/cross-host

@@ -4,10 +4,12 @@
 //! heartbeats) and the other participant (the samples from the near side) for it, and watches
 //! it locally: its liveness never depends on a process id seen from the other host.
 //!
-//! Timestamps: both hosts' CLOCK_MONOTONIC differ by an unknown offset. Start is re-based on
-//! arrival (`offset = now here − sent_ns there`, exact to the one-way delay), and every sample's
-//! timestamps are shifted by it, so the orchestrator's jitter and deadline figures keep their
-//! meaning; loop latencies are differences on one clock and need no shift.
+//! Timestamps: both hosts' CLOCK_MONOTONIC differ by an unknown offset. Start is re-based by
+//! the smallest `now here − sent_ns there` seen on any timestamped message before it
+//! ([`LinkSession::clock_offset_ns`]: true offset plus the fastest one-way delay), and every
+//! sample's timestamps are shifted by it, so the orchestrator's jitter and deadline figures keep
+//! their meaning; loop latencies are differences on one clock and need no shift. The estimate
+//! must not be late: a controller sleeping until a tick's start would sleep past its state.
 
 use std::process::{Child, Command};
 use std::time::Duration;
@@ -331,7 +333,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         };
         link.set_ticking(true);
         let now = monotonic_ns();
-        self.clock_offset_ns = now.wrapping_sub(start.sent_ns) as i64;
+        self.clock_offset_ns = link.clock_offset_ns(now.wrapping_sub(start.sent_ns) as i64);
         let local_start = ControlSample {
             epoch_ns: start.epoch_ns.wrapping_add_signed(self.clock_offset_ns),
             sent_ns: now,
@@ -400,7 +402,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         message: LinkMessage,
     ) -> Result<(), LinkError> {
         match message {
-            LinkMessage::Alive | LinkMessage::Verdict(_) => Ok(()),
+            LinkMessage::Alive { .. } | LinkMessage::Verdict(_) => Ok(()),
             LinkMessage::Lost(why) => Err(LinkError::NearLost {
                 link: link.description().to_string(),
                 why,

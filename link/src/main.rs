@@ -117,13 +117,15 @@ fn parse_wait(text: &str) -> Result<WaitChoice, String> {
 }
 
 impl LinkArgs {
-    fn settings(&self) -> LinkSettings {
+    /// `connect_timeout`: how long to wait for the other side to listen.
+    fn settings(&self, connect_timeout: Duration) -> LinkSettings {
         LinkSettings {
             zenoh_config: self.zenoh_config.clone(),
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             name: self.link_name.clone(),
             silence_limit: Duration::from_millis(self.silence_limit_ms),
+            connect_timeout,
         }
     }
 }
@@ -159,7 +161,7 @@ fn run(cli: Cli) -> Result<String, LinkError> {
                 wait: run.wait(),
             },
             attach_timeout: run.attach_timeout(),
-            link: link.settings(),
+            link: link.settings(run.attach_timeout()),
         }),
         Side::Far {
             link,
@@ -171,23 +173,22 @@ fn run(cli: Cli) -> Result<String, LinkError> {
             attach_timeout: run.attach_timeout(),
             wait: run.wait(),
             command: participant,
-            link: link.settings(),
+            link: link.settings(run.attach_timeout()),
         }),
         Side::FloorAsk {
             link,
             round_trips,
             connect_timeout_s,
-        } => floor::ask(
-            &link.settings(),
-            round_trips.max(1),
-            Duration::from_secs_f64(connect_timeout_s.max(0.0)),
-        )
-        .map(|floor| floor.json()),
-        Side::FloorAnswer { link, idle_limit_s } => floor::answer(
-            &link.settings(),
-            Duration::from_secs_f64(idle_limit_s.max(0.0)),
-        )
-        .map(|answered| format!("answered {answered} requests")),
+        } => {
+            let timeout = Duration::from_secs_f64(connect_timeout_s.max(0.0));
+            floor::ask(&link.settings(timeout), round_trips.max(1), timeout)
+                .map(|floor| floor.json())
+        }
+        Side::FloorAnswer { link, idle_limit_s } => {
+            let idle_limit = Duration::from_secs_f64(idle_limit_s.max(0.0));
+            floor::answer(&link.settings(idle_limit), idle_limit)
+                .map(|answered| format!("answered {answered} requests"))
+        }
     }
 }
 

@@ -123,7 +123,7 @@ fn first_hello(link: &mut LinkSession, options: &NearOptions) -> Result<Hello, L
     loop {
         match link.try_receive()? {
             Some(LinkMessage::Hello(hello)) => return Ok(hello),
-            Some(LinkMessage::Alive) | None => {}
+            Some(LinkMessage::Alive { .. }) | None => {}
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for a hello")),
         }
@@ -160,7 +160,7 @@ fn forward_verdict(
             Some(LinkMessage::Hello(hello)) if hello.nonce == remote.nonce => {
                 link.send(&LinkMessage::Verdict(*verdict))?
             }
-            Some(LinkMessage::Alive) | None => {}
+            Some(LinkMessage::Alive { .. }) | None => {}
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for ready")),
         }
@@ -214,7 +214,7 @@ fn relay<Out: LoopSample, In: LoopSample>(
                     passed = Some((sample.is_final(), sample.next_state_tick()));
                 }
                 None => match message {
-                    LinkMessage::Alive => {}
+                    LinkMessage::Alive { .. } => {}
                     LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
                     other => return Err(unexpected(&other, "relaying")),
                 },
@@ -270,7 +270,7 @@ fn drain_idle(link: &mut LinkSession) -> Result<(), LinkError> {
         match message {
             LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
             // Re-sent hellos of the admitted participant, alive messages.
-            LinkMessage::Hello(_) | LinkMessage::Alive => {}
+            LinkMessage::Hello(_) | LinkMessage::Alive { .. } => {}
             other => return Err(unexpected(&other, "waiting for Start or Stop")),
         }
     }

@@ -79,6 +79,8 @@ pub struct LinkSettings {
     /// Both sides of one link use the same name; keys live under `imp/link/<name>/`.
     pub name: String,
     pub silence_limit: Duration,
+    /// How long opening the session waits for the `connect` endpoints to answer.
+    pub connect_timeout: Duration,
 }
 
 impl LinkSettings {
@@ -116,9 +118,12 @@ impl LinkSettings {
             ("mode", "\"peer\"".to_string()),
             ("scouting/multicast/enabled", "false".into()),
             ("scouting/gossip/enabled", "false".into()),
-            // Connect in the background and retry quickly: the other side may start later.
-            ("connect/timeout_ms", "0".into()),
-            ("connect/exit_on_failure", "false".into()),
+            // The other side may start later: retry quickly, give up after the connect timeout.
+            (
+                "connect/timeout_ms",
+                self.connect_timeout.as_millis().to_string(),
+            ),
+            ("connect/exit_on_failure", "true".into()),
             (
                 "connect/retry",
                 "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}".into(),
@@ -155,6 +160,8 @@ pub struct LinkSession {
     other_token: Subscriber<FifoChannelHandler<Sample>>,
     /// `None` until the other side first speaks: silence counts only from then on.
     last_heard_ns: Option<u64>,
+    /// Smallest `receipt here − sent_ns there` of the other side's alive messages.
+    min_clock_offset_ns: Option<i64>,
     next_alive_ns: u64,
     // Declared last: dropped after the publisher and subscriber that use it.
     session: Session,
@@ -201,6 +208,7 @@ impl LinkSession {
             _token: token,
             other_token,
             last_heard_ns: None,
+            min_clock_offset_ns: None,
             next_alive_ns: now,
             session,
         })
@@ -222,13 +230,27 @@ impl LinkSession {
         let Some(bytes) = self.try_receive_raw()? else {
             return Ok(None);
         };
-        LinkMessage::decode(&bytes).map(Some).ok_or_else(|| {
+        let message = LinkMessage::decode(&bytes).ok_or_else(|| {
             LinkError::Protocol(format!(
                 "{}: {} bytes that are no link message",
                 self.description,
                 bytes.len()
             ))
-        })
+        })?;
+        if let LinkMessage::Alive { sent_ns } = message {
+            let offset = monotonic_ns().wrapping_sub(sent_ns) as i64;
+            self.min_clock_offset_ns =
+                Some(self.min_clock_offset_ns.map_or(offset, |m| m.min(offset)));
+        }
+        Ok(Some(message))
+    }
+
+    /// This host's CLOCK_MONOTONIC minus the other side's, as an upper bound: the smallest
+    /// `receipt − sent` of `candidate_ns` and the alive messages so far (the true offset plus the
+    /// fastest one-way delay among them).
+    pub fn clock_offset_ns(&self, candidate_ns: i64) -> i64 {
+        self.min_clock_offset_ns
+            .map_or(candidate_ns, |m| m.min(candidate_ns))
     }
 
     /// One put of `bytes` (the raw floor uses it directly).
@@ -264,7 +286,9 @@ impl LinkSession {
     /// put (for a side that is shutting down and only wants to be heard while it does).
     pub fn say_alive(&mut self) {
         if monotonic_ns() >= self.next_alive_ns {
-            let _ = self.send(&LinkMessage::Alive);
+            let _ = self.send(&LinkMessage::Alive {
+                sent_ns: monotonic_ns(),
+            });
         }
     }
 
@@ -275,7 +299,7 @@ impl LinkSession {
     pub fn keep_alive(&mut self) -> Result<(), LinkError> {
         let now = monotonic_ns();
         if now >= self.next_alive_ns {
-            self.send(&LinkMessage::Alive)?;
+            self.send(&LinkMessage::Alive { sent_ns: now })?;
         }
         while let Some(change) = self
             .other_token
@@ -344,6 +368,7 @@ mod tests {
             connect: connect.iter().map(|e| e.to_string()).collect(),
             name: "t".into(),
             silence_limit: DEFAULT_SILENCE_LIMIT,
+            connect_timeout: Duration::from_secs(1),
         }
     }
 

@@ -18,7 +18,10 @@ pub enum LinkMessage {
     State(StateSample),
     Command(CommandSample),
     /// Either way: nothing else to say; proves the other side and the network are alive.
-    Alive,
+    /// `sent_ns`: the sender's CLOCK_MONOTONIC, for the clock offset between the hosts.
+    Alive {
+        sent_ns: u64,
+    },
     /// Far → near: the real participant is gone or failed (why); near → far: the run is over
     /// for the near side (why).
     Lost(String),
@@ -47,12 +50,14 @@ unsafe trait PlainBytes: Copy {
     }
 }
 
-// SAFETY: see the trait; all five are the frozen or versioned wire layouts of docs/protocol.md.
+// SAFETY: see the trait; the five structs are the frozen or versioned wire layouts of
+// docs/protocol.md.
 unsafe impl PlainBytes for Hello {}
 unsafe impl PlainBytes for Verdict {}
 unsafe impl PlainBytes for ControlSample {}
 unsafe impl PlainBytes for StateSample {}
 unsafe impl PlainBytes for CommandSample {}
+unsafe impl PlainBytes for u64 {}
 
 const HELLO: u8 = 1;
 const VERDICT: u8 = 2;
@@ -73,7 +78,7 @@ impl LinkMessage {
             LinkMessage::Control(control) => (CONTROL, control.to_bytes()),
             LinkMessage::State(state) => (STATE, state.to_bytes()),
             LinkMessage::Command(command) => (COMMAND, command.to_bytes()),
-            LinkMessage::Alive => (ALIVE, &[]),
+            LinkMessage::Alive { sent_ns } => (ALIVE, sent_ns.to_bytes()),
             LinkMessage::Lost(why) => (LOST, why.as_bytes()),
             LinkMessage::Finished(how) => (FINISHED, how.as_bytes()),
         };
@@ -94,7 +99,9 @@ impl LinkMessage {
             CONTROL => LinkMessage::Control(ControlSample::from_bytes(body)?),
             STATE => LinkMessage::State(StateSample::from_bytes(body)?),
             COMMAND => LinkMessage::Command(CommandSample::from_bytes(body)?),
-            ALIVE if body.is_empty() => LinkMessage::Alive,
+            ALIVE => LinkMessage::Alive {
+                sent_ns: u64::from_bytes(body)?,
+            },
             LOST => LinkMessage::Lost(text()),
             FINISHED => LinkMessage::Finished(text()),
             _ => return None,
@@ -230,7 +237,7 @@ mod tests {
                 command: -0.5,
                 published_ns: 99,
             }),
-            LinkMessage::Alive,
+            LinkMessage::Alive { sent_ns: 5 },
             LinkMessage::Lost("controller (pid 3) exited".into()),
             LinkMessage::Finished("exit status: 0".into()),
         ];
@@ -254,7 +261,13 @@ mod tests {
     fn rejects_foreign_or_truncated_bytes() {
         let mut truncated = LinkMessage::State(state(1)).encode();
         truncated.pop();
-        for bytes in [&[][..], &[0xff, 1, 2], &truncated, &[READY, 0]] {
+        for bytes in [
+            &[][..],
+            &[0xff, 1, 2],
+            &truncated,
+            &[READY, 0],
+            &[ALIVE, 1, 2],
+        ] {
             assert!(LinkMessage::decode(bytes).is_none(), "{bytes:?}");
         }
     }
