@@ -94,41 +94,35 @@ on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --rou
 wait "${PIDS[-1]}" || fail "floor answering side"
 echo "floor: $(cat "$OUT/floor.json")"
 
-# ---- a run across the link: orchestrator + near on A, far + controller on B -------------------
-# link_run NAME SCENARIO [orchestrator args...] -- [controller command...]
+# ---- a run across the link: orchestrator (which spawns imp-link near) on A, far + participant on B
+# link_run NAME SCENARIO [orchestrator args...] -- [participant command...]
+# ROLE (default controller) is the participant on host B; its default command is our binary.
 link_run() {
-  local name=$1 scenario=$2
+  local name=$1 scenario=$2 role=${ROLE:-controller}
   shift 2
-  local orch_args=() ctl=()
+  local orch_args=() cmd=()
   while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
   [ $# -gt 0 ] && shift
-  ctl=("$@")
-  [ ${#ctl[@]} -gt 0 ] || ctl=("$BIN/controller" --run-id "b-$name" --config "$(controller_json "$scenario")")
-  local before after
-  before=$(veth_bytes)
-  on_b timeout 120 "$BIN/imp-link" far --role controller --run-id "b-$name" --connect "$EP" \
-    -- "${ctl[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
+  cmd=("$@")
+  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/controller" --run-id "b-$name" --config "$(controller_json "$scenario")")
+  RUN_BYTES_BEFORE=$(veth_bytes)
+  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" \
+    -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
   FAR=$!
   PIDS+=($FAR)
-  on_a timeout 120 "$BIN/imp-link" near --role controller --run-id "a-$name" --listen "$EP" \
-    >"$OUT/$name.near.out" 2>"$OUT/$name.near.err" &
-  NEAR=$!
-  PIDS+=($NEAR)
-  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --external-controller \
-    --run-id "a-$name" --attach-timeout-s 60 --out "$OUT/$name" "${orch_args[@]}" \
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --remote "$role" --link-listen "$EP" \
+    --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
     >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
   ORCH=$!
   PIDS+=($ORCH)
-  RUN_BYTES_BEFORE=$before
 }
-# link_wait NAME: waits for the three processes of the last link_run; sets CODE_* and BYTES.
+# link_wait NAME: waits for the processes of the last link_run; sets CODE_* and BYTES.
 link_wait() {
   local name=$1
   CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
-  CODE_NEAR=0; wait "$NEAR" || CODE_NEAR=$?
   CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
   BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
-  echo "$name: orchestrator $CODE_ORCH, near $CODE_NEAR, far $CODE_FAR, veth $BYTES bytes"
+  echo "$name: orchestrator $CODE_ORCH, far $CODE_FAR, veth $BYTES bytes"
 }
 summary() { # the bus figures of summary.json
   "$PY" -c 'import json,sys; s=json.load(open(sys.argv[1]))
@@ -141,7 +135,7 @@ for scen in pi tdof; do
     --out "$OUT/local-$scen" >"$OUT/local-$scen.out" 2>&1 || fail "local $scen"
   link_run "link-$scen" "scenarios/$scen.toml" --pacing afap
   link_wait "link-$scen"
-  [ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-$scen exit codes"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-$scen exit codes"
   cmp "$OUT/local-$scen/trace.csv" "$OUT/link-$scen/trace.csv" || fail "link-$scen trace differs"
   ticks=$(($(wc -l <"$OUT/link-$scen/trace.csv") - 1))
   # Each tick crosses twice: a 121-byte state message out, a 33-byte command back.
@@ -164,7 +158,7 @@ external() {
   wait "$orch" || fail "local $name"
   link_run "link-$name" scenarios/pi.toml --pacing afap -- "${link_cmd[@]}"
   link_wait "link-$name"
-  [ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-$name exit codes"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-$name exit codes"
   cmp "$OUT/local-$name/trace.csv" "$OUT/link-$name/trace.csv" || fail "link-$name trace differs"
   echo "{\"controller\":\"$name\",\"local\":$(summary "$OUT/local-$name"),\"link\":$(summary "$OUT/link-$name")}" \
     >"$OUT/external-$name.json"
@@ -181,7 +175,7 @@ on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
 link_run link-realtime scenarios/default.toml
 link_wait link-realtime
-[ "$CODE_ORCH$CODE_NEAR$CODE_FAR" = 000 ] || fail "link-realtime exit codes"
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-realtime exit codes"
 cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime/trace.csv" || fail "link-realtime trace differs"
 echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\":$(summary "$OUT/link-realtime")}" \
   >"$OUT/realtime.json"
@@ -194,7 +188,8 @@ fault() {
   local t0 victim=
   case $what in
     controller) victim=$(descendant "$FAR" controller) ;;
-    near | far) victim=$(descendant "$([ "$what" = near ] && echo "$NEAR" || echo "$FAR")" imp-link) ;;
+    near) victim=$(descendant "$ORCH" imp-link) ;;
+    far) victim=$(descendant "$FAR" imp-link) ;;
   esac
   t0=$(now_ns)
   case $what in
@@ -204,7 +199,6 @@ fault() {
   CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
   local t1
   t1=$(now_ns)
-  CODE_NEAR=0; wait "$NEAR" || CODE_NEAR=$?
   CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
   [ "$what" = network ] && ip -n "$NS_A" link set "$VETH_A" up
   sleep 0.2 # the stamp of the orchestrator's last line
@@ -213,19 +207,21 @@ fault() {
   # Detected = the plant on host A prints that the orchestrator stopped the run.
   t_stop=$(grep -m1 "plant: .*stopped" "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f1)
   left=$(leftovers)
-  echo "fault $name: stopped after $(((${t_stop:-t1} - t0) / 1000000)) ms, orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, near $CODE_NEAR, far $CODE_FAR; $rows rows kept; left: $left"
+  echo "fault $name: stopped after $(((${t_stop:-t1} - t0) / 1000000)) ms, orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, far $CODE_FAR; $rows rows kept; left: $left"
   [ "$CODE_ORCH" = 1 ] || fail "fault $name: orchestrator exit $CODE_ORCH"
   [ "$rows" -gt 500 ] || fail "fault $name: trace lost ($rows rows)"
-  "$PY" - "$OUT/fault-$name.json" "$name" "$(((${t_stop:-t1} - t0) / 1000))" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_NEAR" "$CODE_FAR" "$rows" "$left" \
-    "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.near.err" "$OUT/fault-$name.far.err" <<'EOF'
+  "$PY" - "$OUT/fault-$name.json" "$name" "$(((${t_stop:-t1} - t0) / 1000))" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_FAR" "$rows" "$left" \
+    "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.far.err" <<'EOF'
 import json, sys
-out, name, stop_us, exit_us, orch, near, far, rows, left, *errs = sys.argv[1:]
-last = lambda path: ([l.strip() for l in open(path) if l.strip()] or [""])[-1]
+out, name, stop_us, exit_us, orch, far, rows, left, *errs = sys.argv[1:]
+lines = lambda path: [l.strip() for l in open(path) if l.strip()]
+last = lambda path: (lines(path) or [""])[-1]
 unstamped = lambda line: line.split(" ", 1)[-1]
 json.dump({"fault": name, "stopped_after_ms": int(stop_us) / 1000,
            "orchestrator_exit_after_ms": int(exit_us) / 1000, "exit_codes":
-           {"orchestrator": int(orch), "near": int(near), "far": int(far)}, "rows_kept": int(rows),
-           "left_behind": left, "orchestrator": unstamped(last(errs[0])), "near": last(errs[1]), "far": last(errs[2])},
+           {"orchestrator": int(orch), "far": int(far)}, "rows_kept": int(rows),
+           "left_behind": left, "orchestrator": unstamped(last(errs[0])),
+           "near": next((unstamped(l) for l in lines(errs[0]) if " imp-link: " in l), ""), "far": last(errs[1])},
           open(out, "w"), indent=1)
 EOF
 }

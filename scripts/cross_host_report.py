@@ -60,14 +60,14 @@ for where in ("local", "link"):
     )
 lines += [
     "",
-    "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orch / near / far | rows kept | left behind | orchestrator says |",
-    "|---|---:|---:|---|---:|---|---|",
+    "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orchestrator / far | rows kept | left behind | orchestrator says | near side says |",
+    "|---|---:|---:|---|---:|---|---|---|",
 ]
 for name in ("controller", "near-link", "far-link", "network"):
     f = load(f"fault-{name}.json")
     c = f["exit_codes"]
     lines.append(
-        f"| {name} | {f['stopped_after_ms']:.0f} ms | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['near']} / {c['far']} "
-        f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} |"
+        f"| {name} | {f['stopped_after_ms']:.0f} ms | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['far']} "
+        f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} | {f['near'][:200]} |"
     )
 print("\n".join(lines))

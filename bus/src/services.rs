@@ -8,6 +8,7 @@ use core::fmt::Debug;
 use core::time::Duration;
 
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -149,6 +150,36 @@ impl LoopServices {
             command: pubsub(node, run, Channel::Command, access, &LOOP_QOS)?,
             state_ready: events(node, run, Channel::StateReady, access)?,
             command_ready: events(node, run, Channel::CommandReady, access)?,
+        })
+    }
+}
+
+/// The ports of whoever creates a run's services and admits its participants (the orchestrator,
+/// or the far side of a cross-host link): hellos in, verdicts and control messages out.
+pub struct AdmissionPorts {
+    pub hellos: Subscriber<ipc::Service, Hello, ()>,
+    pub verdicts: Publisher<ipc::Service, Verdict, ()>,
+    pub control: Publisher<ipc::Service, ControlSample, ()>,
+}
+
+impl AdmissionPorts {
+    pub fn new(handshake: &HandshakeServices, services: &LoopServices) -> Result<Self, BusError> {
+        Ok(AdmissionPorts {
+            hellos: handshake
+                .hello
+                .subscriber_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("hello subscriber", e))?,
+            verdicts: handshake
+                .verdict
+                .publisher_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("verdict publisher", e))?,
+            control: services
+                .control
+                .publisher_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("control publisher", e))?,
         })
     }
 }

@@ -9,7 +9,8 @@ use imp_schemas::Pacing;
 use crate::clock::{monotonic_ns, sleep_until_ns};
 
 /// Waiting strategy of one participant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum WaitStrategy {
     /// Poll without pause: lowest latency, burns a whole core.
     Spin,
@@ -69,6 +70,15 @@ impl core::str::FromStr for WaitStrategy {
                 let names: Vec<&str> = WaitStrategy::ALL.iter().map(|s| s.as_str()).collect();
                 format!("unknown wait strategy {text:?}; expected one of {names:?}")
             })
+    }
+}
+
+/// A command-line wait choice: `auto` (`None`: [`WaitStrategy::default_for`] the pacing) or a
+/// strategy name.
+pub fn parse_wait_choice(text: &str) -> Result<Option<WaitStrategy>, String> {
+    match text {
+        "auto" => Ok(None),
+        other => other.parse().map(Some),
     }
 }
 

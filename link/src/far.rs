@@ -20,8 +20,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::monotonic_ns;
 use imp_bus::services::{
-    publisher_blocking_on_full_buffer, Access, EventService, HandshakeServices, LoopServices,
-    PubSub, LOOP_BUFFER_SAMPLES,
+    publisher_blocking_on_full_buffer, Access, AdmissionPorts, EventService, HandshakeServices,
+    LoopServices, PubSub, LOOP_BUFFER_SAMPLES,
 };
 use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
@@ -122,9 +122,7 @@ struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
     control_service: &'a PubSub<ControlSample>,
     output_service: &'a PubSub<ToLocal>,
     input_service: &'a PubSub<FromLocal>,
-    hellos: Subscriber<ipc::Service, Hello, ()>,
-    verdicts: Publisher<ipc::Service, Verdict, ()>,
-    control: Publisher<ipc::Service, ControlSample, ()>,
+    ports: AdmissionPorts,
     output: Publisher<ipc::Service, ToLocal, ()>,
     output_ready: Notifier<ipc::Service>,
     input: Subscriber<ipc::Service, FromLocal, ()>,
@@ -163,21 +161,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             control_service: &services.control,
             output_service: output,
             input_service: input,
-            hellos: handshake
-                .hello
-                .subscriber_builder()
-                .create()
-                .map_err(ice("hello subscriber"))?,
-            verdicts: handshake
-                .verdict
-                .publisher_builder()
-                .create()
-                .map_err(ice("verdict publisher"))?,
-            control: services
-                .control
-                .publisher_builder()
-                .create()
-                .map_err(ice("control publisher"))?,
+            ports: AdmissionPorts::new(handshake, services)?,
             output: publisher_blocking_on_full_buffer(output, ORCHESTRATOR_SILENCE_LIMIT)?,
             output_ready: output_events
                 .notifier_builder()
@@ -209,6 +193,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             Err(_) => (StopReason::ParticipantLost, EXIT_GRACE_AFTER_FAILURE),
         };
         let _ = self
+            .ports
             .control
             .send_copy(ControlSample::stop(reason, monotonic_ns()));
         let exited = self.await_exit(link, grace);
@@ -225,7 +210,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         // The hello being admitted; others are refused here (one participant per link).
         let mut pending: Option<Hello> = None;
         loop {
-            while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
+            while let Some(hello) = self.ports.hellos.receive().map_err(ice("receive hello"))? {
                 if hello.magic != HELLO_MAGIC {
                     continue;
                 }
@@ -236,7 +221,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                             self.role.as_str(),
                             first.name()
                         );
-                        self.verdicts
+                        self.ports
+                            .verdicts
                             .send_copy(Verdict::new(hello.nonce, false, &why))
                             .map_err(ice("send verdict"))?;
                     }
@@ -252,7 +238,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                         let Some(hello) = pending.filter(|h| h.nonce == verdict.nonce) else {
                             continue;
                         };
-                        self.verdicts
+                        self.ports
+                            .verdicts
                             .send_copy(verdict)
                             .map_err(ice("send verdict"))?;
                         if !verdict.is_accepted() {
@@ -339,7 +326,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             sent_ns: now,
             ..start
         };
-        self.control
+        self.ports
+            .control
             .send_copy(local_start)
             .map_err(ice("send Start"))?;
         let params = local_start.start_params().expect("a Start message");
@@ -426,7 +414,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
     fn housekeeping(&mut self, link: &mut LinkSession, now: u64) -> Result<(), LinkError> {
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
         if now >= self.next_heartbeat_ns {
-            self.control
+            self.ports
+                .control
                 .send_copy(ControlSample::heartbeat(now))
                 .map_err(ice("send heartbeat"))?;
             self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;

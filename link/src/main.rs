@@ -99,7 +99,7 @@ struct RunArgs {
     attach_timeout_s: f64,
     /// Wait strategy: auto (sleep-spin in realtime, spin-yield in afap), spin, spin-yield,
     /// sleep-spin or event (event waits like sleep-spin here: the link is polled).
-    #[arg(long, default_value = "auto", value_parser = parse_wait)]
+    #[arg(long, default_value = "auto", value_parser = imp_bus::wait::parse_wait_choice)]
     wait: WaitChoice,
     /// How long before a known deadline a sleeping strategy wakes up to spin [µs].
     #[arg(long, default_value_t = DEFAULT_SPIN_MARGIN_US)]
@@ -108,13 +108,6 @@ struct RunArgs {
 
 /// An alias, so clap does not treat the flag as optional.
 type WaitChoice = Option<WaitStrategy>;
-
-fn parse_wait(text: &str) -> Result<WaitChoice, String> {
-    match text {
-        "auto" => Ok(None),
-        other => other.parse().map(Some),
-    }
-}
 
 impl LinkArgs {
     /// `connect_timeout`: how long to wait for the other side to listen.
