@@ -68,7 +68,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), CliError> {
             controller_realtime: args.launch.controller(),
             ..BusOptions::default()
         };
-        (Runner::MultiProcess(options), 1)
+        (Runner::MultiProcess(Box::new(options)), 1)
     };
     let rows = imp_orchestrator::sweep::run(&cases, &runner, args.jobs.unwrap_or(default_jobs));
     let out_dir = args.out.clone().unwrap_or_else(|| {

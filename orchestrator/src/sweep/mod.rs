@@ -76,7 +76,7 @@ pub fn plan(
 pub enum Runner {
     InProcess,
     /// Separate plant and controller processes, a fresh run id each.
-    MultiProcess(BusOptions),
+    MultiProcess(Box<BusOptions>),
 }
 
 /// Runs `cases` on `jobs` threads (each multi-process run spawns its own participants) and
