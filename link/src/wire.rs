@@ -258,6 +258,29 @@ mod tests {
     }
 
     #[test]
+    fn shifting_moves_timestamps_onto_the_other_clock_and_keeps_none() {
+        let mut first = state(0);
+        first.prev_command_received_ns = 0; // tick 0: no previous command
+        let moved = first.shifted(-5);
+        assert_eq!((moved.published_ns, moved.prev_command_received_ns), (6, 0));
+        assert_eq!(
+            moved.prev_loop_latency_ns, 13,
+            "a latency is a difference, never shifted"
+        );
+        assert_eq!(moved.shifted(5).published_ns, first.published_ns);
+        let command = CommandSample {
+            schema_version: 1,
+            reserved: 0,
+            tick: 4,
+            command: 0.1,
+            published_ns: 100,
+        };
+        assert_eq!(command.shifted(1_000).published_ns, 1_100);
+        assert_eq!(command.next_state_tick(), Some(5));
+        assert_eq!(state(4).next_state_tick(), None);
+    }
+
+    #[test]
     fn rejects_foreign_or_truncated_bytes() {
         let mut truncated = LinkMessage::State(state(1)).encode();
         truncated.pop();
