@@ -356,6 +356,21 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     }
 }
 
+/// Sends `hello` until the verdict for its nonce arrives: `Ok` when admitted,
+/// [`BusError::Refused`] with the orchestrator's reason otherwise. Joining does this itself; a
+/// test participant can say hello as a build of another schema.
+pub fn handshake(
+    node: &Node<ipc::Service>,
+    options: &JoinOptions,
+    hello: Hello,
+) -> Result<(), BusError> {
+    let verdict = say_hello(node, options, hello)?;
+    match verdict.is_accepted() {
+        true => Ok(()),
+        false => Err(BusError::Refused(verdict.message())),
+    }
+}
+
 /// Handshake: send `hello` until the orchestrator's [`Verdict`] for its nonce arrives. Uses only
 /// the frozen layouts, so a schema mismatch gets a readable refusal.
 fn say_hello(
