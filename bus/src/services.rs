@@ -160,6 +160,7 @@ pub struct AdmissionPorts {
     pub hellos: Subscriber<ipc::Service, Hello, ()>,
     pub verdicts: Publisher<ipc::Service, Verdict, ()>,
     pub control: Publisher<ipc::Service, ControlSample, ()>,
+    next_heartbeat_ns: u64,
 }
 
 impl AdmissionPorts {
@@ -180,7 +181,20 @@ impl AdmissionPorts {
                 .publisher_builder()
                 .create()
                 .map_err(|e| BusError::iceoryx("control publisher", e))?,
+            next_heartbeat_ns: 0,
         })
+    }
+
+    /// Sends a heartbeat when one is due: twice per [`crate::HEARTBEAT_PERIOD`], so a late
+    /// poll never lets the participants' watchdog see a full period of silence.
+    pub fn heartbeat_if_due(&mut self, now_ns: u64) -> Result<(), BusError> {
+        if now_ns >= self.next_heartbeat_ns {
+            self.control
+                .send_copy(ControlSample::heartbeat(now_ns))
+                .map_err(|e| BusError::iceoryx("send heartbeat", e))?;
+            self.next_heartbeat_ns = now_ns + crate::HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
+        }
+        Ok(())
     }
 }
 

@@ -24,7 +24,7 @@ use imp_bus::services::{
     LoopServices, PubSub, LOOP_BUFFER_SAMPLES,
 };
 use imp_bus::wait::{WaitSettings, Waiter};
-use imp_bus::{BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+use imp_bus::{BusError, RunId, ORCHESTRATOR_SILENCE_LIMIT};
 use imp_schemas::{
     CommandSample, ControlKind, ControlSample, Hello, Role, StateSample, StopReason, Verdict,
     HELLO_MAGIC,
@@ -129,7 +129,6 @@ struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
     local: Local,
     /// Pid and name of the participant in the real participant's hello.
     admitted: Option<(u32, String)>,
-    next_heartbeat_ns: u64,
     next_housekeeping_ns: u64,
     /// This host's clock minus the near host's.
     clock_offset_ns: i64,
@@ -174,7 +173,6 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                 .map_err(ice("subscriber"))?,
             local,
             admitted: None,
-            next_heartbeat_ns: 0,
             next_housekeeping_ns: 0,
             clock_offset_ns: 0,
         })
@@ -413,13 +411,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
     /// Heartbeats for the local participant, the link's liveness, the participant's, signals.
     fn housekeeping(&mut self, link: &mut LinkSession, now: u64) -> Result<(), LinkError> {
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
-        if now >= self.next_heartbeat_ns {
-            self.ports
-                .control
-                .send_copy(ControlSample::heartbeat(now))
-                .map_err(ice("send heartbeat"))?;
-            self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
-        }
+        self.ports.heartbeat_if_due(now)?;
         link.keep_alive()?;
         if let Some(why) = self.local_gone() {
             return Err(LinkError::Participant(why));

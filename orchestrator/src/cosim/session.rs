@@ -9,7 +9,7 @@ use imp_bus::services::{
     Access, AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
 };
 use imp_bus::signals::termination_signal;
-use imp_bus::{RunId, WaitSettings, HEARTBEAT_PERIOD};
+use imp_bus::{RunId, WaitSettings};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
 use imp_schemas::{
@@ -149,7 +149,6 @@ struct Session {
     admission: Admission,
     /// Exists from Start on; kept after a failure for the figures of the completed ticks.
     collector: Option<Collector>,
-    next_heartbeat_ns: u64,
     // Declared last: dropped after the ports that use it.
     _handshake: HandshakeServices,
 }
@@ -184,7 +183,6 @@ impl Session {
             processes: Vec::new(),
             admission: Admission::new(run_id.as_str(), Expect::Anyone, Expect::Anyone),
             collector: None,
-            next_heartbeat_ns: 0,
             _handshake: handshake,
         })
     }
@@ -409,13 +407,7 @@ impl Session {
             self.attach_if_external(&hello);
         }
         let now = monotonic_ns();
-        if now >= self.next_heartbeat_ns {
-            self.ports
-                .control
-                .send_copy(ControlSample::heartbeat(now))
-                .map_err(ice("send heartbeat"))?;
-            self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
-        }
+        self.ports.heartbeat_if_due(now)?;
         for process in &mut self.processes {
             if let Some(why) = process.ended() {
                 return Err(BusRunError::ParticipantLost(why));
