@@ -8,6 +8,7 @@ use core::fmt::Debug;
 use core::time::Duration;
 
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -150,6 +151,53 @@ impl LoopServices {
             state_ready: events(node, run, Channel::StateReady, access)?,
             command_ready: events(node, run, Channel::CommandReady, access)?,
         })
+    }
+}
+
+/// The ports of whoever creates a run's services and admits its participants (the orchestrator,
+/// or the far side of a cross-host link): hellos in, verdicts and control messages out.
+pub struct AdmissionPorts {
+    pub hellos: Subscriber<ipc::Service, Hello, ()>,
+    pub verdicts: Publisher<ipc::Service, Verdict, ()>,
+    pub control: Publisher<ipc::Service, ControlSample, ()>,
+    next_heartbeat_ns: u64,
+}
+
+impl AdmissionPorts {
+    pub fn new(handshake: &HandshakeServices, services: &LoopServices) -> Result<Self, BusError> {
+        Ok(AdmissionPorts {
+            hellos: handshake
+                .hello
+                .subscriber_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("hello subscriber", e))?,
+            verdicts: handshake
+                .verdict
+                .publisher_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("verdict publisher", e))?,
+            control: services
+                .control
+                .publisher_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx("control publisher", e))?,
+            next_heartbeat_ns: 0,
+        })
+    }
+
+    /// Sends a heartbeat when one is due: twice per [`crate::HEARTBEAT_PERIOD`], so a late
+    /// poll never lets the participants' watchdog see a full period of silence.
+    /// Returns the heartbeat when one was sent, for callers that record what they send.
+    pub fn heartbeat_if_due(&mut self, now_ns: u64) -> Result<Option<ControlSample>, BusError> {
+        if now_ns < self.next_heartbeat_ns {
+            return Ok(None);
+        }
+        let heartbeat = ControlSample::heartbeat(now_ns);
+        self.control
+            .send_copy(heartbeat)
+            .map_err(|e| BusError::iceoryx("send heartbeat", e))?;
+        self.next_heartbeat_ns = now_ns + crate::HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
+        Ok(Some(heartbeat))
     }
 }
 

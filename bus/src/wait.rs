@@ -73,6 +73,15 @@ impl core::str::FromStr for WaitStrategy {
     }
 }
 
+/// A command-line wait choice: `auto` (`None`: [`WaitStrategy::default_for`] the pacing) or a
+/// strategy name.
+pub fn parse_wait_choice(text: &str) -> Result<Option<WaitStrategy>, String> {
+    match text {
+        "auto" => Ok(None),
+        other => other.parse().map(Some),
+    }
+}
+
 /// A participant's waiting setting, before the run's pacing is known.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WaitSettings {

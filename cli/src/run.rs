@@ -2,8 +2,8 @@
 
 use crate::error::CliError;
 use imp_orchestrator::cosim::{
-    run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, WaitSettings,
-    WaitStrategy,
+    run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, RemoteParticipant, Role,
+    WaitSettings, WaitStrategy,
 };
 use imp_orchestrator::inprocess::{run_in_process_recording, sampling_report};
 use imp_orchestrator::progress::Progress;
@@ -67,8 +67,57 @@ pub struct RunArgs {
     /// into the output directory, as `orchestrator plot` does.
     #[arg(long)]
     pub plot: bool,
+    /// Run this participant on another host behind `imp-link far` (docs/cross-host.md):
+    /// spawn `imp-link near` in its place, which waits up to --attach-timeout-s for it.
+    #[arg(long, value_enum, conflicts_with = "external_controller")]
+    pub remote: Option<RemoteRole>,
+    /// zenoh endpoint the link listens on, e.g. tcp/192.0.2.10:7447 (with --remote; repeatable).
+    #[arg(long, requires = "remote")]
+    pub link_listen: Vec<String>,
+    /// zenoh endpoint the link connects to (with --remote; repeatable).
+    #[arg(long, requires = "remote")]
+    pub link_connect: Vec<String>,
+    /// zenoh config file (JSON5) of the link, e.g. link/zenoh/host-a.json5 (with --remote).
+    #[arg(long, requires = "remote")]
+    pub link_config: Option<PathBuf>,
     #[command(flatten)]
     pub launch: LaunchArgs,
+}
+
+/// The participant that runs on another host.
+#[derive(clap::ValueEnum, Debug, Clone, Copy)]
+pub enum RemoteRole {
+    Controller,
+    Plant,
+}
+
+impl RunArgs {
+    fn remote(&self) -> Option<RemoteParticipant> {
+        let role = match self.remote? {
+            RemoteRole::Controller => Role::Controller,
+            RemoteRole::Plant => Role::Plant,
+        };
+        let flag = |name: &str, values: &[String]| -> Vec<String> {
+            values
+                .iter()
+                .flat_map(|value| [name.to_string(), value.clone()])
+                .collect()
+        };
+        let config: Vec<String> = self
+            .link_config
+            .iter()
+            .map(|path| path.display().to_string())
+            .collect();
+        Some(RemoteParticipant {
+            role,
+            link_args: [
+                flag("--listen", &self.link_listen),
+                flag("--connect", &self.link_connect),
+                flag("--zenoh-config", &config),
+            ]
+            .concat(),
+        })
+    }
 }
 
 impl RunArgs {
@@ -87,6 +136,7 @@ impl RunArgs {
             controller_realtime: self.launch.controller(),
             latency_csv: None,
             plant_replay: None,
+            remote: self.remote(),
         }
     }
 }

@@ -5,7 +5,7 @@ use core::time::Duration;
 use std::path::PathBuf;
 
 use imp_bus::realtime::RealtimeSettings;
-use imp_bus::wait::{WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
+use imp_bus::wait::{parse_wait_choice, WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
 use imp_bus::{BusError, JoinOptions, RunId};
 
 /// A wait strategy or `None` for "auto". An alias, so clap does not treat the flag as optional.
@@ -18,7 +18,7 @@ pub struct ParticipantArgs {
     pub run_id: String,
     /// Wait strategy: auto (sleep-spin in realtime, spin-yield in afap), spin, spin-yield,
     /// sleep-spin or event.
-    #[arg(long, default_value = "auto", value_parser = parse_wait)]
+    #[arg(long, default_value = "auto", value_parser = parse_wait_choice)]
     pub wait: WaitChoice,
     /// How long before a known deadline a sleeping strategy wakes up to spin [µs].
     #[arg(long, default_value_t = DEFAULT_SPIN_MARGIN_US)]
@@ -38,13 +38,6 @@ pub struct ParticipantArgs {
     /// Pin this process to CPU number CPU; reported and ignored when refused.
     #[arg(long)]
     pub cpu: Option<usize>,
-}
-
-fn parse_wait(text: &str) -> Result<WaitChoice, String> {
-    match text {
-        "auto" => Ok(None),
-        other => other.parse().map(Some),
-    }
 }
 
 impl ParticipantArgs {

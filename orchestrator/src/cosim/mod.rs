@@ -2,8 +2,9 @@
 //! and one command sample per tick over iceoryx2 (docs/protocol.md). This module is their
 //! supervisor and trace collector, never a hop in the per-tick path:
 //!
-//! 1. remove what crashed runs left behind ([`cleanup`]), create the run's services;
-//! 2. spawn `plant` (and `controller`, unless it is external) and admit them ([`admission`]);
+//! 1. remove what crashed runs left behind ([`imp_bus::cleanup`]), create the run's services;
+//! 2. spawn `plant` (and `controller`, unless it is external; `imp-link near` for a participant
+//!    on another host, docs/cross-host.md) and admit them ([`admission`]);
 //! 3. send Start with the schedule, then drain every state and command sample into the trace
 //!    ([`collector`]) while watching the participants ([`processes`]) and sending heartbeats;
 //! 4. send Stop, reap the children, remove what dead participants left in shared memory, report
@@ -16,7 +17,6 @@
 //! ([`BusReport`]) of those ticks.
 
 mod admission;
-mod cleanup;
 mod collector;
 mod processes;
 mod report;
@@ -27,6 +27,7 @@ use std::time::Duration;
 
 pub use imp_bus::realtime::RealtimeSettings;
 pub use imp_bus::{WaitSettings, WaitStrategy};
+pub use imp_schemas::Role;
 pub use processes::locate_binary;
 pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 
@@ -60,6 +61,18 @@ pub struct BusOptions {
     /// The spawned plant publishes the states of this recording instead of integrating
     /// (controller replay over the bus, `orchestrator replay --external-controller`).
     pub plant_replay: Option<PathBuf>,
+    /// A participant on another host (docs/cross-host.md): spawn `imp-link near` in its place.
+    pub remote: Option<RemoteParticipant>,
+}
+
+/// A participant on another host behind `imp-link far`: the run spawns `imp-link near` as its
+/// stand-in (watched like any spawned participant) and waits up to the attach timeout for it.
+#[derive(Debug, Clone)]
+pub struct RemoteParticipant {
+    pub role: Role,
+    /// `imp-link near` flags that say where the link is: `--listen`, `--connect`,
+    /// `--zenoh-config`, `--link-name`, `--silence-limit-ms`.
+    pub link_args: Vec<String>,
 }
 
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
@@ -83,6 +96,7 @@ impl Default for BusOptions {
             controller_realtime: RealtimeSettings::default(),
             latency_csv: None,
             plant_replay: None,
+            remote: None,
         }
     }
 }

@@ -2,18 +2,18 @@
 
 use std::time::Duration;
 
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
-use imp_bus::services::{Access, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES};
+use imp_bus::services::{
+    Access, AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
+};
 use imp_bus::signals::termination_signal;
-use imp_bus::{RunId, WaitSettings, HEARTBEAT_PERIOD};
+use imp_bus::{RunId, WaitSettings};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
 use imp_schemas::{
     CommandSample, ControlSample, Hello, Pacing, Role, StartParams, StateSample, StopReason,
-    Verdict,
 };
 
 use super::admission::{Admission, Expect};
@@ -22,7 +22,7 @@ use super::processes::{
     cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
 };
 use super::report::{BusReport, CpuSeconds};
-use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
+use super::{default_stall_timeout, BusFailure, BusOptions, BusRunError};
 use crate::latency_csv::LatencyLog;
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;
@@ -47,7 +47,10 @@ pub fn run(
         figures: None,
     };
     imp_bus::init_iceoryx_logging();
-    report_cleanup(cleanup::remove_dead_nodes(), "left by earlier runs");
+    report_cleanup(
+        imp_bus::cleanup::remove_dead_nodes(),
+        "left by earlier runs",
+    );
     let dt_s = scenario.dt_s();
     let plant_config = scenario.plant_config();
     let plant = Plant::new(&plant_config, dt_s).map_err(|e| before_start(e.into()))?;
@@ -88,10 +91,13 @@ pub fn run(
     let run = RunFacts {
         mode: scenario.bus.pacing.to_string(),
         run_id: run_id.to_string(),
-        wait_strategy: if external {
-            format!("{wait_strategy} (plant), external controller")
-        } else {
-            wait_strategy
+        wait_strategy: match (&options.remote, external) {
+            (Some(link), _) => format!(
+                "{wait_strategy}, {} on another host across the zenoh link",
+                link.role.as_str()
+            ),
+            (None, true) => format!("{wait_strategy} (plant), external controller"),
+            (None, false) => wait_strategy,
         },
         cpu_s,
         valve_dead_time_s,
@@ -104,7 +110,10 @@ pub fn run(
     };
     drop(session);
     // A participant killed during the run left its node behind, and with it our services.
-    report_cleanup(cleanup::remove_dead_nodes(), "of participants that died");
+    report_cleanup(
+        imp_bus::cleanup::remove_dead_nodes(),
+        "of participants that died",
+    );
 
     let error = match outcome {
         Err(e) => Some(e),
@@ -135,16 +144,13 @@ struct Session<'r> {
     /// Owns the services and ports below.
     _node: Node<ipc::Service>,
     services: LoopServices,
-    hellos: Subscriber<ipc::Service, Hello, ()>,
-    verdicts: Publisher<ipc::Service, Verdict, ()>,
-    control: Publisher<ipc::Service, ControlSample, ()>,
+    ports: AdmissionPorts,
     states: Subscriber<ipc::Service, StateSample, ()>,
     commands: Subscriber<ipc::Service, CommandSample, ()>,
     processes: Vec<ParticipantProcess>,
     admission: Admission,
     /// Exists from Start on; kept after a failure for the figures of the completed ticks.
     collector: Option<Collector>,
-    next_heartbeat_ns: u64,
     /// Gets every sample received or sent, as it crosses the bus.
     recorder: Option<&'r mut Recorder>,
     // Declared last: dropped after the ports that use it.
@@ -165,21 +171,7 @@ impl<'r> Session<'r> {
         let handshake = HandshakeServices::new(&node, run_id, Access::Create)?;
         let services = LoopServices::new(&node, run_id, Access::Create)?;
         Ok(Session {
-            hellos: handshake
-                .hello
-                .subscriber_builder()
-                .create()
-                .map_err(ice("hello subscriber"))?,
-            verdicts: handshake
-                .verdict
-                .publisher_builder()
-                .create()
-                .map_err(ice("verdict publisher"))?,
-            control: services
-                .control
-                .publisher_builder()
-                .create()
-                .map_err(ice("control publisher"))?,
+            ports: AdmissionPorts::new(&handshake, &services)?,
             states: services
                 .state
                 .subscriber_builder()
@@ -198,7 +190,6 @@ impl<'r> Session<'r> {
             processes: Vec::new(),
             admission: Admission::new(run_id.as_str(), Expect::Anyone, Expect::Anyone),
             collector: None,
-            next_heartbeat_ns: 0,
             recorder,
             _handshake: handshake,
         })
@@ -213,13 +204,26 @@ impl<'r> Session<'r> {
         mut start: StartParams,
         trace: &mut TraceWriter,
     ) -> Result<(), BusRunError> {
-        let plant = self.spawn(Role::Plant, options, &plant_tables(scenario))?;
-        let controller = match external {
-            true => Expect::Anyone,
-            false => self.spawn(Role::Controller, options, &controller_table(scenario))?,
+        let remote = options.remote.as_ref();
+        let plant = match remote.filter(|r| r.role == Role::Plant) {
+            Some(link) => self.spawn_link(link, options)?,
+            None => self.spawn(Role::Plant, options, &plant_tables(scenario))?,
+        };
+        let controller = match remote.filter(|r| r.role == Role::Controller) {
+            Some(link) => self.spawn_link(link, options)?,
+            None if external => Expect::Anyone,
+            None => self.spawn(Role::Controller, options, &controller_table(scenario))?,
         };
         self.admission = Admission::new(self.run_id.as_str(), plant, controller);
-        let admission_timeout = if external {
+        let admission_timeout = if let Some(link) = remote {
+            eprintln!(
+                "orchestrator: run {}: waiting up to {:?} for the remote {} behind `imp-link far`",
+                self.run_id,
+                options.attach_timeout,
+                link.role.as_str()
+            );
+            options.attach_timeout
+        } else if external {
             eprintln!(
                 "orchestrator: run {}: waiting up to {:?} for an external controller on imp/{}/* (docs/protocol.md)",
                 self.run_id, options.attach_timeout, self.run_id
@@ -276,6 +280,37 @@ impl<'r> Session<'r> {
             ]
             .concat(),
         )?;
+        let pid = process.pid;
+        self.processes.push(process);
+        Ok(Expect::Pid(pid))
+    }
+
+    /// `imp-link near` as the stand-in of a participant on another host.
+    fn spawn_link(
+        &mut self,
+        link: &super::RemoteParticipant,
+        options: &BusOptions,
+    ) -> Result<Expect, BusRunError> {
+        let binary = locate_binary("imp-link", options.bin_dir.as_deref())?;
+        let mut args = vec![
+            "near".to_string(),
+            "--role".into(),
+            link.role.as_str().into(),
+            "--run-id".into(),
+            self.run_id.to_string(),
+            "--wait".into(),
+            options
+                .wait
+                .strategy
+                .map_or("auto".into(), |s| s.to_string()),
+            "--spin-margin-us".into(),
+            options.wait.spin_margin_us.to_string(),
+            "--attach-timeout-s".into(),
+            options.attach_timeout.as_secs_f64().to_string(),
+        ];
+        args.extend(link.link_args.iter().cloned());
+        let mut process = ParticipantProcess::spawn(link.role, &binary, &args)?;
+        process.name = format!("{} link (imp-link near)", link.role.as_str());
         let pid = process.pid;
         self.processes.push(process);
         Ok(Expect::Pid(pid))
@@ -381,7 +416,7 @@ impl<'r> Session<'r> {
 
     /// Answers hellos, sends heartbeats, notices participants that died.
     fn serve(&mut self) -> Result<(), BusRunError> {
-        while let Some(hello) = self.hellos.receive().map_err(ice("receive hello"))? {
+        while let Some(hello) = self.ports.hellos.receive().map_err(ice("receive hello"))? {
             if let Some(recorder) = self.recorder.as_deref_mut() {
                 recorder.hello(&hello, monotonic_ns())?;
             }
@@ -389,7 +424,8 @@ impl<'r> Session<'r> {
                 continue;
             };
             let sent_ns = monotonic_ns();
-            self.verdicts
+            self.ports
+                .verdicts
                 .send_copy(verdict)
                 .map_err(ice("send verdict"))?;
             if let Some(recorder) = self.recorder.as_deref_mut() {
@@ -398,9 +434,10 @@ impl<'r> Session<'r> {
             self.attach_if_external(&hello);
         }
         let now = monotonic_ns();
-        if now >= self.next_heartbeat_ns {
-            self.send_control(ControlSample::heartbeat(now), "send heartbeat")?;
-            self.next_heartbeat_ns = now + HEARTBEAT_PERIOD.as_nanos() as u64 / 2;
+        if let Some(heartbeat) = self.ports.heartbeat_if_due(now)? {
+            if let Some(recorder) = self.recorder.as_deref_mut() {
+                recorder.control(&heartbeat, heartbeat.sent_ns)?;
+            }
         }
         for process in &mut self.processes {
             if let Some(why) = process.ended() {
@@ -450,7 +487,7 @@ impl<'r> Session<'r> {
 
     /// Sends `sample` on `control` and records it (`log_time` = its `sent_ns`).
     fn send_control(&mut self, sample: ControlSample, context: &str) -> Result<(), BusRunError> {
-        self.control.send_copy(sample).map_err(ice(context))?;
+        self.ports.control.send_copy(sample).map_err(ice(context))?;
         if let Some(recorder) = self.recorder.as_deref_mut() {
             recorder.control(&sample, sample.sent_ns)?;
         }

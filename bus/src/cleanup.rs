@@ -1,4 +1,5 @@
-//! Removes what crashed runs left in shared memory, before a new run starts.
+//! Removes what dead processes left in shared memory (their nodes and, with them, their ports
+//! in every service), before a run starts and after one in which a participant died.
 
 use iceoryx2::prelude::*;
 

@@ -1,0 +1,236 @@
+#!/usr/bin/env bash
+# Two hosts on one machine (docs/cross-host.md): network namespaces A (orchestrator + plant) and
+# B (controller) joined by a veth pair, each with its own iceoryx2 domain (config/iceoryx2.toml
+# in its working directory: own root path and shared-memory prefix), so samples can only cross
+# through the zenoh link. Checks and measures:
+#   1. afap pi.toml and tdof.toml across the link give traces byte-identical to local runs;
+#   2. loop latency and ticks/s across the veth vs the raw zenoh floor over the same veth, and vs
+#      the same run on one host; realtime 1 kHz (default.toml) across the link;
+#   3. faults: remote controller killed, near or far link killed, veth down: detection time,
+#      exit code, reason, and nothing left on either host.
+# Needs root (ip netns). Sets up and tears down everything itself; every wait is bounded.
+# Usage: scripts/cross-host.sh [OUT_DIR]   (report: OUT_DIR/report.md, figures: OUT_DIR/*.json)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BIN=$ROOT/target/release
+OUT=$(realpath -m "${1:-runs/cross-host}")
+PY=${IMP_PYTHON:-python3}
+TAG=$$
+NS_A=imp-a-$TAG
+NS_B=imp-b-$TAG
+VETH_A=ia$TAG
+VETH_B=ib$TAG
+ADDR_A=10.231.$((TAG % 250)).1
+ADDR_B=10.231.$((TAG % 250)).2
+EP=tcp/$ADDR_A:7447
+WORK=$(mktemp -d /tmp/imp-cross-host.XXXXXX)
+PIDS=()
+FAILED=0
+
+cleanup() {
+  for pid in "${PIDS[@]}"; do kill -9 "$pid" 2>/dev/null || true; done
+  ip netns del "$NS_A" 2>/dev/null || true
+  ip netns del "$NS_B" 2>/dev/null || true
+  rm -rf "$WORK" /dev/shm/iox2a${TAG}_* /dev/shm/iox2b${TAG}_*
+}
+trap cleanup EXIT
+
+fail() { echo "FAIL: $*" >&2; FAILED=1; }
+
+mkdir -p "$OUT"
+rm -f "$OUT"/*.json "$OUT"/report.md
+
+ip netns add "$NS_A"
+ip netns add "$NS_B"
+ip link add "$VETH_A" type veth peer name "$VETH_B"
+ip link set "$VETH_A" netns "$NS_A"
+ip link set "$VETH_B" netns "$NS_B"
+ip -n "$NS_A" addr add "$ADDR_A/24" dev "$VETH_A"
+ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
+for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
+ip -n "$NS_A" link set "$VETH_A" up
+ip -n "$NS_B" link set "$VETH_B" up
+
+# One iceoryx2 domain per host: iceoryx2 reads config/iceoryx2.toml from the working directory.
+for host in a b; do
+  mkdir -p "$WORK/$host/config" "$WORK/$host/iox2"
+  printf '[global]\nroot-path = "%s/"\nprefix = "iox2%s%s_"\n' \
+    "$WORK/$host/iox2" "$host" "$TAG" >"$WORK/$host/config/iceoryx2.toml"
+done
+on_a() { ip netns exec "$NS_A" env -C "$WORK/a" "$@"; }
+on_b() { ip netns exec "$NS_B" env -C "$WORK/b" "$@"; }
+veth_bytes() { # tx+rx bytes of host A's end of the veth
+  ip -n "$NS_A" -s -j link show dev "$VETH_A" |
+    "$PY" -c 'import json,sys; s=json.load(sys.stdin)[0]["stats64"]; print(s["tx"]["bytes"]+s["rx"]["bytes"])'
+}
+now_ns() { date +%s%N; }
+stamp() { while IFS= read -r line; do echo "$(now_ns) $line"; done; } # when each line was written
+descendant() { # descendant PID NAME: the process called NAME below PID (ip netns exec, timeout fork)
+  local child
+  for child in $(pgrep -P "$1"); do
+    if [ "$(cat "/proc/$child/comm" 2>/dev/null)" = "$2" ]; then echo "$child"; return 0; fi
+    descendant "$child" "$2" && return 0
+  done
+  return 1
+}
+leftovers() { # files of our iceoryx2 domains, processes of ours in the namespaces
+  local files procs
+  files=$(find "$WORK/a/iox2" "$WORK/b/iox2" -type f 2>/dev/null | wc -l)
+  # global_mgmt is iceoryx2's per-domain management segment, kept by design.
+  files=$((files + $(ls /dev/shm | grep "^iox2[ab]${TAG}_" | grep -vc global_mgmt || true)))
+  procs=$( (ip netns pids "$NS_A"; ip netns pids "$NS_B") | wc -l)
+  echo "$files files, $procs processes"
+}
+controller_json() { # the scenario's [controller] table as the controller binary's --config
+  "$PY" -c 'import json,sys,tomllib; print(json.dumps(tomllib.load(open(sys.argv[1],"rb"))["controller"]))' "$1"
+}
+
+# ---- 1. raw zenoh floor over the veth --------------------------------------------------------
+on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor >/dev/null &
+PIDS+=($!)
+on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
+  >"$OUT/floor.json"
+wait "${PIDS[-1]}" || fail "floor answering side"
+echo "floor: $(cat "$OUT/floor.json")"
+
+# ---- a run across the link: orchestrator (which spawns imp-link near) on A, far + participant on B
+# link_run NAME SCENARIO [orchestrator args...] -- [participant command...]
+# ROLE (default controller) is the participant on host B; its default command is our binary.
+link_run() {
+  local name=$1 scenario=$2 role=${ROLE:-controller}
+  shift 2
+  local orch_args=() cmd=()
+  while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
+  [ $# -gt 0 ] && shift
+  cmd=("$@")
+  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/controller" --run-id "b-$name" --config "$(controller_json "$scenario")")
+  RUN_BYTES_BEFORE=$(veth_bytes)
+  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" \
+    -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
+  FAR=$!
+  PIDS+=($FAR)
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --remote "$role" --link-listen "$EP" \
+    --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
+    >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
+  ORCH=$!
+  PIDS+=($ORCH)
+}
+# link_wait NAME: waits for the processes of the last link_run; sets CODE_* and BYTES.
+link_wait() {
+  local name=$1
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
+  echo "$name: orchestrator $CODE_ORCH, far $CODE_FAR, veth $BYTES bytes"
+}
+summary() { # the bus figures of summary.json
+  "$PY" -c 'import json,sys; s=json.load(open(sys.argv[1]))
+print(json.dumps({k: s[k] for k in ("ticks","ticks_per_s","latency_ns","jitter_ns","deadline_misses","dead_time","cpu_s","wait_strategy")}))' "$1/summary.json"
+}
+
+# ---- 2. afap traces across the link == local ---------------------------------------------------
+for scen in pi tdof; do
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/$scen.toml" --pacing afap \
+    --out "$OUT/local-$scen" >"$OUT/local-$scen.out" 2>&1 || fail "local $scen"
+  link_run "link-$scen" "scenarios/$scen.toml" --pacing afap
+  link_wait "link-$scen"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-$scen exit codes"
+  cmp "$OUT/local-$scen/trace.csv" "$OUT/link-$scen/trace.csv" || fail "link-$scen trace differs"
+  ticks=$(($(wc -l <"$OUT/link-$scen/trace.csv") - 1))
+  # Each tick crosses twice: a 121-byte state message out, a 33-byte command back.
+  [ "$BYTES" -ge $((ticks * (121 + 33))) ] || fail "link-$scen: only $BYTES bytes crossed the veth for $ticks ticks"
+  echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-$scen"),\"link\":$(summary "$OUT/link-$scen")}" \
+    >"$OUT/afap-$scen.json"
+done
+
+# ---- 2b. the shipped external controllers, unchanged, across the link == on one host ----------
+# external NAME COMMAND... (RUN in COMMAND is replaced by the run id)
+external() {
+  local name=$1 local_cmd=() link_cmd=() word
+  shift
+  for word in "$@"; do local_cmd+=("${word/RUN/a-local-$name}"); link_cmd+=("${word/RUN/b-link-$name}"); done
+  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/pi.toml" --pacing afap --external-controller \
+    --run-id "a-local-$name" --out "$OUT/local-$name" >"$OUT/local-$name.out" 2>&1 &
+  local orch=$!
+  PIDS+=($orch)
+  on_a timeout 120 "${local_cmd[@]}" >"$OUT/local-$name.controller.out" 2>&1 || fail "local $name controller"
+  wait "$orch" || fail "local $name"
+  link_run "link-$name" scenarios/pi.toml --pacing afap -- "${link_cmd[@]}"
+  link_wait "link-$name"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-$name exit codes"
+  cmp "$OUT/local-$name/trace.csv" "$OUT/link-$name/trace.csv" || fail "link-$name trace differs"
+  echo "{\"controller\":\"$name\",\"local\":$(summary "$OUT/local-$name"),\"link\":$(summary "$OUT/link-$name")}" \
+    >"$OUT/external-$name.json"
+}
+external rust "$BIN/rust-external-controller" --run-id RUN
+if [ -x "$ROOT/.venv/bin/python" ]; then
+  external python "$ROOT/.venv/bin/python" "$ROOT/examples/python/pi_controller.py" --run-id RUN
+else
+  echo "skipped: the Python example across the link (no .venv; scripts/test.sh makes it)"
+fi
+
+# ---- 3. realtime 1 kHz across the link (default scenario, 3 s) --------------------------------
+on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
+  >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
+link_run link-realtime scenarios/default.toml
+link_wait link-realtime
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-realtime exit codes"
+cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime/trace.csv" || fail "link-realtime trace differs"
+echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\":$(summary "$OUT/link-realtime")}" \
+  >"$OUT/realtime.json"
+
+# ---- 4. faults (realtime default scenario, fault after 1 s) -----------------------------------
+fault() {
+  local name=$1 what=$2
+  link_run "fault-$name" scenarios/default.toml
+  sleep 1.0
+  local t0 victim=
+  case $what in
+    controller) victim=$(descendant "$FAR" controller) ;;
+    near) victim=$(descendant "$ORCH" imp-link) ;;
+    far) victim=$(descendant "$FAR" imp-link) ;;
+  esac
+  t0=$(now_ns)
+  case $what in
+    network) ip -n "$NS_A" link set "$VETH_A" down ;;
+    *) kill -9 "$victim" ;;
+  esac
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  local t1
+  t1=$(now_ns)
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  [ "$what" = network ] && ip -n "$NS_A" link set "$VETH_A" up
+  sleep 0.2 # the stamp of the orchestrator's last line
+  local rows left t_stop
+  rows=$(($(wc -l <"$OUT/fault-$name/trace.csv") - 1))
+  # Detected = the plant on host A prints that the orchestrator stopped the run.
+  t_stop=$(grep -m1 "plant: .*stopped" "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f1)
+  left=$(leftovers)
+  echo "fault $name: stopped after $(((${t_stop:-t1} - t0) / 1000000)) ms, orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, far $CODE_FAR; $rows rows kept; left: $left"
+  [ "$CODE_ORCH" = 1 ] || fail "fault $name: orchestrator exit $CODE_ORCH"
+  [ "$rows" -gt 500 ] || fail "fault $name: trace lost ($rows rows)"
+  "$PY" - "$OUT/fault-$name.json" "$name" "$(((${t_stop:-t1} - t0) / 1000))" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_FAR" "$rows" "$left" \
+    "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.far.err" <<'EOF'
+import json, sys
+out, name, stop_us, exit_us, orch, far, rows, left, *errs = sys.argv[1:]
+lines = lambda path: [l.strip() for l in open(path) if l.strip()]
+last = lambda path: (lines(path) or [""])[-1]
+unstamped = lambda line: line.split(" ", 1)[-1]
+json.dump({"fault": name, "stopped_after_ms": int(stop_us) / 1000,
+           "orchestrator_exit_after_ms": int(exit_us) / 1000, "exit_codes":
+           {"orchestrator": int(orch), "far": int(far)}, "rows_kept": int(rows),
+           "left_behind": left, "orchestrator": unstamped(last(errs[0])),
+           "near": next((unstamped(l) for l in lines(errs[0]) if " imp-link: " in l), ""), "far": last(errs[1])},
+          open(out, "w"), indent=1)
+EOF
+}
+fault controller controller
+fault near-link near
+fault far-link far
+fault network network
+
+echo "left behind after all runs: $(leftovers)"
+"$PY" "$ROOT/scripts/cross_host_report.py" "$OUT" >"$OUT/report.md"
+cat "$OUT/report.md"
+[ "$FAILED" = 0 ] && echo "cross-host: all checks passed" || { echo "cross-host: FAILED"; exit 1; }
