@@ -1,21 +1,23 @@
 //! The one discrete LTI block behind every feedback law:
 //! x_{k+1} = Phi x_k + Gamma w_k, u_k = H x_k + J w_k, w_k = [r_k, y_k], u_k clamped to the
-//! command saturation.
+//! driver's command range.
 
 use nalgebra::DVector;
 
 use crate::state_space::StateSpace;
-use crate::{Controller, Measurement};
+use crate::{CommandLimits, Controller, Measurement};
 
 /// Anti-windup is conditional integration: the designated integrator state keeps its value
-/// whenever the unclamped output is beyond a limit and the update would push it further out.
+/// whenever the unclamped output is beyond an anti-windup limit (where the valve area
+/// saturates, [`CommandLimits::anti_windup`]) and the update would push it further out.
 /// Chosen over back-calculation because it needs no tracking time constant to tune and leaves
 /// the unsaturated loop exactly linear.
 pub(crate) struct DiscreteController {
     name: &'static str,
     model: StateSpace,
     state: DVector<f64>,
-    saturation: (f64, f64),
+    range: (f64, f64),
+    anti_windup: (f64, f64),
     integrator_state: Option<usize>,
     /// State holding y_{k-1}; set to y_0 on the first sample so the first derivative is 0.
     previous_measurement_state: Option<usize>,
@@ -26,7 +28,7 @@ impl DiscreteController {
     pub(crate) fn new(
         name: &'static str,
         model: StateSpace,
-        saturation: (f64, f64),
+        limits: CommandLimits,
         integrator_state: Option<usize>,
         previous_measurement_state: Option<usize>,
     ) -> Self {
@@ -34,7 +36,8 @@ impl DiscreteController {
             name,
             state: DVector::zeros(model.n_states()),
             model,
-            saturation,
+            range: limits.range,
+            anti_windup: limits.anti_windup(),
             integrator_state,
             previous_measurement_state,
             primed: false,
@@ -55,13 +58,13 @@ impl Controller for DiscreteController {
         let mut next = &self.model.a * &self.state + &self.model.b * &w;
         if let Some(i) = self.integrator_state {
             let push = self.model.c[i] * (next[i] - self.state[i]);
-            let (low, high) = self.saturation;
+            let (low, high) = self.anti_windup;
             if (unclamped > high && push > 0.0) || (unclamped < low && push < 0.0) {
                 next[i] = self.state[i];
             }
         }
         self.state = next;
-        unclamped.clamp(self.saturation.0, self.saturation.1)
+        unclamped.clamp(self.range.0, self.range.1)
     }
 
     fn name(&self) -> &str {
@@ -73,7 +76,7 @@ impl Controller for DiscreteController {
     }
 }
 
-/// Constant command, clamped to the saturation.
+/// Constant command, clamped to the command range.
 pub(crate) struct OpenLoop {
     pub(crate) command: f64,
 }

@@ -56,38 +56,73 @@ pub trait Controller: Send {
     }
 }
 
-/// Builds the in-process controller. `dt_nd`: bus step in units of tau. `saturation`: command
-/// range that maps onto the valve area [0, A_max]; outputs are clamped to it and integrators
-/// are protected against windup.
+/// The two command limits of the valve (docs/controllers.md, "Saturation and anti-windup").
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CommandLimits {
+    /// What the valve driver accepts: every output is clamped to it.
+    pub range: (f64, f64),
+    /// Commands whose static valve output spans the area range [0, A_max] ([0, 1/g]): beyond
+    /// them the area saturates, so integrators stop winding up there.
+    pub area_limit: (f64, f64),
+}
+
+impl CommandLimits {
+    /// Where conditional integration acts: the tighter of the two limits at each end.
+    pub fn anti_windup(&self) -> (f64, f64) {
+        (
+            self.range.0.max(self.area_limit.0),
+            self.range.1.min(self.area_limit.1),
+        )
+    }
+
+    fn validate(&self) -> Result<(), ControllerConfigError> {
+        for (key, (low, high)) in [
+            ("command_range", self.range),
+            ("area_limit_command_range", self.area_limit),
+        ] {
+            if finite(key, low)? >= finite(key, high)? {
+                return Err(ControllerConfigError::invalid(
+                    key,
+                    format!("lower limit {low} must be below upper limit {high}"),
+                ));
+            }
+        }
+        let (low, high) = self.anti_windup();
+        if low >= high {
+            return Err(ControllerConfigError::invalid(
+                "command_range",
+                format!(
+                    "does not overlap the area-limit range {:?}",
+                    self.area_limit
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Builds the in-process controller. `dt_nd`: bus step in units of tau. Outputs are clamped to
+/// `limits.range`; integrators are protected against windup at `limits.anti_windup()`.
 pub fn build(
     config: &ControllerConfig,
     dt_nd: f64,
-    saturation: (f64, f64),
+    limits: CommandLimits,
 ) -> Result<Box<dyn Controller>, ControllerConfigError> {
     if finite("dt_nd", dt_nd)? <= 0.0 {
         return Err(ControllerConfigError::invalid("dt_nd", "must be > 0"));
     }
-    let (low, high) = (
-        finite("saturation", saturation.0)?,
-        finite("saturation", saturation.1)?,
-    );
-    if low >= high {
-        return Err(ControllerConfigError::invalid(
-            "saturation",
-            format!("lower limit {low} must be below upper limit {high}"),
-        ));
-    }
+    limits.validate()?;
     Ok(match config.law()? {
         Law::External => return Err(ControllerConfigError::External),
         Law::OpenLoop(command) => Box::new(OpenLoop {
-            command: command.clamp(low, high),
+            command: command.clamp(limits.range.0, limits.range.1),
         }),
         Law::Pid(gains) => {
             let pid = pid::discrete(&gains, dt_nd);
             Box::new(DiscreteController::new(
                 config.kind(),
                 pid.model,
-                saturation,
+                limits,
                 pid.integrator_state,
                 pid.previous_measurement_state,
             ))
@@ -102,7 +137,7 @@ pub fn build(
             prefilter.as_ref(),
             prewarp_rad_per_tau,
             dt_nd,
-            saturation,
+            limits,
         )?),
     })
 }

@@ -9,6 +9,7 @@ use crate::error::ControllerConfigError;
 use crate::pid;
 use crate::state_space::StateSpace;
 use crate::transfer_function::TransferFunction;
+use crate::CommandLimits;
 
 /// Continuous form of a controller:
 /// u = state_space([r, y]) - measurement_derivative_gain * dy/dt.
@@ -74,7 +75,7 @@ pub(crate) fn transfer_function_controller(
     prefilter: Option<&TransferFunction>,
     prewarp_rad_per_tau: Option<f64>,
     dt_nd: f64,
-    saturation: (f64, f64),
+    limits: CommandLimits,
 ) -> Result<DiscreteController, ControllerConfigError> {
     if let Some(w) = prewarp_rad_per_tau {
         if w * dt_nd >= PI {
@@ -100,7 +101,7 @@ pub(crate) fn transfer_function_controller(
     Ok(DiscreteController::new(
         config.kind(),
         model,
-        saturation,
+        limits,
         integrator_state,
         None,
     ))

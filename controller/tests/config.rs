@@ -2,10 +2,10 @@
 
 mod common;
 
-use common::{parse, UNSATURATED};
+use common::{parse, same_limits, UNSATURATED};
 use imp_controller::dissertation::{HINF_DEN, HINF_NUM};
 use imp_controller::{
-    build, continuous_model, ControllerConfig, ControllerConfigError, HinfConfig,
+    build, continuous_model, CommandLimits, ControllerConfig, ControllerConfigError, HinfConfig,
 };
 use nalgebra::Complex;
 
@@ -35,7 +35,12 @@ fn every_kind_parses_and_builds_with_its_defaults() {
     ] {
         let config = parse(text);
         assert_eq!(config.kind(), kind);
-        assert_eq!(build(&config, 0.01, (0.0, 1.0)).unwrap().name(), kind);
+        assert_eq!(
+            build(&config, 0.01, same_limits((0.0, 1.0)))
+                .unwrap()
+                .name(),
+            kind
+        );
     }
     assert_eq!(
         parse("kind = 'hinf'"),
@@ -45,7 +50,7 @@ fn every_kind_parses_and_builds_with_its_defaults() {
 
 #[test]
 fn open_loop_defaults_to_table_5_1_command() {
-    let mut open_loop = build(&ControllerConfig::default(), 0.01, (0.0, 1.0)).unwrap();
+    let mut open_loop = build(&ControllerConfig::default(), 0.01, same_limits((0.0, 1.0))).unwrap();
     assert_eq!(open_loop.step(&common::sample(0, 0.0, 0.0)), 0.8);
     assert!(open_loop.discrete_model().is_none());
 }
@@ -99,19 +104,32 @@ fn leading_numerator_zeros_do_not_make_a_function_improper() {
 #[test]
 fn build_arguments_name_their_key() {
     let config = parse("kind = 'p'\nkp = 1.0");
-    let key = |dt, saturation| {
-        build(&config, dt, saturation)
+    let key = |dt, range, area_limit| {
+        build(&config, dt, CommandLimits { range, area_limit })
             .err()
             .unwrap()
             .key()
             .map(String::from)
     };
-    assert_eq!(key(0.0, (0.0, 1.0)).as_deref(), Some("dt_nd"));
-    assert_eq!(key(f64::NAN, (0.0, 1.0)).as_deref(), Some("dt_nd"));
-    assert_eq!(key(0.01, (1.0, 0.0)).as_deref(), Some("saturation"));
+    let unit = (0.0, 1.0);
+    assert_eq!(key(0.0, unit, unit).as_deref(), Some("dt_nd"));
+    assert_eq!(key(f64::NAN, unit, unit).as_deref(), Some("dt_nd"));
     assert_eq!(
-        key(0.01, (0.0, f64::INFINITY)).as_deref(),
-        Some("saturation")
+        key(0.01, (1.0, 0.0), unit).as_deref(),
+        Some("command_range")
+    );
+    assert_eq!(
+        key(0.01, (0.0, f64::INFINITY), unit).as_deref(),
+        Some("command_range")
+    );
+    assert_eq!(
+        key(0.01, unit, (0.0, f64::NAN)).as_deref(),
+        Some("area_limit_command_range")
+    );
+    assert_eq!(
+        key(0.01, (2.0, 3.0), unit).as_deref(),
+        Some("command_range"),
+        "a command range that misses the area range entirely"
     );
 }
 

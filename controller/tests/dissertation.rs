@@ -3,7 +3,7 @@
 mod common;
 
 use approx::assert_relative_eq;
-use common::{built, sample, UNSATURATED};
+use common::{built, same_limits, sample, UNSATURATED};
 use imp_controller::dissertation::*;
 use imp_controller::TransferFunction;
 use nalgebra::Complex;
@@ -92,7 +92,7 @@ fn tdof_integrator_does_not_wind_up_against_the_saturation() {
     // after the reference drops to 0.3, need ~30 tau to unwind; protected, it leaves the limit
     // within 1 tau.
     let (dt, g) = (0.01, 1.2);
-    let mut tdof = built("kind = 'tdof'", dt, (0.0, 0.5));
+    let mut tdof = built("kind = 'tdof'", dt, same_limits((0.0, 0.5)));
     let mut y = 0.0;
     let drop_tick = (50.0 / dt) as u64;
     for tick in 0..drop_tick {

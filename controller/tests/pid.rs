@@ -3,8 +3,8 @@
 mod common;
 
 use approx::assert_relative_eq;
-use common::{built, parse, sample, UNSATURATED};
-use imp_controller::continuous_model;
+use common::{built, parse, same_limits, sample, UNSATURATED};
+use imp_controller::{continuous_model, CommandLimits};
 
 const PD: &str = "kind = 'pd'\nkp = 100.76\nkd = 11.0";
 
@@ -61,10 +61,10 @@ fn p_has_no_states_and_pd_reports_its_ideal_derivative() {
 /// Time, after the reference drops, until the command the plant receives leaves the upper
 /// limit. Plant: exact ZOH of the lag y' = -y + u, with u clamped to [0, 1] by the plant.
 /// Reference 2 (unreachable: y <= 1) for 10 tau, then 0.5.
-fn recovery_time(controller_saturation: (f64, f64)) -> f64 {
+fn recovery_time(controller_limits: CommandLimits) -> f64 {
     let dt = 0.01;
     let pi = "kind = 'pid'\nkp = 0.12\nki = 0.8";
-    let mut controller = built(pi, dt, controller_saturation);
+    let mut controller = built(pi, dt, controller_limits);
     let decay = (-dt).exp();
     let mut y = 0.0;
     let drop_tick = (10.0 / dt) as u64;
@@ -88,6 +88,29 @@ fn conditional_integration_prevents_windup() {
     assert!(unprotected >= 17.3, "{unprotected}");
     // With it: I froze when K_p e + I crossed 1, so after the drop u <= 1 - 1.5 K_p + O(dt):
     // the command leaves saturation on the first tick.
-    let protected = recovery_time((0.0, 1.0));
+    let protected = recovery_time(same_limits((0.0, 1.0)));
     assert!(protected <= 0.01, "{protected}");
+}
+
+#[test]
+fn output_reaches_the_driver_range_while_the_integrator_stops_at_the_area_limit() {
+    // The dissertation valve: driver range [0, 5/3.7], area limit [0, 1/g], g = 1.2295.
+    let limits = CommandLimits {
+        range: (0.0, 5.0 / 3.7),
+        area_limit: (0.0, 1.0 / 1.2295),
+    };
+    let (kp, ki, dt) = (0.4, 1.2, 0.016);
+    let mut pi = built(&format!("kind = 'pid'\nkp = {kp}\nki = {ki}"), dt, limits);
+    // e = 3 held: u_0 = K_p e = 1.2 lies between 1/g and 5/3.7, so it passes unclamped and the
+    // integrator is frozen from tick 0 on (u is beyond the area limit, the update pushes out).
+    for tick in 0..50 {
+        let u = pi.step(&sample(tick, 3.0, 0.0));
+        assert_eq!(u, kp * 3.0, "tick {tick}");
+    }
+    // e = 4: K_p e = 1.6 is beyond the driver range and is clamped to it.
+    assert_eq!(pi.step(&sample(50, 4.0, 0.0)), 5.0 / 3.7);
+    // Back inside the area limit (e = 1: u = 0.4 + I with I still 0), integration resumes.
+    assert_eq!(pi.step(&sample(51, 1.0, 0.0)), kp * 1.0);
+    let resumed = pi.step(&sample(52, 1.0, 0.0));
+    assert!((resumed - (kp + ki * dt)).abs() < 1e-15, "{resumed}");
 }

@@ -9,10 +9,13 @@ one command per state sample, Stop, and the orchestrator watchdog.
     python3 examples/python/pi_controller.py --run-id demo --kp 0.12 --ki 0.8
 
 The control law is the discrete PI of section 5.4.2.2 at the bus step, in the plant's
-nondimensional time (dt_nd = dt_s / tau_s from the Start message):
-    u_k = Kp e_k + I_k,   I_{k+1} = I_k + Ki dt_nd e_k   (e_k = r_k - y_k),
-with u_k clamped to the command saturation and the integrator frozen while saturated in the
-direction of e_k (conditional-integration anti-windup).
+nondimensional time (dt_nd = dt_s / tau_s from the Start message), evaluated operation for
+operation as docs/controllers.md ("Exact evaluation order") writes it, so that its commands equal
+the built-in `pid` kind's bit for bit:
+    u_k = I_k + (Kp r_k + (-Kp) y_k),   I_{k+1} = I_k + ((Ki dt_nd) r_k + (-(Ki dt_nd)) y_k),
+the update withheld while u_k is beyond the anti-windup limits (the tighter of the command range
+and the area-limit range at each end) and the update pushes it further out (conditional
+integration), and u_k clamped to the command range.
 """
 
 import argparse
@@ -23,7 +26,7 @@ import time
 
 import iceoryx2 as iox2
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 HELLO_MAGIC = int.from_bytes(b"IMPHELLO", "little")
 ROLE_CONTROLLER = 2
 KIND_START, KIND_STOP, KIND_HEARTBEAT = 1, 2, 3
@@ -77,7 +80,7 @@ class Verdict(ctypes.Structure):
 
 
 class ControlSample(ctypes.Structure):
-    """imp::ControlSample (80 bytes)."""
+    """imp::ControlSample (96 bytes)."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),
@@ -93,6 +96,8 @@ class ControlSample(ctypes.Structure):
         ("stop_reason", ctypes.c_uint32),
         ("reserved", ctypes.c_uint32),
         ("sent_ns", ctypes.c_uint64),
+        ("area_limit_command_min", ctypes.c_double),
+        ("area_limit_command_max", ctypes.c_double),
     ]
 
     @staticmethod
@@ -150,19 +155,21 @@ class RunEnded(Exception):
 class Pi:
     """Discrete PI with conditional-integration anti-windup (see module docstring)."""
 
-    def __init__(self, kp: float, ki: float, dt_nd: float, low: float, high: float):
-        self.kp, self.ki, self.dt_nd = kp, ki, dt_nd
-        self.low, self.high = low, high
+    def __init__(self, kp: float, ki: float, start: "ControlSample"):
+        self.kp = kp
+        self.ki_dt = ki * (start.dt_s / start.tau_s)
+        self.low, self.high = start.command_min, start.command_max
+        self.windup_low = max(start.command_min, start.area_limit_command_min)
+        self.windup_high = min(start.command_max, start.area_limit_command_max)
         self.integral = 0.0
 
     def step(self, reference: float, velocity: float) -> float:
-        error = reference - velocity
-        unclamped = self.kp * error + self.integral
-        command = min(max(unclamped, self.low), self.high)
-        pushing_further = (unclamped > self.high and error > 0) or (unclamped < self.low and error < 0)
-        if not pushing_further:
-            self.integral += self.ki * self.dt_nd * error
-        return command
+        unclamped = self.integral + (self.kp * reference + (-self.kp) * velocity)
+        following = self.integral + (self.ki_dt * reference + (-self.ki_dt) * velocity)
+        push = following - self.integral
+        if not ((unclamped > self.windup_high and push > 0) or (unclamped < self.windup_low and push < 0)):
+            self.integral = following
+        return min(max(unclamped, self.low), self.high)
 
 
 def service(node, run_id: str, channel: str):
@@ -304,7 +311,7 @@ def run(args) -> int:
             start = control.poll()
             control.check_alive()
             time.sleep(0.001)
-        pi = Pi(args.kp, args.ki, start.dt_s / start.tau_s, start.command_min, start.command_max)
+        pi = Pi(args.kp, args.ki, start)
         dt_ns = round(start.dt_s * 1e9)
         realtime = start.pacing == PACING_REALTIME
         print(f"pi_controller: run {args.run_id}: {start.steps} ticks of {start.dt_s} s, kp {args.kp}, ki {args.ki}", file=sys.stderr)

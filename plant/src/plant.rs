@@ -178,9 +178,16 @@ impl Plant {
         });
     }
 
-    /// Command range that maps onto the valve-area saturation [0, A_max] (for anti-windup).
-    pub fn command_saturation(&self) -> (f64, f64) {
-        self.valve.command_saturation()
+    /// Commands the valve driver accepts (nondimensional, V̂_in = V_in/V_r; the area itself
+    /// without a valve): the gate and the controllers clamp to it.
+    pub fn command_range(&self) -> (f64, f64) {
+        self.valve.command_range
+    }
+
+    /// Commands whose static valve output spans the area range [0, A_max], i.e. [0, 1/g]:
+    /// beyond it the area saturates once the lag has settled (the anti-windup signal).
+    pub fn area_limit_command_range(&self) -> (f64, f64) {
+        self.valve.area_limit_command_range()
     }
 
     /// Extra transport delay on the command path, in whole bus ticks (deterministic FIFO,

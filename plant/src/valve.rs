@@ -1,5 +1,10 @@
 //! Inlet-metering valve, eqs 5.24-5.27 and Table 5.2, in nondimensional command units:
 //! ẍ + 2ζω_n ẋ + ω_n² x = ω_n² g u(t − t_d), Â_v = clamp(x, 0, 1).
+//!
+//! Two limits act, where the rig has them: the valve driver accepts inputs in its voltage range
+//! (the command range; §4.2 drives the valve with 0-5 V), and the area saturates at [0, A_max]
+//! (§6.5.1). A command above the static inverse 1/g is legal: the lag and dead time filter it
+//! and the area clamp acts on the valve output.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,6 +13,13 @@ use crate::config::{check, PlantConfigError};
 /// Static gain of eq 5.27, g = k_v k_s V_r / A_r = 3.75e-6 · 0.72 · 3.7 / 8.125e-6 (Tables 5.1,
 /// 5.2): command 1 (= V_r) opens the valve to g·A_r.
 pub const DISSERTATION_VALVE_GAIN: f64 = 3.75e-6 * 0.72 * 3.7 / (6.5e-6 / 0.8);
+
+/// V_r of eq 5.27 and Table 5.1: the valve command is V̂_in = V_in/V_r.
+pub const REFERENCE_INPUT_VOLTAGE_V: f64 = 3.7;
+
+/// The driver input range of the Ch. 4 rig [V]: every test stepped the valve voltage from 0 to
+/// 5 V (§4.2, §4.3).
+pub const DISSERTATION_DRIVER_RANGE_V: [f64; 2] = [0.0, 5.0];
 
 /// Named valve set-ups.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -34,6 +46,9 @@ pub struct ValveConfig {
     pub dead_time_s: Option<f64>,
     /// g: area per unit command.
     pub static_gain: Option<f64>,
+    /// [V_min, V_max] [V] the valve driver accepts; commands are clamped to it divided by V_r.
+    /// Only for valves with a driver (not `none`, whose command is the area).
+    pub driver_range_v: Option<[f64; 2]>,
 }
 
 /// Second-order lag of eq 5.24.
@@ -50,6 +65,8 @@ pub struct Valve {
     pub lag: Option<ValveLag>,
     pub dead_time_s: f64,
     pub static_gain: f64,
+    /// Nondimensional command range [V̂_min, V̂_max] the driver accepts (`none`: [0, 1/g]).
+    pub command_range: (f64, f64),
 }
 
 impl ValveConfig {
@@ -61,6 +78,12 @@ impl ValveConfig {
                     return Err(PlantConfigError::Inconsistent {
                         key: "valve.preset".into(),
                         reason: "preset `none` has no dynamics; use `custom` to give ω_n and ζ",
+                    });
+                }
+                if self.driver_range_v.is_some() {
+                    return Err(PlantConfigError::Inconsistent {
+                        key: "valve.driver_range_v".into(),
+                        reason: "preset `none` has no driver: its command is the area itself",
                     });
                 }
                 (None, 0.0, 1.0)
@@ -87,10 +110,30 @@ impl ValveConfig {
                 (self.lag(w, z), 0.0, 0.0)
             }
         };
+        let static_gain = self.static_gain.unwrap_or(static_gain);
+        let command_range = match (lag, self.driver_range_v) {
+            (None, _) => (0.0, 1.0 / static_gain),
+            (Some(_), range) => {
+                let [low, high] = range.unwrap_or(DISSERTATION_DRIVER_RANGE_V);
+                check::finite("valve.driver_range_v", low)?;
+                check::finite("valve.driver_range_v", high)?;
+                if low >= high {
+                    return Err(PlantConfigError::Inconsistent {
+                        key: "valve.driver_range_v".into(),
+                        reason: "the lower voltage must be below the upper one",
+                    });
+                }
+                (
+                    low / REFERENCE_INPUT_VOLTAGE_V,
+                    high / REFERENCE_INPUT_VOLTAGE_V,
+                )
+            }
+        };
         let valve = Valve {
             lag,
             dead_time_s: self.dead_time_s.unwrap_or(dead_time_s),
-            static_gain: self.static_gain.unwrap_or(static_gain),
+            static_gain,
+            command_range,
         };
         valve.validate()?;
         Ok(valve)
@@ -116,8 +159,9 @@ impl Valve {
         check::positive("valve.static_gain", self.static_gain)
     }
 
-    /// Commands in [0, 1/g] span the area range [0, 1] (= [0, A_max]).
-    pub fn command_saturation(&self) -> (f64, f64) {
+    /// Commands in [0, 1/g] span the area range [0, 1] (= [0, A_max]) in steady state: beyond
+    /// them the area is saturated once the lag has settled.
+    pub fn area_limit_command_range(&self) -> (f64, f64) {
         (0.0, 1.0 / self.static_gain)
     }
 

@@ -82,7 +82,7 @@ fn linear_model_has_the_dc_gain_and_poles_of_the_loop() {
 }
 
 #[test]
-fn command_saturation_maps_onto_the_area_range() {
+fn command_limits_are_the_driver_range_and_the_static_inverse() {
     let slow = PlantConfig {
         valve: ValveConfig {
             preset: ValvePreset::Slow,
@@ -90,11 +90,25 @@ fn command_saturation_maps_onto_the_area_range() {
         },
         ..PlantConfig::default()
     };
-    let (low, high) = Plant::new(&slow, BUS_STEP_S).unwrap().command_saturation();
+    let plant = Plant::new(&slow, BUS_STEP_S).unwrap();
+    let (low, high) = plant.area_limit_command_range();
     assert_eq!(low, 0.0);
     assert!((high * DISSERTATION_VALVE_GAIN - 1.0).abs() < 1e-15);
+    // The §4.2 driver range 0-5 V in units of V_r = 3.7 V.
+    assert_eq!(plant.command_range(), (0.0, 5.0 / 3.7));
+    let narrow = PlantConfig {
+        valve: ValveConfig {
+            driver_range_v: Some([-1.0, 2.0]),
+            ..slow.valve
+        },
+        ..slow.clone()
+    };
+    let plant = Plant::new(&narrow, BUS_STEP_S).unwrap();
+    assert_eq!(plant.command_range(), (-1.0 / 3.7, 2.0 / 3.7));
+    // Without a valve the command is the area: no driver, both limits are the area range.
     let none = Plant::new(&PlantConfig::default(), BUS_STEP_S).unwrap();
-    assert_eq!(none.command_saturation(), (0.0, 1.0));
+    assert_eq!(none.command_range(), (0.0, 1.0));
+    assert_eq!(none.area_limit_command_range(), (0.0, 1.0));
 }
 
 #[test]

@@ -62,7 +62,8 @@ pub struct ControlSample {
     pub tau_s: f64,
     /// CLOCK_MONOTONIC [ns] of tick 0 (realtime); informative in afap.
     pub epoch_ns: u64,
-    /// Command range that maps onto the valve saturation (for anti-windup).
+    /// Command range the valve driver accepts: controllers clamp their output to it, the plant
+    /// clamps what it receives to it.
     pub command_min: f64,
     pub command_max: f64,
     /// [`Pacing`] as `u32`.
@@ -74,6 +75,10 @@ pub struct ControlSample {
     pub reserved: u32,
     /// CLOCK_MONOTONIC [ns] when the orchestrator sent this message.
     pub sent_ns: u64,
+    /// Commands whose static valve output spans the area range [0, A_max] ([0, 1/g]): beyond
+    /// them the area saturates (the anti-windup limits).
+    pub area_limit_command_min: f64,
+    pub area_limit_command_max: f64,
 }
 
 /// The schedule and loop parameters carried by a Start message.
@@ -83,7 +88,10 @@ pub struct StartParams {
     pub dt_s: f64,
     pub tau_s: f64,
     pub epoch_ns: u64,
-    pub command_saturation: (f64, f64),
+    /// [`ControlSample::command_min`], [`ControlSample::command_max`].
+    pub command_range: (f64, f64),
+    /// [`ControlSample::area_limit_command_min`], [`ControlSample::area_limit_command_max`].
+    pub area_limit_command_range: (f64, f64),
     pub pacing: Pacing,
     pub transport_delay_ticks: u32,
 }
@@ -116,6 +124,8 @@ impl ControlSample {
             stop_reason: 0,
             reserved: 0,
             sent_ns,
+            area_limit_command_min: 0.0,
+            area_limit_command_max: 0.0,
         }
     }
 
@@ -125,8 +135,10 @@ impl ControlSample {
             dt_s: params.dt_s,
             tau_s: params.tau_s,
             epoch_ns: params.epoch_ns,
-            command_min: params.command_saturation.0,
-            command_max: params.command_saturation.1,
+            command_min: params.command_range.0,
+            command_max: params.command_range.1,
+            area_limit_command_min: params.area_limit_command_range.0,
+            area_limit_command_max: params.area_limit_command_range.1,
             pacing: params.pacing as u32,
             transport_delay_ticks: params.transport_delay_ticks,
             ..ControlSample::empty(ControlKind::Start, sent_ns)
@@ -160,7 +172,8 @@ impl ControlSample {
             dt_s: self.dt_s,
             tau_s: self.tau_s,
             epoch_ns: self.epoch_ns,
-            command_saturation: (self.command_min, self.command_max),
+            command_range: (self.command_min, self.command_max),
+            area_limit_command_range: (self.area_limit_command_min, self.area_limit_command_max),
             pacing: if self.pacing == Pacing::Realtime as u32 {
                 Pacing::Realtime
             } else {

@@ -22,4 +22,4 @@ pub use text::{decode_text, encode_text};
 
 /// Version of the per-run layouts ([`StateSample`], [`CommandSample`], [`ControlSample`]).
 /// Bump it whenever one of them changes.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;

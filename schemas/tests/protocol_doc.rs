@@ -109,6 +109,8 @@ fn control_sample_matches_the_protocol_doc() {
         stop_reason: u32,
         reserved: u32,
         sent_ns: u64,
+        area_limit_command_min: f64,
+        area_limit_command_max: f64,
     }));
 }
 

@@ -55,7 +55,7 @@ enum Misbehave {
     NonFinite,
     /// NaN instead of every command from the first bad tick on.
     NonFiniteStream,
-    /// Beyond the saturation by 10 (above and below in turn) on every bad tick.
+    /// Beyond the command range by 10 (above and below in turn) on every bad tick.
     OutOfRange,
     /// On every bad tick, first the command of two ticks ago, then the right one.
     Stale,
@@ -87,7 +87,7 @@ impl Misbehave {
     }
 
     /// The (tick, command) samples sent for `tick` in place of the one correct `command`.
-    fn commands(self, tick: u64, command: f64, saturation: (f64, f64)) -> Vec<(u64, f64)> {
+    fn commands(self, tick: u64, command: f64, command_range: (f64, f64)) -> Vec<(u64, f64)> {
         let bad_tick = tick >= MISBEHAVE_FROM_TICK
             && (tick - MISBEHAVE_FROM_TICK).is_multiple_of(MISBEHAVE_EVERY);
         let turn = (tick - MISBEHAVE_FROM_TICK.min(tick)) / MISBEHAVE_EVERY;
@@ -99,8 +99,8 @@ impl Misbehave {
                 vec![(tick, values[turn as usize % 3])]
             }
             Misbehave::OutOfRange => match turn % 2 {
-                0 => vec![(tick, saturation.1 + 10.0)],
-                _ => vec![(tick, saturation.0 - 10.0)],
+                0 => vec![(tick, command_range.1 + 10.0)],
+                _ => vec![(tick, command_range.0 - 10.0)],
             },
             Misbehave::Stale => vec![(tick - 2, command), (tick, command)],
             Misbehave::Duplicate => vec![(tick, command), (tick, command)],
@@ -161,25 +161,39 @@ fn parse_args() -> Result<Args, String> {
     Ok(args)
 }
 
-/// Discrete PI u_k = Kp e_k + I_k, I_{k+1} = I_k + Ki dt_nd e_k, clamped to the saturation with
-/// the integrator frozen while the clamp is pushed further (conditional integration).
+/// Discrete PI of docs/controllers.md ("Exact evaluation order"), operation for operation, so
+/// its commands equal the built-in `pid` kind's bit for bit: u_k = I_k + (Kp r_k + (-Kp) y_k),
+/// I_{k+1} = I_k + ((Ki dt_nd) r_k + (-(Ki dt_nd)) y_k), the update withheld while u_k is beyond
+/// the anti-windup limits and the update pushes further out, u_k clamped to the command range.
 struct Pi {
     kp: f64,
     ki_dt: f64,
-    saturation: (f64, f64),
+    command_range: (f64, f64),
+    anti_windup: (f64, f64),
     integral: f64,
 }
 
 impl Pi {
-    fn step(&mut self, reference: f64, velocity: f64) -> f64 {
-        let error = reference - velocity;
-        let unclamped = self.kp * error + self.integral;
-        let (low, high) = self.saturation;
-        let pushing_further = (unclamped > high && error > 0.0) || (unclamped < low && error < 0.0);
-        if !pushing_further {
-            self.integral += self.ki_dt * error;
+    fn new(kp: f64, ki: f64, start: &StartParams) -> Pi {
+        let (range, area_limit) = (start.command_range, start.area_limit_command_range);
+        Pi {
+            kp,
+            ki_dt: ki * (start.dt_s / start.tau_s),
+            command_range: range,
+            anti_windup: (range.0.max(area_limit.0), range.1.min(area_limit.1)),
+            integral: 0.0,
         }
-        unclamped.clamp(low, high)
+    }
+
+    fn step(&mut self, reference: f64, velocity: f64) -> f64 {
+        let unclamped = self.integral + (self.kp * reference + (-self.kp) * velocity);
+        let next = self.integral + (self.ki_dt * reference + (-self.ki_dt) * velocity);
+        let push = next - self.integral;
+        let (low, high) = self.anti_windup;
+        if !((unclamped > high && push > 0.0) || (unclamped < low && push < 0.0)) {
+            self.integral = next;
+        }
+        unclamped.clamp(self.command_range.0, self.command_range.1)
     }
 }
 
@@ -359,12 +373,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
             Ok(None) => std::thread::sleep(Duration::from_millis(1)),
         }
     };
-    let mut pi = Pi {
-        kp: args.kp,
-        ki_dt: args.ki * (start.dt_s / start.tau_s),
-        saturation: start.command_saturation,
-        integral: 0.0,
-    };
+    let mut pi = Pi::new(args.kp, args.ki, &start);
     for tick in 0..start.steps {
         let waiting_since = Instant::now();
         let mut last_check = Instant::now();
@@ -392,7 +401,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
         }
         let command = pi.step(state.reference, state.velocity);
         let sends = match args.misbehave {
-            Some(misbehave) => misbehave.commands(tick, command, start.command_saturation),
+            Some(misbehave) => misbehave.commands(tick, command, start.command_range),
             None => vec![(tick, command)],
         };
         for (tick, command) in sends {
