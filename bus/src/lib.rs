@@ -31,7 +31,7 @@ pub use command_gate::{BadCommandCounts, CommandGate, CommandRejected};
 pub use error::BusError;
 pub use names::{Channel, RunId};
 pub use participant::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};
-pub use wait::{WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
+pub use wait::{SpinMargin, WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
 
 /// The orchestrator sends a control message (at least a heartbeat) this often.
 pub const HEARTBEAT_PERIOD: core::time::Duration = core::time::Duration::from_millis(100);

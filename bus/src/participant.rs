@@ -52,6 +52,8 @@ pub struct Participant<
 > {
     /// Owns the ports below; never used directly after they exist.
     _node: Node<ipc::Service>,
+    /// [`JoinOptions::name`], which prefixes this participant's report lines.
+    name: String,
     settings: WaitSettings,
     waiter: Waiter,
     control: Subscriber<ipc::Service, ControlSample, ()>,
@@ -138,8 +140,10 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
         let now = monotonic_ns();
         Ok(Participant {
             _node: node,
+            name: options.name.clone(),
             settings: options.wait,
-            waiter: Waiter::new(options.wait, imp_schemas::Pacing::Afap),
+            // Replaced at Start, when the pacing and the bus step are known.
+            waiter: Waiter::new(options.wait, imp_schemas::Pacing::Afap, 0),
             control,
             output,
             output_ready,
@@ -155,7 +159,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     pub fn wait_for_start(&mut self) -> Result<StartParams, BusError> {
         loop {
             if let Some(start) = self.housekeeping(monotonic_ns())? {
-                self.waiter = Waiter::new(self.settings, start.pacing);
+                self.waiter = Waiter::new(self.settings, start.pacing, start.dt_ns());
                 return Ok(start);
             }
             self.idle()?;
@@ -219,12 +223,18 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
 
     /// Sleeps (if the strategy sleeps) until just before `expected_ns`, when the next input is
     /// due; the following [`Participant::receive`] then only spins briefly.
-    pub fn nap_before(&self, expected_ns: u64) {
+    pub fn nap_before(&mut self, expected_ns: u64) {
         self.waiter.nap_before(expected_ns);
     }
 
-    /// After the last tick: waits for the orchestrator's Stop and returns its reason.
+    /// After the last tick: waits for the orchestrator's Stop and returns its reason. An auto
+    /// spin margin reports on stderr what it settled on.
     pub fn await_stop(&mut self) -> Result<StopReason, BusError> {
+        if let Some(report) = self.waiter.auto_margin_report() {
+            // One write, so the two participants' lines do not interleave.
+            let line = format!("{}: {report}\n", self.name);
+            let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
+        }
         loop {
             match self.housekeeping(monotonic_ns()) {
                 Err(BusError::Stopped(reason)) => return Ok(reason),

@@ -6,7 +6,7 @@
 
 use imp_schemas::Pacing;
 
-use crate::clock::{monotonic_ns, sleep_until_ns};
+use crate::clock::{monotonic_ns, process_cpu_s, sleep_until_ns};
 
 /// Waiting strategy of one participant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -16,7 +16,7 @@ pub enum WaitStrategy {
     /// Poll [`SPIN_POLLS`] times, then `sched_yield` between polls: lets the other processes of
     /// the run share a core, still µs latency. Default for afap.
     SpinYield,
-    /// Sleep until [`WaitSettings::spin_margin_us`] before the next tick deadline, then spin-yield:
+    /// Sleep until [`WaitSettings::spin_margin`] before the next tick deadline, then spin-yield:
     /// µs precision at a small CPU cost. Default for realtime.
     SleepSpin,
     /// Block on the run's iceoryx2 event services: no busy CPU at all, ~75 µs per hop.
@@ -72,46 +72,170 @@ impl core::str::FromStr for WaitStrategy {
     }
 }
 
-/// A participant's waiting setting, before the run's pacing is known.
+/// How long before a known deadline a sleeping strategy wakes up to spin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct WaitSettings {
-    /// `None` = [`WaitStrategy::default_for`] the pacing announced at Start.
-    pub strategy: Option<WaitStrategy>,
-    /// How long before a deadline a sleeping strategy wakes up to spin [µs].
-    pub spin_margin_us: u64,
+pub enum SpinMargin {
+    /// A fixed margin [µs].
+    Fixed { us: u64 },
+    /// Measured while running: the [`AUTO_MARGIN_PERCENTILE`] of this process's own wake-up
+    /// overshoot, at most [`AUTO_MARGIN_MAX_PERIOD_FRACTION`] of the bus step.
+    Auto,
 }
 
 /// Sleep overshoot on a loaded 2-core machine stays below this with 1 ns timer slack.
 pub const DEFAULT_SPIN_MARGIN_US: u64 = 30;
 
-impl Default for WaitSettings {
+/// The share of wake-ups an auto margin covers: with the margin at the 99th percentile of the
+/// overshoot, 1 wake-up in 100 still ends after the deadline it spins for.
+pub const AUTO_MARGIN_PERCENTILE: f64 = 0.99;
+
+/// An auto margin never exceeds this fraction of the bus step, so spinning costs at most this
+/// share of a core however badly the machine wakes sleepers.
+pub const AUTO_MARGIN_MAX_PERIOD_FRACTION: f64 = 0.25;
+
+/// Wake-ups measured before an auto margin leaves its start value [`DEFAULT_SPIN_MARGIN_US`].
+pub const AUTO_MARGIN_WARM_UP: u64 = 32;
+
+impl Default for SpinMargin {
     fn default() -> Self {
-        WaitSettings {
-            strategy: None,
-            spin_margin_us: DEFAULT_SPIN_MARGIN_US,
+        SpinMargin::Fixed {
+            us: DEFAULT_SPIN_MARGIN_US,
         }
+    }
+}
+
+impl core::fmt::Display for SpinMargin {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SpinMargin::Fixed { us } => write!(f, "{us}"),
+            SpinMargin::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+impl core::str::FromStr for SpinMargin {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text {
+            "auto" => Ok(SpinMargin::Auto),
+            number => number
+                .parse()
+                .map(|us| SpinMargin::Fixed { us })
+                .map_err(|_| format!("spin margin {text:?}: expected `auto` or whole µs")),
+        }
+    }
+}
+
+/// A participant's waiting setting, before the run's pacing is known.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WaitSettings {
+    /// `None` = [`WaitStrategy::default_for`] the pacing announced at Start.
+    pub strategy: Option<WaitStrategy>,
+    /// How long before a deadline a sleeping strategy wakes up to spin.
+    pub spin_margin: SpinMargin,
+}
+
+/// The auto margin's record of this process's wake-up overshoot: 1 µs bins from 0 to the bound,
+/// the last bin holding everything later.
+#[derive(Debug, Clone)]
+struct OvershootHistogram {
+    bins_us: Vec<u64>,
+    wake_ups: u64,
+}
+
+impl OvershootHistogram {
+    fn new(bound_us: u64) -> Self {
+        OvershootHistogram {
+            bins_us: vec![0; bound_us as usize + 1],
+            wake_ups: 0,
+        }
+    }
+
+    fn record(&mut self, overshoot_ns: u64) {
+        let last = self.bins_us.len() - 1;
+        self.bins_us[((overshoot_ns / 1000) as usize).min(last)] += 1;
+        self.wake_ups += 1;
+    }
+
+    /// Upper edge of the bin holding the `quantile` [µs] (the bound if it is beyond it).
+    fn quantile_us(&self, quantile: f64) -> u64 {
+        let rank = (quantile * self.wake_ups as f64).ceil() as u64;
+        let mut seen = 0;
+        for (us, count) in self.bins_us.iter().enumerate() {
+            seen += count;
+            if seen >= rank.max(1) {
+                return (us as u64 + 1).min(self.bins_us.len() as u64 - 1);
+            }
+        }
+        self.bins_us.len() as u64 - 1
+    }
+}
+
+/// What an auto margin settled on, for the participant's end-of-run line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoMarginReport {
+    pub margin_us: u64,
+    pub bound_us: u64,
+    pub wake_ups: u64,
+    pub overshoot_p50_us: u64,
+    pub overshoot_p99_us: u64,
+    /// CPU time of this process since Start [s].
+    pub cpu_s: f64,
+}
+
+impl core::fmt::Display for AutoMarginReport {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "spin margin auto settled at {} µs (bound {} µs) over {} wake-ups, overshoot p50 {} µs \
+             p99 {} µs; CPU {:.3} s",
+            self.margin_us,
+            self.bound_us,
+            self.wake_ups,
+            self.overshoot_p50_us,
+            self.overshoot_p99_us,
+            self.cpu_s
+        )
     }
 }
 
 /// A resolved [`WaitSettings`].
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Waiter {
     pub strategy: WaitStrategy,
     spin_margin_ns: u64,
+    /// Present for [`SpinMargin::Auto`].
+    auto: Option<OvershootHistogram>,
+    cpu_at_start_s: f64,
 }
 
 impl Waiter {
-    pub fn new(settings: WaitSettings, pacing: Pacing) -> Waiter {
+    /// `period_ns`: the bus step, which bounds an auto margin.
+    pub fn new(settings: WaitSettings, pacing: Pacing, period_ns: u64) -> Waiter {
+        let (spin_margin_us, auto) = match settings.spin_margin {
+            SpinMargin::Fixed { us } => (us, None),
+            SpinMargin::Auto => {
+                let bound_us =
+                    (period_ns as f64 * AUTO_MARGIN_MAX_PERIOD_FRACTION / 1000.0).floor() as u64;
+                (
+                    DEFAULT_SPIN_MARGIN_US.min(bound_us),
+                    Some(OvershootHistogram::new(bound_us)),
+                )
+            }
+        };
         Waiter {
             strategy: settings
                 .strategy
                 .unwrap_or_else(|| WaitStrategy::default_for(pacing)),
-            spin_margin_ns: settings.spin_margin_us * 1000,
+            spin_margin_ns: spin_margin_us * 1000,
+            auto,
+            cpu_at_start_s: process_cpu_s(),
         }
     }
 
     /// Returns at `deadline_ns` (never earlier).
-    pub fn until(&self, deadline_ns: u64) {
+    pub fn until(&mut self, deadline_ns: u64) {
         match self.strategy {
             WaitStrategy::Event => sleep_until_ns(deadline_ns),
             WaitStrategy::Spin | WaitStrategy::SpinYield | WaitStrategy::SleepSpin => {
@@ -126,12 +250,23 @@ impl Waiter {
     }
 
     /// Sleeping strategies sleep until just before `expected_ns`, when the next input is due;
-    /// spinning strategies return at once.
-    pub fn nap_before(&self, expected_ns: u64) {
+    /// spinning strategies return at once. An auto margin learns from how late the sleep ended.
+    pub fn nap_before(&mut self, expected_ns: u64) {
         let sleeps = matches!(self.strategy, WaitStrategy::SleepSpin | WaitStrategy::Event);
         let wake_ns = expected_ns.saturating_sub(self.spin_margin_ns);
         if sleeps && monotonic_ns() < wake_ns {
             sleep_until_ns(wake_ns);
+            self.learn(monotonic_ns().saturating_sub(wake_ns));
+        }
+    }
+
+    /// An auto margin records one wake-up `overshoot_ns` late and moves to the new percentile.
+    fn learn(&mut self, overshoot_ns: u64) {
+        if let Some(histogram) = &mut self.auto {
+            histogram.record(overshoot_ns);
+            if histogram.wake_ups >= AUTO_MARGIN_WARM_UP {
+                self.spin_margin_ns = histogram.quantile_us(AUTO_MARGIN_PERCENTILE) * 1000;
+            }
         }
     }
 
@@ -142,6 +277,23 @@ impl Waiter {
         } else {
             std::thread::yield_now();
         }
+    }
+
+    /// The margin in force [µs].
+    pub fn spin_margin_us(&self) -> u64 {
+        self.spin_margin_ns / 1000
+    }
+
+    /// What an auto margin settled on (`None` for a fixed margin).
+    pub fn auto_margin_report(&self) -> Option<AutoMarginReport> {
+        self.auto.as_ref().map(|histogram| AutoMarginReport {
+            margin_us: self.spin_margin_us(),
+            bound_us: histogram.bins_us.len() as u64 - 1,
+            wake_ups: histogram.wake_ups,
+            overshoot_p50_us: histogram.quantile_us(0.5),
+            overshoot_p99_us: histogram.quantile_us(0.99),
+            cpu_s: process_cpu_s() - self.cpu_at_start_s,
+        })
     }
 }
 
@@ -164,10 +316,77 @@ mod tests {
                 strategy: Some(strategy),
                 ..WaitSettings::default()
             };
-            let waiter = Waiter::new(settings, Pacing::Realtime);
+            let mut waiter = Waiter::new(settings, Pacing::Realtime, 1_000_000);
             let deadline = monotonic_ns() + 1_000_000;
             waiter.until(deadline);
             assert!(monotonic_ns() >= deadline, "{strategy}");
         }
+    }
+
+    #[test]
+    fn spin_margin_parses_auto_and_whole_microseconds() {
+        assert_eq!("auto".parse(), Ok(SpinMargin::Auto));
+        assert_eq!("120".parse(), Ok(SpinMargin::Fixed { us: 120 }));
+        assert!("1.5".parse::<SpinMargin>().is_err());
+        assert_eq!(SpinMargin::Auto.to_string(), "auto");
+    }
+
+    #[test]
+    fn histogram_quantiles_are_bin_upper_edges_capped_at_the_bound() {
+        let mut histogram = OvershootHistogram::new(250);
+        // 98 wake-ups 40.x µs late, 2 beyond the bound: p50 in the 40 µs bin, p99 at the bound.
+        for _ in 0..98 {
+            histogram.record(40_300);
+        }
+        histogram.record(2_000_000);
+        histogram.record(900_000);
+        assert_eq!(histogram.quantile_us(0.5), 41);
+        assert_eq!(histogram.quantile_us(0.98), 41);
+        assert_eq!(histogram.quantile_us(0.99), 250);
+    }
+
+    #[test]
+    fn an_auto_margin_moves_to_the_overshoot_percentile_after_the_warm_up() {
+        let settings = WaitSettings {
+            strategy: Some(WaitStrategy::SleepSpin),
+            spin_margin: SpinMargin::Auto,
+        };
+        // Bound: a quarter of a 1 ms step.
+        let mut waiter = Waiter::new(settings, Pacing::Realtime, 1_000_000);
+        assert_eq!(waiter.spin_margin_us(), DEFAULT_SPIN_MARGIN_US);
+        // 100 µs late on every wake-up, one in 50 even 180 µs: p99 is in the 180 µs bin.
+        for wake_up in 0..AUTO_MARGIN_WARM_UP - 1 {
+            waiter.learn(if wake_up % 50 == 49 { 180_500 } else { 100_200 });
+            assert_eq!(waiter.spin_margin_us(), DEFAULT_SPIN_MARGIN_US);
+        }
+        for wake_up in AUTO_MARGIN_WARM_UP - 1..200 {
+            waiter.learn(if wake_up % 50 == 49 { 180_500 } else { 100_200 });
+        }
+        let report = waiter.auto_margin_report().unwrap();
+        assert_eq!(report.margin_us, 181);
+        assert_eq!((report.overshoot_p50_us, report.bound_us), (101, 250));
+        // Wake-ups later than the bound hold the margin at the bound.
+        for _ in 0..100 {
+            waiter.learn(5_000_000);
+        }
+        assert_eq!(waiter.spin_margin_us(), 250);
+        let fixed = Waiter::new(WaitSettings::default(), Pacing::Realtime, 1_000_000);
+        assert!(fixed.auto_margin_report().is_none());
+    }
+
+    #[test]
+    fn an_auto_margin_still_waits_until_the_deadline() {
+        let settings = WaitSettings {
+            strategy: Some(WaitStrategy::SleepSpin),
+            spin_margin: SpinMargin::Auto,
+        };
+        let mut waiter = Waiter::new(settings, Pacing::Realtime, 1_000_000);
+        let mut deadline = monotonic_ns() + 1_000_000;
+        for _ in 0..2 * AUTO_MARGIN_WARM_UP {
+            waiter.until(deadline);
+            assert!(monotonic_ns() >= deadline);
+            deadline += 1_000_000;
+        }
+        assert!(waiter.spin_margin_us() <= 250);
     }
 }
