@@ -36,7 +36,7 @@ use imp_schemas::{CommandSample, Pacing, StateSample, SCHEMA_VERSION, STATE_FLAG
 use serde::{Deserialize, Serialize};
 
 use imp_orchestrator::cosim::Percentiles;
-use imp_orchestrator::inprocess::build_loop;
+use imp_orchestrator::inprocess::{build_loop, command_limits};
 use imp_orchestrator::scenario::Scenario;
 
 /// Anything that went wrong in a floor measurement.
@@ -79,7 +79,7 @@ pub struct PeerSpec {
 pub struct PeerController {
     pub config: ControllerConfig,
     pub dt_nd: f64,
-    pub saturation: (f64, f64),
+    pub limits: imp_controller::CommandLimits,
 }
 
 /// One floor measurement.
@@ -135,6 +135,7 @@ fn waiter(wait: WaitStrategy) -> Waiter {
             ..WaitSettings::default()
         },
         Pacing::Afap,
+        0,
     )
 }
 
@@ -154,7 +155,7 @@ impl Floor {
                 let controller = PeerController {
                     config: scenario.controller.clone(),
                     dt_nd: scenario.dt_s() / plant.time_constant_s(),
-                    saturation: plant.command_saturation(),
+                    limits: command_limits(&plant),
                 };
                 (Some(plant), Some(controller))
             }
@@ -451,7 +452,7 @@ pub fn run_peer(spec_json: &str) -> Result<(), FloorError> {
     let wait = spec.wait;
     let waiter = waiter(wait);
     let mut controller: Option<Box<dyn Controller>> = match &spec.controller {
-        Some(c) => Some(imp_controller::build(&c.config, c.dt_nd, c.saturation)?),
+        Some(c) => Some(imp_controller::build(&c.config, c.dt_nd, c.limits)?),
         None => None,
     };
     let mut answer = |state: &StateSample| -> CommandSample {

@@ -63,9 +63,10 @@ pub struct BenchArgs {
     /// Smoke test: few ticks, one repeat, 1 s realtime runs (numbers are not meaningful).
     #[arg(long)]
     pub quick: bool,
-    /// How long before a deadline a sleeping strategy wakes up to spin [µs] (realtime runs).
-    #[arg(long, default_value_t = imp_bus::wait::DEFAULT_SPIN_MARGIN_US)]
-    pub spin_margin_us: u64,
+    /// How long before a deadline a sleeping strategy wakes up to spin: whole µs or `auto`
+    /// (realtime runs).
+    #[arg(long, default_value_t = imp_bus::SpinMargin::default())]
+    pub spin_margin_us: imp_bus::SpinMargin,
     #[command(flatten)]
     pub launch: LaunchArgs,
 }
@@ -258,7 +259,7 @@ fn bus_options(args: &BenchArgs, strategy: Option<WaitStrategy>, realtime: bool)
     BusOptions {
         wait: WaitSettings {
             strategy,
-            spin_margin_us: args.spin_margin_us,
+            spin_margin: args.spin_margin_us,
         },
         bin_dir: launch.bin_dir.clone(),
         plant_realtime: launch.plant(),

@@ -5,6 +5,7 @@ use imp_orchestrator::cosim::{
     run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, WaitSettings,
     WaitStrategy,
 };
+use imp_orchestrator::disk::{free_bytes, human_bytes, OutputEstimate, LARGE_OUTPUT_BYTES};
 use imp_orchestrator::inprocess::{run_in_process, sampling_report};
 use imp_orchestrator::progress::Progress;
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
@@ -47,9 +48,11 @@ pub struct RunArgs {
     /// [default: sleep-spin for realtime, spin-yield for afap].
     #[arg(long)]
     pub wait: Option<WaitStrategy>,
-    /// How long before a deadline a sleeping strategy wakes up to spin [µs].
-    #[arg(long, default_value_t = imp_bus::wait::DEFAULT_SPIN_MARGIN_US)]
-    pub spin_margin_us: u64,
+    /// How long before a deadline a sleeping strategy wakes up to spin: whole µs, or `auto`
+    /// (each participant keeps it at the 99th percentile of its own wake-up overshoot, at most
+    /// a quarter of the bus step).
+    #[arg(long, default_value_t = imp_bus::SpinMargin::default())]
+    pub spin_margin_us: imp_bus::SpinMargin,
     /// Abort a multi-process run when no tick completes for this long [s]
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
@@ -68,7 +71,7 @@ impl RunArgs {
             run_id: self.run_id.clone(),
             wait: WaitSettings {
                 strategy: self.wait,
-                spin_margin_us: self.spin_margin_us,
+                spin_margin: self.spin_margin_us,
             },
             external_controller: self.external_controller,
             attach_timeout: Duration::from_secs_f64(self.attach_timeout_s),
@@ -105,6 +108,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(&name));
+    check_output_fits(&scenario, args.in_process, &out_dir).map_err(CliError::bad_input)?;
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| CliError::failed(format!("cannot create {}: {e}", out_dir.display())))?;
     let progress = Progress::new(format!("run {name}"), scenario.steps());
@@ -167,7 +171,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             })
         }
         (Ok(()), Err(e)) => {
-            let message = format!("writing trace: {e}");
+            let message = e.to_string();
             summary = summary.failed(message.clone());
             Err(CliError::Failed(message))
         }
@@ -188,6 +192,53 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .for_each(|f| println!("  wrote {}", f.display()));
     }
     result
+}
+
+/// Refuses a run whose files cannot fit into the free space of `out_dir` (or of its nearest
+/// existing parent, so nothing is created), naming both numbers; notes a large one.
+fn check_output_fits(scenario: &Scenario, in_process: bool, out_dir: &Path) -> Result<(), String> {
+    let steps = scenario.steps();
+    let estimate = OutputEstimate::new(steps, if in_process { 0 } else { steps }, steps);
+    let what = format!(
+        "{steps} ticks: trace.csv up to {}{}",
+        human_bytes(estimate.trace_bytes),
+        match in_process {
+            true => String::new(),
+            false => format!(
+                ", latency.csv up to {}",
+                human_bytes(estimate.latency_bytes)
+            ),
+        }
+    );
+    let existing = out_dir
+        .ancestors()
+        .find(|dir| dir.is_dir())
+        .unwrap_or(Path::new("."));
+    match free_bytes(existing) {
+        Ok(free) if estimate.total_bytes() > free => Err(format!(
+            "this run would write up to {} ({what}), but {} has {} free; check the rate \
+             (--rate-hz, bus.rate_hz) and the duration (--duration-s, duration_s)",
+            human_bytes(estimate.total_bytes()),
+            existing.display(),
+            human_bytes(free)
+        )),
+        Ok(_) => {
+            if estimate.total_bytes() > LARGE_OUTPUT_BYTES {
+                eprintln!(
+                    "note: this run writes up to {} ({what}); the progress bar shows its ETA",
+                    human_bytes(estimate.total_bytes())
+                );
+            }
+            Ok(())
+        }
+        Err(e) => {
+            eprintln!(
+                "warning: cannot read the free space of {}: {e}",
+                existing.display()
+            );
+            Ok(())
+        }
+    }
 }
 
 fn print_bus_report(report: &BusReport) {

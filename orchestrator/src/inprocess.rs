@@ -16,7 +16,7 @@ pub enum RunError {
     Controller(#[from] imp_controller::ControllerConfigError),
     #[error("controller returned a non-finite command {command} at tick {tick}")]
     NonFiniteCommand { tick: u64, command: f64 },
-    #[error("writing the trace: {0}")]
+    #[error("output file: {0}")]
     Trace(#[from] std::io::Error),
 }
 
@@ -28,9 +28,16 @@ pub fn build_loop(
     let mut plant = Plant::new(&scenario.plant_config(), dt_s)?;
     plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
     let dt_nd = dt_s / plant.time_constant_s();
-    let controller =
-        imp_controller::build(&scenario.controller, dt_nd, plant.command_saturation())?;
+    let controller = imp_controller::build(&scenario.controller, dt_nd, command_limits(&plant))?;
     Ok((plant, controller))
+}
+
+/// The controller's two command limits, from the plant's valve.
+pub fn command_limits(plant: &Plant) -> imp_controller::CommandLimits {
+    imp_controller::CommandLimits {
+        range: plant.command_range(),
+        area_limit: plant.area_limit_command_range(),
+    }
 }
 
 /// The sampling check of [`crate::sampling`] for the loop this scenario builds.

@@ -1,30 +1,32 @@
 //! `latency.csv` of a multi-process run: one row per tick with its loop latency and tick-start
 //! jitter [ns], the data behind `plot::latency_plot_from_run`. Streamed while the run goes, so a
-//! run of any length records it in constant memory and a failed run keeps what it measured.
+//! run of any length records it in constant memory and a failed run keeps what it measured, in
+//! whole rows ([`RowFile`]).
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::Path;
+
+use crate::row_file::RowFile;
 
 pub const LATENCY_HEADER: &str = "tick,latency_ns,jitter_ns";
 
 pub struct LatencyLog {
-    out: BufWriter<File>,
+    out: RowFile,
 }
 
 impl LatencyLog {
     pub fn create(path: &Path) -> io::Result<LatencyLog> {
-        let mut out = BufWriter::new(File::create(path)?);
-        writeln!(out, "{LATENCY_HEADER}")?;
-        Ok(LatencyLog { out })
+        Ok(LatencyLog {
+            out: RowFile::create(path, LATENCY_HEADER)?,
+        })
     }
 
     /// One tick; `jitter_ns` is `None` for afap runs, which have no schedule (empty field).
     pub fn record(&mut self, tick: u64, latency_ns: u64, jitter_ns: Option<u64>) -> io::Result<()> {
-        match jitter_ns {
-            Some(jitter_ns) => writeln!(self.out, "{tick},{latency_ns},{jitter_ns}"),
-            None => writeln!(self.out, "{tick},{latency_ns},"),
-        }
+        self.out.push(tick, |out| match jitter_ns {
+            Some(jitter_ns) => writeln!(out, "{tick},{latency_ns},{jitter_ns}"),
+            None => writeln!(out, "{tick},{latency_ns},"),
+        })
     }
 
     pub fn flush(&mut self) -> io::Result<()> {

@@ -4,17 +4,20 @@
 //!
 //! * [`scenario`]: scenario files (TOML), the one loader with command-line overrides;
 //! * [`inprocess`], [`cosim`]: the two runners, tick for tick the same loop;
-//! * [`trace`], [`latency_csv`], [`summary`], [`metrics`]: what a run writes and reports;
+//! * [`trace`], [`latency_csv`], [`summary`], [`metrics`]: what a run writes and reports, in
+//!   whole rows ([`row_file`]), after [`disk`] checked that it fits;
 //! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
 //! * [`sweep`]: runs over a grid of scenario parameters;
 //! * [`progress`]: the progress bar on a terminal.
 
 pub mod cosim;
+pub mod disk;
 pub mod inprocess;
 pub mod latency_csv;
 pub mod metrics;
 pub mod progress;
 pub mod rate_study;
+pub mod row_file;
 pub mod sampling;
 pub mod scenario;
 pub mod summary;

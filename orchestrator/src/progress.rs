@@ -68,7 +68,8 @@ impl Progress {
         self.bar.suspend(|| eprintln!("{}", line.as_ref()));
     }
 
-    /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr.
+    /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr;
+    /// `<done> of <planned> ticks` when the work ended early.
     pub fn finish(&self) {
         self.bar.finish_and_clear();
         eprintln!("{}", self.summary_line());
@@ -76,9 +77,14 @@ impl Progress {
 
     fn summary_line(&self) -> String {
         let ticks = self.bar.position();
+        let planned = self.bar.length().unwrap_or(ticks);
         let elapsed_s = self.started.elapsed().as_secs_f64();
+        let done = match ticks < planned {
+            true => format!("{ticks} of {planned}"),
+            false => ticks.to_string(),
+        };
         format!(
-            "{}: {ticks} ticks in {elapsed_s:.2} s ({:.0} ticks/s)",
+            "{}: {done} ticks in {elapsed_s:.2} s ({:.0} ticks/s)",
             self.label,
             ticks as f64 / elapsed_s.max(1e-9)
         )
@@ -96,7 +102,10 @@ mod tests {
         progress.advance(3);
         other.advance(4);
         let line = progress.summary_line();
-        assert!(line.starts_with("sweep: 7 ticks in "), "{line}");
+        assert!(line.starts_with("sweep: 7 of 10 ticks in "), "{line}");
         assert!(line.ends_with(" ticks/s)"), "{line}");
+        other.advance(3);
+        let line = progress.summary_line();
+        assert!(line.starts_with("sweep: 10 ticks in "), "{line}");
     }
 }

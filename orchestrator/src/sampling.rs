@@ -165,7 +165,8 @@ mod tests {
         let plant = no_valve_plant();
         let tau = plant.time_constant_s();
         let controller =
-            imp_controller::build(config, dt_s / tau, plant.command_saturation()).unwrap();
+            imp_controller::build(config, dt_s / tau, crate::inprocess::command_limits(&plant))
+                .unwrap();
         check_sampling(&plant.linear_model(), config, controller.as_ref(), dt_s)
     }
 

@@ -5,9 +5,10 @@
 //! equal values give equal bytes. That is what makes the byte-for-byte determinism test possible.
 
 use crate::progress::Progress;
+use crate::row_file::RowFile;
 use std::fs::File;
-use std::io::{self, BufRead, BufReader, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, BufRead, BufReader, Write};
+use std::path::Path;
 
 use imp_plant::PlantOutput;
 
@@ -39,8 +40,9 @@ impl TraceRow {
 /// Where the rows of a run go: kept in memory (sweeps, rate studies, tests), or streamed to
 /// `trace.csv` and nowhere else, so a run of any length records in constant memory.
 ///
-/// Rows are buffered by a `BufWriter`; [`TraceWriter::finish`] (also called on drop) flushes,
-/// so a run that stops on an error still leaves every recorded row on disk.
+/// Rows reach the file whole ([`RowFile`]): a reader, also one after a SIGKILL of the run,
+/// never sees half a row. [`TraceWriter::finish`] (also called on drop) flushes, so a run that
+/// stops on an error still leaves every recorded row on disk.
 pub struct TraceWriter {
     sink: Sink,
     last_tick: Option<u64>,
@@ -49,7 +51,7 @@ pub struct TraceWriter {
 
 enum Sink {
     Memory(Vec<TraceRow>),
-    File { path: PathBuf, out: BufWriter<File> },
+    File(RowFile),
 }
 
 impl TraceWriter {
@@ -64,13 +66,8 @@ impl TraceWriter {
 
     /// A writer that streams to `path`, header first.
     pub fn create(path: &Path) -> io::Result<Self> {
-        let mut out = BufWriter::new(File::create(path)?);
-        writeln!(out, "{TRACE_HEADER}")?;
         Ok(Self {
-            sink: Sink::File {
-                path: path.to_path_buf(),
-                out,
-            },
+            sink: Sink::File(RowFile::create(path, TRACE_HEADER)?),
             last_tick: None,
             progress: None,
         })
@@ -86,7 +83,7 @@ impl TraceWriter {
     pub fn push(&mut self, row: TraceRow) -> io::Result<()> {
         match &mut self.sink {
             Sink::Memory(rows) => rows.push(row),
-            Sink::File { out, .. } => write_row(out, &row)?,
+            Sink::File(out) => out.push(row.output.tick, |text| write_row(text, &row))?,
         }
         self.last_tick = Some(row.output.tick);
         if let Some(progress) = &self.progress {
@@ -99,7 +96,7 @@ impl TraceWriter {
     pub fn rows(&self) -> &[TraceRow] {
         match &self.sink {
             Sink::Memory(rows) => rows,
-            Sink::File { .. } => &[],
+            Sink::File(_) => &[],
         }
     }
 
@@ -114,14 +111,14 @@ impl TraceWriter {
         self.finish()?;
         match &self.sink {
             Sink::Memory(rows) => Ok(response_metrics(rows, dt_s)),
-            Sink::File { path, .. } => streamed_metrics(|| read_rows(path), dt_s),
+            Sink::File(out) => streamed_metrics(|| read_rows(out.path()), dt_s),
         }
     }
 
     /// Flushes the file; safe to call more than once.
     pub fn finish(&mut self) -> io::Result<()> {
         match &mut self.sink {
-            Sink::File { out, .. } => out.flush(),
+            Sink::File(out) => out.flush(),
             Sink::Memory(_) => Ok(()),
         }
     }

@@ -5,7 +5,7 @@ use core::time::Duration;
 use std::path::PathBuf;
 
 use imp_bus::realtime::RealtimeSettings;
-use imp_bus::wait::{WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
+use imp_bus::wait::{SpinMargin, WaitSettings, WaitStrategy};
 use imp_bus::{BusError, JoinOptions, RunId};
 
 /// A wait strategy or `None` for "auto". An alias, so clap does not treat the flag as optional.
@@ -20,9 +20,11 @@ pub struct ParticipantArgs {
     /// sleep-spin or event.
     #[arg(long, default_value = "auto", value_parser = parse_wait)]
     pub wait: WaitChoice,
-    /// How long before a known deadline a sleeping strategy wakes up to spin [µs].
-    #[arg(long, default_value_t = DEFAULT_SPIN_MARGIN_US)]
-    pub spin_margin_us: u64,
+    /// How long before a known deadline a sleeping strategy wakes up to spin: whole µs, or
+    /// `auto` (measured: the 99th percentile of this process's wake-up overshoot, at most a
+    /// quarter of the bus step).
+    #[arg(long, default_value_t = SpinMargin::default())]
+    pub spin_margin_us: SpinMargin,
     /// How long to wait for the run to appear and admit us [s].
     #[arg(long, default_value_t = 10.0)]
     pub join_timeout_s: f64,
@@ -74,7 +76,7 @@ impl ParticipantArgs {
             join_timeout: Duration::from_secs_f64(self.join_timeout_s.max(0.0)),
             wait: WaitSettings {
                 strategy: self.wait,
-                spin_margin_us: self.spin_margin_us,
+                spin_margin: self.spin_margin_us,
             },
         })
     }

@@ -58,7 +58,7 @@ impl Collector {
             start,
             states: VecDeque::new(),
             commands: VecDeque::new(),
-            gate: CommandGate::new(start.command_saturation),
+            gate: CommandGate::new(start.command_range),
             next_state_tick: 0,
             next_command_tick: 0,
             rows_written: 0,
@@ -177,6 +177,11 @@ impl Collector {
             self.rows_written += 1;
         }
         Ok(())
+    }
+
+    /// Hands the whole rows of `latency.csv` collected so far to the file.
+    pub fn flush_latency_log(&mut self) -> std::io::Result<()> {
+        self.latency_log.as_mut().map_or(Ok(()), LatencyLog::flush)
     }
 
     /// Statistics of the completed ticks; flushes `latency.csv`.

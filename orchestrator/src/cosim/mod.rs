@@ -111,7 +111,7 @@ pub enum BusRunError {
     Protocol(String),
     #[error("bad command: {0}")]
     BadCommand(#[from] imp_bus::CommandRejected),
-    #[error("writing the trace: {0}")]
+    #[error("output file: {0}")]
     Trace(#[from] std::io::Error),
 }
 

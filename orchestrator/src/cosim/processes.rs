@@ -15,6 +15,10 @@ pub const EXIT_GRACE: Duration = Duration::from_secs(5);
 /// The same after a failed run: a healthy participant sees Stop within a millisecond, and one
 /// that is hung (the usual reason for the failure) never will.
 pub const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
+/// The same after a stall: the participant that stopped answering will not answer Stop either
+/// (it is hung or stopped), and the other one exits within a millisecond of Stop; so a stalled
+/// run ends this soon after its stall timeout.
+pub const EXIT_GRACE_AFTER_STALL: Duration = Duration::from_millis(50);
 
 /// Where the binaries the orchestrator spawns (`plant`, `controller`, the bench's `floor-peer`)
 /// live: `dir`, or next to the running executable (also when that is a test harness or bench in

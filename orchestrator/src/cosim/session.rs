@@ -20,6 +20,7 @@ use super::admission::{Admission, Expect};
 use super::collector::Collector;
 use super::processes::{
     cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
+    EXIT_GRACE_AFTER_STALL,
 };
 use super::report::{BusReport, CpuSeconds, DeadTime};
 use super::{cleanup, default_stall_timeout, BusFailure, BusOptions, BusRunError};
@@ -66,7 +67,8 @@ pub fn run(
         dt_s,
         tau_s,
         epoch_ns: 0,
-        command_saturation: plant.command_saturation(),
+        command_range: plant.command_range(),
+        area_limit_command_range: plant.area_limit_command_range(),
         pacing: scenario.bus.pacing,
         transport_delay_ticks: scenario.transport_delay_ticks() as u32,
     };
@@ -326,6 +328,10 @@ impl Session {
         let mut progress = (collector.rows_written(), monotonic_ns());
         loop {
             self.drain(collector, trace)?;
+            // Whole rows reach the files every poll, so a reader (or a SIGKILL) finds them
+            // complete up to the last millisecond.
+            trace.finish()?;
+            collector.flush_latency_log()?;
             if collector.complete() {
                 return Ok(());
             }
@@ -438,6 +444,7 @@ impl Session {
         }
         let grace = match reason {
             StopReason::Completed => EXIT_GRACE,
+            StopReason::Stalled => EXIT_GRACE_AFTER_STALL,
             _ => EXIT_GRACE_AFTER_FAILURE,
         };
         let problems = self
@@ -465,7 +472,7 @@ fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> V
         "--wait".into(),
         wait.strategy.map_or("auto".into(), |s| s.to_string()),
         "--spin-margin-us".into(),
-        wait.spin_margin_us.to_string(),
+        wait.spin_margin.to_string(),
         "--config".into(),
         config_json.into(),
     ]

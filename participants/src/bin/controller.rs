@@ -46,7 +46,11 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     let start = bus.wait_for_start()?;
     // Same expression as the in-process runner, so the discretisation is bit-identical.
     let dt_nd = start.dt_s / start.tau_s;
-    let mut controller = imp_controller::build(&config, dt_nd, start.command_saturation)?;
+    let limits = imp_controller::CommandLimits {
+        range: start.command_range,
+        area_limit: start.area_limit_command_range,
+    };
+    let mut controller = imp_controller::build(&config, dt_nd, limits)?;
 
     for tick in 0..start.steps {
         if start.pacing == Pacing::Realtime {

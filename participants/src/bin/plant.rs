@@ -84,7 +84,7 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     plant.set_transport_delay_ticks(start.transport_delay_ticks as usize);
 
     // Bad commands never reach the physics (imp_bus::command_gate has the policy).
-    let mut gate = CommandGate::new(start.command_saturation);
+    let mut gate = CommandGate::new(start.command_range);
     let mut previous = PreviousTick::default();
     for tick in 0..start.steps {
         if start.pacing == Pacing::Realtime {

@@ -28,7 +28,7 @@ enum Misbehave {
     NonFinite,
     /// NaN instead of every command from the first bad tick on.
     NonFiniteStream,
-    /// Beyond the saturation by 10 (above and below in turn) on every bad tick.
+    /// Beyond the command range by 10 (above and below in turn) on every bad tick.
     OutOfRange,
     /// On every bad tick, first the command of two ticks ago, then the right one.
     Stale,
@@ -60,7 +60,7 @@ impl Misbehave {
     }
 
     /// The (tick, command) samples sent for `tick` in place of the one correct `command`.
-    fn commands(self, tick: u64, command: f64, saturation: (f64, f64)) -> Vec<(u64, f64)> {
+    fn commands(self, tick: u64, command: f64, command_range: (f64, f64)) -> Vec<(u64, f64)> {
         let bad_tick =
             tick >= FIRST_BAD_TICK && (tick - FIRST_BAD_TICK).is_multiple_of(BAD_TICK_EVERY);
         let turn = (tick - FIRST_BAD_TICK.min(tick)) / BAD_TICK_EVERY;
@@ -72,8 +72,8 @@ impl Misbehave {
                 vec![(tick, values[turn as usize % 3])]
             }
             Misbehave::OutOfRange => match turn % 2 {
-                0 => vec![(tick, saturation.1 + 10.0)],
-                _ => vec![(tick, saturation.0 - 10.0)],
+                0 => vec![(tick, command_range.1 + 10.0)],
+                _ => vec![(tick, command_range.0 - 10.0)],
             },
             Misbehave::Stale => vec![(tick - 2, command), (tick, command)],
             Misbehave::Duplicate => vec![(tick, command), (tick, command)],
@@ -126,7 +126,11 @@ fn run(run_id: &str, kind: Misbehave) -> Result<StopReason, BusError> {
     })?;
     let start = bus.wait_for_start()?;
     let config: ControllerConfig = serde_json::from_str(PI).expect("PI config parses");
-    let mut pi = imp_controller::build(&config, start.dt_s / start.tau_s, start.command_saturation)
+    let limits = imp_controller::CommandLimits {
+        range: start.command_range,
+        area_limit: start.area_limit_command_range,
+    };
+    let mut pi = imp_controller::build(&config, start.dt_s / start.tau_s, limits)
         .map_err(|e| BusError::Protocol(e.to_string()))?;
     for tick in 0..start.steps {
         let state = match bus.receive() {
@@ -138,7 +142,7 @@ fn run(run_id: &str, kind: Misbehave) -> Result<StopReason, BusError> {
             reference: state.reference,
             velocity: state.velocity,
         });
-        for (tick, command) in kind.commands(tick, command, start.command_saturation) {
+        for (tick, command) in kind.commands(tick, command, start.command_range) {
             bus.send(CommandSample {
                 schema_version: SCHEMA_VERSION,
                 reserved: 0,

@@ -112,7 +112,7 @@ fn run_misbehaving(kind: &str, dir: &Path) -> (Result<BusReport, BusRunError>, S
 fn assert_trace_commands_valid(dir: &Path) {
     let scenario = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
     let plant = imp_plant::Plant::new(&scenario.plant_config(), 1e-3).unwrap();
-    let (low, high) = plant.command_saturation();
+    let (low, high) = plant.command_range();
     let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let column = header

@@ -81,8 +81,8 @@ fn a_participant_of_another_schema_is_refused_naming_both_layouts() {
     assert!(!verdict.is_accepted());
     let message = verdict.message();
     assert!(
-        message.contains("schema v7 (state/command/control 128/32/80 B)")
-            && message.contains("schema v1 (state/command/control 120/32/80 B)"),
+        message.contains("schema v7 (state/command/control 128/32/96 B)")
+            && message.contains("schema v2 (state/command/control 120/32/96 B)"),
         "{message}"
     );
 

@@ -4,6 +4,7 @@
 //! `cargo test -p imp-tests --release --test bus_performance -- --ignored --nocapture --test-threads 1`
 
 use crate::support::{bus_options, exclusive, run_bus, scenario, workspace_root};
+use imp_bus::SpinMargin;
 use imp_orchestrator::cosim::{BusOptions, WaitSettings, WaitStrategy};
 use imp_orchestrator::scenario::Pacing;
 
@@ -13,7 +14,7 @@ fn measure(pacing: Pacing, rate_hz: f64, duration_s: f64, strategy: Option<WaitS
         rate_hz,
         duration_s,
         strategy,
-        WaitSettings::default().spin_margin_us,
+        WaitSettings::default().spin_margin,
     );
 }
 
@@ -22,7 +23,7 @@ fn measure_with_margin(
     rate_hz: f64,
     duration_s: f64,
     strategy: Option<WaitStrategy>,
-    spin_margin_us: u64,
+    spin_margin: SpinMargin,
 ) {
     let _one_at_a_time = exclusive();
     let mut scenario = scenario(
@@ -34,7 +35,7 @@ fn measure_with_margin(
     let options = BusOptions {
         wait: WaitSettings {
             strategy,
-            spin_margin_us,
+            spin_margin,
         },
         ..bus_options()
     };
@@ -51,7 +52,7 @@ fn measure_with_margin(
         )
     });
     eprintln!(
-        "{pacing} {rate_hz} Hz {} (margin {spin_margin_us} µs): {} ticks, {:.0} ticks/s | latency p50 {:.1} / p99 {:.1} / p99.9 {:.1} / max {:.1} µs | jitter {jitter} | misses {} | cpu plant {:?} controller {:?} orchestrator {:.2} s",
+        "{pacing} {rate_hz} Hz {} (margin {spin_margin} µs): {} ticks, {:.0} ticks/s | latency p50 {:.1} / p99 {:.1} / p99.9 {:.1} / max {:.1} µs | jitter {jitter} | misses {} | cpu plant {:?} controller {:?} orchestrator {:.2} s",
         report.wait_strategy,
         report.ticks,
         report.ticks_per_s,
@@ -99,13 +100,17 @@ fn afap() {
 #[ignore = "timing report; run explicitly (see module docs)"]
 fn realtime_sleep_spin_margins() {
     for rate_hz in [1000.0, 10_000.0] {
-        for margin_us in [10, 30, 100, 300] {
+        for margin in [10, 30, 100, 300]
+            .map(|us| SpinMargin::Fixed { us })
+            .into_iter()
+            .chain([SpinMargin::Auto])
+        {
             measure_with_margin(
                 Pacing::Realtime,
                 rate_hz,
                 2.0,
                 Some(WaitStrategy::SleepSpin),
-                margin_us,
+                margin,
             );
         }
     }

@@ -1,5 +1,6 @@
 //! Fault injection with real processes: participants killed or stopped mid-run, the
-//! orchestrator killed, SIGINT/SIGTERM, and 20 crash-and-restart cycles. Each test drives the
+//! orchestrator killed (whole rows left in its files), SIGINT/SIGTERM, a full disk, and 20
+//! crash-and-restart cycles. Each test drives the
 //! real `orchestrator` binary; the bounds asserted are generous (shared 2-core machine), the
 //! measured ones are printed (`--nocapture`) and recorded in docs/reliability.md.
 
@@ -11,6 +12,12 @@ use crate::fault_support::{
 };
 use crate::support::{binaries_dir, exclusive, iceoryx_files, workspace_root};
 use imp_orchestrator::scenario::Scenario;
+
+/// The default stall timeout of the 1 kHz runs below (max(100 ms, 100·dt)).
+const STALL_TIMEOUT: Duration = Duration::from_millis(100);
+/// How soon after its stall timeout a stalled run must have ended (exit grace after a stall,
+/// writing trace and summary), with room for a loaded machine.
+const STALL_END_BOUND: Duration = Duration::from_millis(900);
 
 /// 3 s of realtime ticks at 1 kHz: long enough to strike anywhere in the middle.
 const REALTIME_RUN: [&str; 4] = ["--pacing", "realtime", "--duration-s", "3"];
@@ -89,7 +96,14 @@ fn stop_participant_mid_run(victim: &str, awaited: &str) {
     let stopped_at = send("STOP", victim_pid);
     let (ended, outputs) = run.wait(stopped_at);
     eprintln!(
-        "{victim} SIGSTOP -> orchestrator exited after {:?} (default watchdog 100 ms + 1 s exit grace)",
+        "{victim} SIGSTOP -> orchestrator exited after {:?} (default watchdog 100 ms + 50 ms exit grace after a stall)",
+        ended.elapsed
+    );
+    // The default stall timeout of a 1 kHz run, then at most ~150 ms to end it; the bound
+    // allows for the shared machine, the printed figure is the measurement.
+    assert!(
+        ended.elapsed < STALL_TIMEOUT + STALL_END_BOUND,
+        "a stalled run took {:?} to end",
         ended.elapsed
     );
     assert_eq!(ended.status.code(), Some(1), "{}", ended.stderr);
@@ -114,6 +128,55 @@ fn a_stopped_controller_trips_the_tick_watchdog() {
 #[test]
 fn a_stopped_plant_trips_the_tick_watchdog() {
     stop_participant_mid_run("plant", "the plant has not published state");
+}
+
+/// Every line of `path` after the header has `columns` fields that parse as numbers (or are
+/// empty, as latency.csv's afap jitter), and the file ends with a newline.
+fn assert_whole_rows(path: &std::path::Path, columns: usize) -> usize {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(
+        text.ends_with('\n'),
+        "{} ends in half a row",
+        path.display()
+    );
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    for (i, line) in rows.iter().enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), columns, "{} row {i}: {line}", path.display());
+        for field in fields.iter().filter(|f| !f.is_empty()) {
+            assert!(
+                field.parse::<f64>().is_ok(),
+                "{} row {i}: {line}",
+                path.display()
+            );
+        }
+        assert_eq!(
+            fields[0].parse::<usize>().ok(),
+            Some(i),
+            "{}",
+            path.display()
+        );
+    }
+    rows.len()
+}
+
+#[test]
+fn a_killed_orchestrator_leaves_whole_rows_in_trace_and_latency_csv() {
+    let _one_at_a_time = exclusive();
+    let (run, plant, controller) = ticking_run(&[]);
+    let killed_at = send("KILL", run.pid());
+    // The participants die with the orchestrator (parent-death signal): once they are gone, so
+    // is it, and nothing writes the files any more. Read them before `wait` removes the run's
+    // directory.
+    wait_gone(plant, killed_at);
+    wait_gone(controller, killed_at);
+    let trace_rows = assert_whole_rows(&run.out.join("trace.csv"), 12);
+    let latency_rows = assert_whole_rows(&run.out.join("latency.csv"), 3);
+    let _ = run.wait(killed_at);
+    eprintln!(
+        "orchestrator SIGKILL: trace.csv {trace_rows} whole rows, latency.csv {latency_rows}"
+    );
+    assert!(trace_rows > 0, "nothing reached trace.csv before the kill");
 }
 
 #[test]
@@ -272,4 +335,70 @@ fn twenty_crash_and_restart_cycles_leave_no_iceoryx_files_behind() {
         );
     }
     assert!(children(std::process::id()).is_empty());
+}
+
+/// The script run in a private mount namespace: a 4 MiB tmpfs as the output directory, a
+/// realtime run into it, and after 0.5 s a filler file that takes the rest of the space.
+const FULL_DISK_SCRIPT: &str = r#"
+mount -t tmpfs -o size=4m tmpfs "$MNT" || exit 90
+"$ORCHESTRATOR" run "$SCENARIO" --out "$MNT/run" --run-id "$RUN_ID" --pacing realtime \
+    --duration-s 3 > /dev/null 2> "$HOST/stderr" &
+run=$!
+sleep 0.5
+dd if=/dev/zero of="$MNT/filler" bs=64k 2> /dev/null
+wait $run
+echo $? > "$HOST/code"
+cp "$MNT/run/trace.csv" "$MNT/run/latency.csv" "$HOST/"
+"#;
+
+#[test]
+fn a_full_disk_mid_run_is_a_clean_stop_with_whole_rows() {
+    let _one_at_a_time = exclusive();
+    let host = tempfile::tempdir().unwrap();
+    let mount_point = tempfile::tempdir().unwrap();
+    let run_id = crate::support::unique_run_id("enospc");
+    let status = Command::new("unshare")
+        .args([
+            "--mount",
+            "--propagation",
+            "private",
+            "sh",
+            "-c",
+            FULL_DISK_SCRIPT,
+        ])
+        .env("MNT", mount_point.path())
+        .env("HOST", host.path())
+        .env("ORCHESTRATOR", binaries_dir().join("orchestrator"))
+        .env("SCENARIO", workspace_root().join("scenarios/pi.toml"))
+        .env("RUN_ID", &run_id)
+        .status()
+        .expect("unshare runs");
+    assert!(
+        status.success(),
+        "the mount namespace script failed ({status}); it needs root or CAP_SYS_ADMIN"
+    );
+    let code = std::fs::read_to_string(host.path().join("code")).unwrap();
+    let stderr = std::fs::read_to_string(host.path().join("stderr")).unwrap();
+    eprintln!("full disk: exit {code}{stderr}");
+    assert_eq!(code.trim(), "1", "{stderr}");
+    assert!(stderr.contains("No space left on device"), "{stderr}");
+    assert!(
+        stderr.contains("trace.csv") || stderr.contains("latency.csv"),
+        "the reason names the file: {stderr}"
+    );
+    assert!(
+        stderr.contains("up to tick"),
+        "the reason names the tick: {stderr}"
+    );
+    let trace_rows = assert_whole_rows(&host.path().join("trace.csv"), 12);
+    assert_whole_rows(&host.path().join("latency.csv"), 3);
+    assert!(trace_rows > 0 && trace_rows < 3000, "{trace_rows} rows");
+    // No participant of the run is left behind.
+    let left: Vec<String> = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|entry| std::fs::read(entry.ok()?.path().join("cmdline")).ok())
+        .map(|cmdline| String::from_utf8_lossy(&cmdline).replace('\0', " "))
+        .filter(|cmdline| cmdline.contains(&run_id))
+        .collect();
+    assert!(left.is_empty(), "still running: {left:?}");
 }

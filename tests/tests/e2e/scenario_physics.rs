@@ -10,15 +10,19 @@ use imp_orchestrator::metrics::{response_metrics, ResponseMetrics};
 use imp_orchestrator::scenario::Scenario;
 use imp_orchestrator::trace::{TraceRow, TraceWriter};
 use imp_plant::valve::DISSERTATION_VALVE_GAIN;
-use imp_plant::LinearParams;
+use imp_plant::{LinearParams, NonlinearParams};
 
 /// The scenarios this file checks; `every_shipped_scenario_is_checked` keeps it complete.
-const CHECKED: [&str; 11] = [
+const CHECKED: [&str; 15] = [
     "default",
     "fast-valve-pd",
     "hinf",
+    "nonlinear-flow-cap",
+    "nonlinear-load-reversal",
     "nonlinear-open-loop",
+    "nonlinear-overrunning-load",
     "nonlinear-pi",
+    "nonlinear-pi-fast",
     "open-loop",
     "pd",
     "pi",
@@ -292,4 +296,170 @@ fn default_scenario_settles_on_the_reference_under_load() {
     let run = run("default");
     assert!(run.metrics.steady_state_error.abs() < 1e-3);
     assert!(close(run.metrics.final_velocity, 0.8, 2e-3));
+}
+
+/// The nonlinear plant's discharge flow Q_d(P) [m³/s] for valve area `area_m2` (eqs. 3.5-3.8 as
+/// docs/physics.md writes them), from the SI parameters alone:
+/// (1 − k0 P)·min(C_d A_v √(2 P_i/ρ), V_d ω) − k1 P − k2 sgn(P)√|P|.
+fn discharge_flow(p: &NonlinearParams, pressure_pa: f64, area_m2: f64) -> f64 {
+    let p_dr = p.reference_discharge_pressure_pa;
+    let omega_r = p.reference_pump_speed_rpm * std::f64::consts::TAU / 60.0;
+    let omega = p.pump_speed_rpm * std::f64::consts::TAU / 60.0;
+    let k0 = p.compression_k0_hat / p_dr;
+    let k2 = p.turbulent_leakage_k2_hat * p.displacement_m3_per_rad * omega_r / p_dr.sqrt();
+    let orifice = p.discharge_coefficient
+        * area_m2
+        * (2.0 * p.inlet_pressure_pa / p.fluid_density_kg_per_m3).sqrt();
+    let ideal = orifice.min(p.displacement_m3_per_rad * omega);
+    (1.0 - k0 * pressure_pa) * ideal
+        - p.laminar_leakage_m3_per_pa_s * pressure_pa
+        - k2 * pressure_pa.signum() * pressure_pa.abs().sqrt()
+}
+
+/// Steady velocity [m/s] for a constant area and load: dv/dt = 0 gives η_a P A_A = b v + F,
+/// dP/dt = 0 gives Q_d(P) = A_A v; Q_d(P(v)) − A_A v falls monotonically in v, so bisection
+/// finds its root.
+fn steady_velocity(p: &NonlinearParams, area_m2: f64, force_n: f64) -> f64 {
+    let pressure =
+        |v: f64| (p.damping_n_s_per_m * v + force_n) / (p.force_efficiency * p.piston_area_m2);
+    let excess = |v: f64| discharge_flow(p, pressure(v), area_m2) - p.piston_area_m2 * v;
+    let (mut low, mut high) = (-10.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (low + high);
+        if excess(mid) > 0.0 {
+            low = mid;
+        } else {
+            high = mid;
+        }
+    }
+    0.5 * (low + high)
+}
+
+fn nonlinear_params(run: &Run) -> NonlinearParams {
+    run.scenario.plant_config().nonlinear
+}
+
+/// F [N] of a nondimensional load F̂ (eq. 5.12: F = F̂ P_dr A_A).
+fn load_n(p: &NonlinearParams, load_hat: f64) -> f64 {
+    load_hat * p.reference_discharge_pressure_pa * p.piston_area_m2
+}
+
+#[test]
+fn nonlinear_pi_fast_drives_the_area_into_its_clamp() {
+    let run = run("nonlinear-pi-fast");
+    let p = nonlinear_params(&run);
+    let a_max = p.max_valve_area_m2;
+    let area_limit_command = 1.0 / DISSERTATION_VALVE_GAIN;
+    // The command goes beyond 1/g (legal: the driver accepts up to 5/3.7), the area stops at
+    // A_max exactly and never beyond.
+    assert!(run.rows.iter().any(|r| r.command > area_limit_command));
+    assert!(run.rows.iter().all(|r| r.command <= 5.0 / 3.7));
+    assert!(run.rows.iter().all(|r| r.output.valve_area <= a_max));
+    let clamped = run
+        .rows
+        .iter()
+        .filter(|r| r.output.valve_area == a_max)
+        .count();
+    assert!(clamped >= 10, "area at A_max on {clamped} ticks");
+    // Back on the reference under the load: η_a P A_A = b v + F with v = 0.8.
+    let last = run.rows.last().unwrap();
+    let pressure = (p.damping_n_s_per_m * 0.8 + load_n(&p, 0.75)) / p.piston_area_m2;
+    assert!(
+        close(last.output.velocity, 0.8, 2e-3),
+        "{}",
+        last.output.velocity
+    );
+    assert!(
+        close(last.output.pressure, pressure, 2e-3),
+        "{}",
+        last.output.pressure
+    );
+}
+
+#[test]
+fn nonlinear_flow_cap_binds_at_half_speed() {
+    let run = run("nonlinear-flow-cap");
+    let p = nonlinear_params(&run);
+    // At 1250 rpm, V_d ω = half of A_A v_r: below what the 0.8 reference needs.
+    let cap = p.displacement_m3_per_rad * p.pump_speed_rpm * std::f64::consts::TAU / 60.0;
+    assert!(cap < 0.8 * p.piston_area_m2);
+    // The area is at A_max and the capped flow sets the velocity, unloaded and loaded.
+    let unloaded = steady_velocity(&p, p.max_valve_area_m2, 0.0);
+    let loaded = steady_velocity(&p, p.max_valve_area_m2, load_n(&p, 0.75));
+    let before = before_disturbance(&run);
+    assert_eq!(before.output.valve_area, p.max_valve_area_m2);
+    assert!(
+        close(before.output.velocity, unloaded, 1e-4),
+        "{} vs {unloaded}",
+        before.output.velocity
+    );
+    let last = run.rows.last().unwrap();
+    assert_eq!(last.output.valve_area, p.max_valve_area_m2);
+    assert!(
+        close(last.output.velocity, loaded, 1e-4),
+        "{} vs {loaded}",
+        last.output.velocity
+    );
+    // The anti-windup holds the command just above 1/g instead of running to the driver's 5 V.
+    assert!(last.command < 0.9, "{}", last.command);
+}
+
+#[test]
+fn nonlinear_load_reversal_pushes_the_piston_back() {
+    let run = run("nonlinear-load-reversal");
+    let p = nonlinear_params(&run);
+    let area = (0.05 * DISSERTATION_VALVE_GAIN).clamp(0.0, 1.0) * p.max_valve_area_m2;
+    let unloaded = steady_velocity(&p, area, 0.0);
+    let loaded = steady_velocity(&p, area, load_n(&p, 0.75));
+    assert!(unloaded > 0.0 && loaded < 0.0, "{unloaded}, {loaded}");
+    let before = before_disturbance(&run);
+    assert!(
+        close(before.output.velocity, unloaded, 1e-3),
+        "{} vs {unloaded}",
+        before.output.velocity
+    );
+    let last = run.rows.last().unwrap();
+    assert!(
+        close(last.output.velocity, loaded, 1e-3),
+        "{} vs {loaded}",
+        last.output.velocity
+    );
+    // Q_d = A_A v < 0: the flow through the pump has reversed.
+    assert!(discharge_flow(&p, last.output.pressure, last.output.valve_area) < 0.0);
+}
+
+#[test]
+fn nonlinear_overrunning_load_takes_the_pressure_below_zero() {
+    let run = run("nonlinear-overrunning-load");
+    let p = nonlinear_params(&run);
+    let force = load_n(&p, -0.5);
+    // v = 0.8 held: P = (b v + F)/(η_a A_A) < 0, and the area that delivers Q_d(P) = A_A v.
+    let pressure = (p.damping_n_s_per_m * 0.8 + force) / (p.force_efficiency * p.piston_area_m2);
+    assert!(pressure < 0.0);
+    let k0 = p.compression_k0_hat / p.reference_discharge_pressure_pa;
+    let omega_r = p.reference_pump_speed_rpm * std::f64::consts::TAU / 60.0;
+    let k2 = p.turbulent_leakage_k2_hat * p.displacement_m3_per_rad * omega_r
+        / p.reference_discharge_pressure_pa.sqrt();
+    let area = (p.piston_area_m2 * 0.8
+        + p.laminar_leakage_m3_per_pa_s * pressure
+        + k2 * pressure.signum() * pressure.abs().sqrt())
+        / ((1.0 - k0 * pressure)
+            * p.discharge_coefficient
+            * (2.0 * p.inlet_pressure_pa / p.fluid_density_kg_per_m3).sqrt());
+    let last = run.rows.last().unwrap();
+    assert!(
+        close(last.output.velocity, 0.8, 1e-4),
+        "{}",
+        last.output.velocity
+    );
+    assert!(
+        close(last.output.pressure, pressure, 1e-3),
+        "{} vs {pressure}",
+        last.output.pressure
+    );
+    assert!(
+        close(last.output.valve_area, area, 1e-3),
+        "{} vs {area}",
+        last.output.valve_area
+    );
 }
