@@ -165,7 +165,8 @@ mod tests {
         assert!(!verdict.is_accepted());
         let message = verdict.message();
         assert!(
-            message.contains("v999") && message.contains("v1"),
+            message.contains("v999")
+                && message.contains(&format!("v{}", imp_schemas::SCHEMA_VERSION)),
             "{message}"
         );
     }
