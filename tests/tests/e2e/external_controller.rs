@@ -1,5 +1,6 @@
 //! `controller = "external"`: the orchestrator spawns no controller and waits for one that
-//! speaks docs/protocol.md. The shipped Python and Rust examples close the loop; a second
+//! speaks docs/protocol.md. The shipped Python and Rust examples close the loop, bit for bit as
+//! the built-in PI does; a second
 //! controller is refused while the first is attached, and the run goes on.
 
 use std::path::Path;
@@ -12,7 +13,9 @@ use crate::support::{
 use iceoryx2::prelude::*;
 use imp_controller::ControllerConfig;
 use imp_orchestrator::cosim::{BusOptions, BusReport};
+use imp_orchestrator::inprocess::run_in_process;
 use imp_orchestrator::scenario::{Pacing, Scenario};
+use imp_orchestrator::trace::TraceWriter;
 use imp_schemas::CommandSample;
 
 /// The PI scenario of §5.4.2.2 with the controller left to an external process, long enough
@@ -85,8 +88,23 @@ fn rust_controller(run_id: &str) -> Command {
     command
 }
 
-/// Runs the external-PI scenario with `controller` attached; asserts it exited cleanly and the
-/// velocity settled on the reference.
+/// The trace of the same scenario with the built-in `pid` controller, run in-process.
+fn built_in_pi_trace() -> Vec<u8> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("trace.csv");
+    let mut scenario = external_pi(Pacing::Afap);
+    scenario.controller = Scenario::load(&workspace_root().join("scenarios/pi.toml"))
+        .unwrap()
+        .controller;
+    let mut trace = TraceWriter::create(&path).unwrap();
+    run_in_process(&scenario, &mut trace).unwrap();
+    trace.finish().unwrap();
+    std::fs::read(&path).unwrap()
+}
+
+/// Runs the external-PI scenario with `controller` attached; asserts it exited cleanly, the
+/// velocity settled on the reference, and the trace equals the built-in PI's byte for byte:
+/// both examples evaluate the PI in the order docs/controllers.md documents.
 fn assert_closes_the_loop(language: &str, run_id: &str, controller: &mut Command) -> BusReport {
     let dir = tempfile::tempdir().unwrap();
     let controller = spawn(controller);
@@ -102,6 +120,11 @@ fn assert_closes_the_loop(language: &str, run_id: &str, controller: &mut Command
         String::from_utf8_lossy(&output.stderr)
     );
     assert_settled(dir.path());
+    let trace = std::fs::read(dir.path().join("trace.csv")).unwrap();
+    assert!(
+        trace == built_in_pi_trace(),
+        "{language} controller: trace differs from the built-in PI's"
+    );
     report
 }
 
