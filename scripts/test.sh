@@ -8,6 +8,10 @@ cd "$(dirname "$0")/.."
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
 
+# The full-disk fault test mounts a small tmpfs in a private mount namespace (unshare, from
+# util-linux; CI runs this script as root).
+command -v unshare > /dev/null || { apt-get update -qq && apt-get install -y -qq util-linux; }
+
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
 # End-to-end tests spawn the plant, controller and orchestrator binaries from target/release.

@@ -5,7 +5,9 @@
 //! 2. in-process step costs of every plant and controller ([`steps`]) and of one in-process tick;
 //! 3. afap lock-step with three processes (`run_multi_process`), per wait strategy, against the
 //!    in-process run of the same scenario;
-//! 4. realtime 1 kHz for 60 s and 10 kHz for 10 s.
+//! 4. realtime 1 kHz for 60 s and 10 kHz for 10 s, each right after the machine's own floor at
+//!    that rate ([`wake_floor`]: one thread waking to the same deadlines as the participants);
+//!    misses, p99 and p99.9 are quoted as ratios to it.
 //!
 //! Repeated measurements are interleaved (floor, then the runs, per repeat), so every figure has
 //! a floor measured under the same load next to it; the table shows medians over the repeats and
@@ -14,6 +16,7 @@
 
 pub mod floor;
 pub mod steps;
+pub mod wake_floor;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -238,6 +241,27 @@ const FLOOR: &str = "floor";
 const STEPS: &str = "in-process";
 const AFAP: &str = "afap lock-step (3 processes)";
 const REALTIME: &str = "realtime";
+/// The machine floor's share of wake-ups later than one period.
+const LATE_WAKE_UPS: &str = "wake-ups later than one period";
+
+/// The machine-floor figure a realtime bus figure compares with: deadline misses with late
+/// wake-ups, p99 and p99.9 (latency and jitter) with the floor's lateness at the same
+/// percentile, at the same rate (`None` for the floor itself and for other figures).
+fn machine_floor_of(table: &Table, name: &str) -> Option<(f64, String)> {
+    let (rate, what) = name.split_once(": ")?;
+    let khz = rate.split(" kHz").next()?;
+    if rate.contains("floor") {
+        return None;
+    }
+    let floor_what = match what {
+        "deadline misses" => LATE_WAKE_UPS,
+        "latency p99" => "lateness p99",
+        "latency p99.9" | "jitter p99.9" => "lateness p99.9",
+        _ => return None,
+    };
+    let floor = format!("{khz} kHz floor: {floor_what}");
+    Some((table.median_of(REALTIME, &floor), floor))
+}
 
 fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
@@ -435,12 +459,28 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                     repeat + 1,
                     args.realtime_repeats.max(1)
                 );
+                let khz = rate_hz / 1e3;
+                let machine = wake_floor::measure(rate_hz, duration_s, args.spin_margin_us);
+                let floor_name = |what: &str| format!("{khz} kHz floor: {what}");
+                table.record(REALTIME, &floor_name(LATE_WAKE_UPS), "%", machine.late_pct);
+                table.record(
+                    REALTIME,
+                    &floor_name("lateness p99"),
+                    "µs",
+                    us(machine.lateness_p99_ns),
+                );
+                table.record(
+                    REALTIME,
+                    &floor_name("lateness p99.9"),
+                    "µs",
+                    us(machine.lateness_p999_ns),
+                );
                 let mut scenario = base.clone();
                 scenario.bus.pacing = Pacing::Realtime;
                 scenario.bus.rate_hz = rate_hz;
                 scenario.duration_s = duration_s;
                 let (report, cores) = multi_process(&scenario, &bus_options(&args, None, true))?;
-                let name = |what: &str| format!("{} kHz {duration_s} s: {what}", rate_hz / 1e3);
+                let name = |what: &str| format!("{khz} kHz {duration_s} s: {what}");
                 let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
                 table.record(REALTIME, &name("deadline misses"), "%", misses_pct);
                 table.record(
@@ -504,6 +544,10 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
             let m = median(&f.runs);
             let strategy = f.wait;
             let reference = match (f.section.as_str(), f.unit.as_str()) {
+                (REALTIME, _) if f.name.contains("floor") => None,
+                (REALTIME, "%" | "µs") if machine_floor_of(table, &f.name).is_some() => {
+                    machine_floor_of(table, &f.name)
+                }
                 (_, "%") | (_, "cores") => None,
                 (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));

@@ -128,23 +128,19 @@ impl Block {
             self.first = false;
         }
         let x = &self.x;
-        let n_states = x.len();
-        let mut h = 0.0;
-        if n_states > 0 {
-            h = self.h[0] * x[0];
-            for j in 1..n_states {
-                h = self.h[j] * x[j] + h;
-            }
-        }
-        let u = h + (self.j[0] * r + self.j[1] * y);
-        let mut next = vec![0.0; n_states];
-        for i in 0..n_states {
-            let mut s = self.phi[i][0] * x[0];
-            for j in 1..n_states {
-                s = self.phi[i][j] * x[j] + s;
-            }
-            next[i] = s + (self.gam[i][0] * r + self.gam[i][1] * y);
-        }
+        // Σ_j a_j x_j from j = 0 up, each term added to the sum so far (a + b = b + a exactly).
+        let dot = |a: &[f64]| {
+            let mut terms = a.iter().zip(x).map(|(a, x)| a * x);
+            let first = terms.next().unwrap_or(0.0);
+            terms.fold(first, |sum, term| term + sum)
+        };
+        let u = dot(&self.h) + (self.j[0] * r + self.j[1] * y);
+        let mut next: Vec<f64> = self
+            .phi
+            .iter()
+            .zip(&self.gam)
+            .map(|(row, gam)| dot(row) + (gam[0] * r + gam[1] * y))
+            .collect();
         if let Some(i) = self.integrator {
             let push = self.h[i] * (next[i] - x[i]);
             if (u > aw_hi && push > 0.0) || (u < aw_lo && push < 0.0) {
