@@ -176,9 +176,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             Err(CliError::Failed(message))
         }
     };
-    summary
-        .write(&out_dir.join("summary.json"))
-        .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
+    if let Err(e) = summary.write(&out_dir.join("summary.json")) {
+        // A run that failed (e.g. on the full disk that also stops the summary) reports its
+        // own reason and exit code; the summary's failure is one more line.
+        eprintln!("error: cannot write summary: {e}");
+        return result.and(Err(CliError::failed("summary.json not written")));
+    }
     print_summary(&summary, &out_dir);
     if let Some(report) = &bus_report {
         print_bus_report(report);

@@ -71,8 +71,15 @@ impl Progress {
     /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr;
     /// `<done> of <planned> ticks` when the work ended early.
     pub fn finish(&self) {
+        eprintln!("{}", self.finish_line());
+    }
+
+    /// The summary line, taken before the bar is finished: finishing moves its position to
+    /// the planned total, which would report an early end as complete.
+    fn finish_line(&self) -> String {
+        let line = self.summary_line();
         self.bar.finish_and_clear();
-        eprintln!("{}", self.summary_line());
+        line
     }
 
     fn summary_line(&self) -> String {
@@ -104,6 +111,10 @@ mod tests {
         let line = progress.summary_line();
         assert!(line.starts_with("sweep: 7 of 10 ticks in "), "{line}");
         assert!(line.ends_with(" ticks/s)"), "{line}");
+        let early = Progress::new("run", 10);
+        early.advance(4);
+        let line = early.finish_line();
+        assert!(line.starts_with("run: 4 of 10 ticks in "), "{line}");
         other.advance(3);
         let line = progress.summary_line();
         assert!(line.starts_with("sweep: 10 ticks in "), "{line}");
