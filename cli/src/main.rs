@@ -5,6 +5,7 @@
 mod error;
 mod figures;
 mod rates;
+mod replay;
 mod run;
 mod sweep;
 
@@ -43,6 +44,11 @@ enum Command {
     /// Run scenarios over a grid of one or two parameters; writes sweep.csv and the plot of
     /// overshoot, settling time and IAE against the first parameter.
     Sweep(sweep::SweepArgs),
+    /// Show a recording (run.mcap): channels, message counts, time range, ticks, summary figures.
+    Inspect(replay::InspectArgs),
+    /// Feed a recording's states to a controller (or its commands to the plant) tick by tick and
+    /// compare the answers with the recorded ones; exit 0 only when identical.
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +66,8 @@ fn main() -> ExitCode {
         Command::Plot(args) => figures::plot(args),
         Command::PumpMaps(args) => figures::pump_maps(args),
         Command::Sweep(args) => sweep::sweep(args),
+        Command::Inspect(args) => replay::inspect(args),
+        Command::Replay(args) => replay::replay(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,12 +6,14 @@ use imp_orchestrator::cosim::{
     WaitStrategy,
 };
 use imp_orchestrator::disk::{free_bytes, human_bytes, OutputEstimate, LARGE_OUTPUT_BYTES};
-use imp_orchestrator::inprocess::{run_in_process, sampling_report};
+use imp_orchestrator::inprocess::{run_in_process_recording, sampling_report};
 use imp_orchestrator::progress::Progress;
+use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
+use imp_recording::{Recorder, Recording};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -19,6 +21,10 @@ use std::time::Duration;
 pub struct RunArgs {
     /// Scenario file (TOML). Default: the built-in scenarios/default.toml.
     pub scenario: Option<PathBuf>,
+    /// Run the scenario recorded in this run.mcap (its text and overrides, from the metadata)
+    /// instead of a scenario file.
+    #[arg(long, value_name = "RUN.mcap", conflicts_with_all = ["scenario", "pacing", "rate_hz", "duration_s"])]
+    pub rerun: Option<PathBuf>,
     /// Output directory for trace.csv and summary.json [default: runs/<scenario name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -57,6 +63,9 @@ pub struct RunArgs {
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
     pub stall_timeout_s: Option<f64>,
+    /// Do not write run.mcap (the recording of every bus sample; docs/recording.md).
+    #[arg(long)]
+    pub no_record: bool,
     /// After the run, write plot.png and plot.svg (and latency.png/.svg for multi-process runs)
     /// into the output directory, as `orchestrator plot` does.
     #[arg(long)]
@@ -80,13 +89,39 @@ impl RunArgs {
             plant_realtime: self.launch.plant(),
             controller_realtime: self.launch.controller(),
             latency_csv: None,
+            plant_replay: None,
         }
     }
 }
 
-/// A scenario with its name and command-line overrides applied, re-validated.
-fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError> {
-    let source = ScenarioSource::read_or_default(args.scenario.as_deref())?;
+/// The scenario file (or the one recorded in `--rerun`) with the command-line overrides, as
+/// the recording keeps it, and the scenario they make.
+fn load_scenario(args: &RunArgs) -> Result<(RecordedScenario, Scenario), CliError> {
+    if let Some(path) = &args.rerun {
+        let recording = Recording::read(path).map_err(CliError::bad_input)?;
+        let recorded = RecordedScenario::of_recording(&recording, &path.display().to_string())
+            .map_err(CliError::bad_input)?;
+        let scenario = recorded.scenario().map_err(CliError::bad_input)?;
+        return Ok((recorded, scenario));
+    }
+    let source =
+        ScenarioSource::read_or_default(args.scenario.as_deref()).map_err(CliError::bad_input)?;
+    let scenario = with_overrides(&source, args).map_err(CliError::bad_input)?;
+    let overrides = [
+        args.pacing.map(|p| format!("bus.pacing={p}")),
+        args.rate_hz.map(|r| format!("bus.rate_hz={r:?}")),
+        args.duration_s.map(|d| format!("duration_s={d:?}")),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|text| text.parse().expect("a KEY=VALUE override"))
+    .collect();
+    Ok((RecordedScenario { source, overrides }, scenario))
+}
+
+/// The scenario with the command-line overrides applied to the parsed struct (so errors name
+/// the flags), re-validated.
+fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, ScenarioError> {
     let mut scenario = source.parse()?;
     if let Some(pacing) = args.pacing {
         scenario.bus.pacing = pacing;
@@ -99,11 +134,12 @@ fn load_scenario(args: &RunArgs) -> Result<(String, Scenario), ScenarioError> {
     }
     // Overrides go through the same checks as the file's own values.
     scenario.check(&source.origin)?;
-    Ok((source.name, scenario))
+    Ok(scenario)
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    let (name, scenario) = load_scenario(&args).map_err(CliError::bad_input)?;
+    let (recorded, scenario) = load_scenario(&args)?;
+    let name = recorded.source.name.clone();
     let out_dir = args
         .out
         .clone()
@@ -116,6 +152,24 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let mut trace = TraceWriter::create(&trace_path)
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?
         .with_progress(progress.clone());
+    let bus_settings = (!args.in_process).then_some(BusSettings {
+        wait: WaitSettings {
+            strategy: args.wait,
+            spin_margin: args.spin_margin_us,
+        },
+        external_controller: args.external_controller,
+    });
+    let recording_path = out_dir.join("run.mcap");
+    let mut recorder = match args.no_record {
+        true => None,
+        false => Some(
+            Recorder::create(
+                &recording_path,
+                &run_metadata(&recorded, &scenario, bus_settings),
+            )
+            .map_err(CliError::failed)?,
+        ),
+    };
     let sampling = sampling_report(&scenario).ok();
     for warning in sampling.iter().flat_map(|r| &r.warnings) {
         eprintln!("warning: {warning}");
@@ -125,7 +179,8 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let (mode, outcome, bus_report) = if args.in_process {
         (
             "in_process".to_string(),
-            run_in_process(&scenario, &mut trace).map_err(|e| e.to_string()),
+            run_in_process_recording(&scenario, &mut trace, recorder.as_mut())
+                .map_err(|e| e.to_string()),
             None,
         )
     } else {
@@ -133,7 +188,8 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             latency_csv: Some(out_dir.join("latency.csv")),
             ..args.bus_options()
         };
-        match run_multi_process_keeping_figures(&scenario, &options, &mut trace) {
+        match run_multi_process_keeping_figures(&scenario, &options, &mut trace, recorder.as_mut())
+        {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
             Err(failure) => {
                 signal = failure.error.termination_signal();
@@ -176,13 +232,23 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             Err(CliError::Failed(message))
         }
     };
-    if let Err(e) = summary.write(&out_dir.join("summary.json")) {
+    let summary_path = out_dir.join("summary.json");
+    if let Err(e) = summary.write(&summary_path) {
         // A run that failed (e.g. on the full disk that also stops the summary) reports its
         // own reason and exit code; the summary's failure is one more line.
         eprintln!("error: cannot write summary: {e}");
         return result.and(Err(CliError::failed("summary.json not written")));
     }
+    if let Some(recorder) = recorder {
+        let summary_json = std::fs::read_to_string(&summary_path).ok();
+        recorder
+            .finish(summary_json.as_deref())
+            .map_err(|e| CliError::failed(format!("{}: {e}", recording_path.display())))?;
+    }
     print_summary(&summary, &out_dir);
+    if !args.no_record {
+        println!("  wrote {}", recording_path.display());
+    }
     if let Some(report) = &bus_report {
         print_bus_report(report);
         println!("  wrote {}", out_dir.join("latency.csv").display());

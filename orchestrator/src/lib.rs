@@ -17,6 +17,7 @@ pub mod latency_csv;
 pub mod metrics;
 pub mod progress;
 pub mod rate_study;
+pub mod record;
 pub mod row_file;
 pub mod sampling;
 pub mod scenario;

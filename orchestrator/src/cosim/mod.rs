@@ -32,6 +32,7 @@ pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;
+use imp_recording::Recorder;
 use imp_schemas::StopReason;
 
 /// Settings of a multi-process run that are not part of the scenario.
@@ -56,6 +57,9 @@ pub struct BusOptions {
     pub controller_realtime: RealtimeSettings,
     /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
     pub latency_csv: Option<PathBuf>,
+    /// The spawned plant publishes the states of this recording instead of integrating
+    /// (controller replay over the bus, `orchestrator replay --external-controller`).
+    pub plant_replay: Option<PathBuf>,
 }
 
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
@@ -78,6 +82,7 @@ impl Default for BusOptions {
             plant_realtime: RealtimeSettings::default(),
             controller_realtime: RealtimeSettings::default(),
             latency_csv: None,
+            plant_replay: None,
         }
     }
 }
@@ -113,6 +118,8 @@ pub enum BusRunError {
     BadCommand(#[from] imp_bus::CommandRejected),
     #[error("output file: {0}")]
     Trace(#[from] std::io::Error),
+    #[error("recording: {0}")]
+    Recording(#[from] imp_recording::RecordingError),
 }
 
 impl BusRunError {
@@ -149,14 +156,17 @@ pub fn run_multi_process(
     options: &BusOptions,
     trace: &mut TraceWriter,
 ) -> Result<BusReport, BusRunError> {
-    run_multi_process_keeping_figures(scenario, options, trace).map_err(|failure| failure.error)
+    run_multi_process_keeping_figures(scenario, options, trace, None)
+        .map_err(|failure| failure.error)
 }
 
-/// [`run_multi_process`], keeping the figures of a failed run for its `summary.json`.
+/// [`run_multi_process`], keeping the figures of a failed run for its `summary.json`, and
+/// recording every sample that crosses the bus into `recorder`.
 pub fn run_multi_process_keeping_figures(
     scenario: &Scenario,
     options: &BusOptions,
     trace: &mut TraceWriter,
+    recorder: Option<&mut Recorder>,
 ) -> Result<BusReport, BusFailure> {
-    session::run(scenario, options, trace)
+    session::run(scenario, options, trace, recorder)
 }

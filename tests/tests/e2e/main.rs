@@ -10,5 +10,6 @@ mod external_controller;
 mod fault_support;
 mod faults;
 mod layout;
+mod recording;
 mod scenario_physics;
 mod support;
