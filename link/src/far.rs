@@ -329,7 +329,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             .send_copy(local_start)
             .map_err(ice("send Start"))?;
         let params = local_start.start_params().expect("a Start message");
-        let waiter = Waiter::new(options.wait, params.pacing);
+        let mut waiter = Waiter::new(options.wait, params.pacing, params.dt_ns());
         let mut polls = 0u32;
         // After the final state only Stop is due: poll without spinning.
         let mut final_passed = false;

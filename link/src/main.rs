@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
+use imp_bus::wait::SpinMargin;
+use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy};
 use imp_link::far::FarOptions;
 use imp_link::near::NearOptions;
 use imp_link::{floor, LinkError, LinkSettings};
@@ -101,9 +102,10 @@ struct RunArgs {
     /// sleep-spin or event (event waits like sleep-spin here: the link is polled).
     #[arg(long, default_value = "auto", value_parser = imp_bus::wait::parse_wait_choice)]
     wait: WaitChoice,
-    /// How long before a known deadline a sleeping strategy wakes up to spin [µs].
-    #[arg(long, default_value_t = DEFAULT_SPIN_MARGIN_US)]
-    spin_margin_us: u64,
+    /// How long before a known deadline a sleeping strategy wakes up to spin: whole µs, or
+    /// `auto` (as the participants take it).
+    #[arg(long, default_value_t = SpinMargin::default())]
+    spin_margin_us: SpinMargin,
 }
 
 /// An alias, so clap does not treat the flag as optional.
@@ -134,7 +136,7 @@ impl RunArgs {
     fn wait(&self) -> WaitSettings {
         WaitSettings {
             strategy: self.wait,
-            spin_margin_us: self.spin_margin_us,
+            spin_margin: self.spin_margin_us,
         }
     }
 

@@ -199,7 +199,7 @@ fn relay<Out: LoopSample, In: LoopSample>(
     join: &JoinOptions,
     start: &StartParams,
 ) -> Result<(), LinkError> {
-    let waiter = Waiter::new(join.wait, start.pacing);
+    let mut waiter = Waiter::new(join.wait, start.pacing, start.dt_ns());
     let mut polls = 0u32;
     loop {
         let mut passed = None;

@@ -81,7 +81,7 @@ pub fn run_metadata(
             ("wait_strategy".to_string(), strategy.to_string()),
             (
                 "spin_margin_us".to_string(),
-                bus.wait.spin_margin_us.to_string(),
+                bus.wait.spin_margin.to_string(),
             ),
             (
                 "external_controller".to_string(),

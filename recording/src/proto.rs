@@ -129,6 +129,8 @@ proto_messages! {
         stop_reason: u32 = uint32 "11",
         reserved: u32 = uint32 "12",
         sent_ns: u64 = uint64 "13",
+        area_limit_command_min: f64 = double "14",
+        area_limit_command_max: f64 = double "15",
     }
 
     /// `imp::Hello`: participant -> orchestrator, asking to join.

@@ -136,7 +136,7 @@ pub fn replay_plant(recording: &Recording, plant: &mut Plant) -> Result<Comparis
         .map(|stamped| &stamped.sample)
         .find(|state| state.is_final())
         .ok_or_else(|| ReplayError::Incomplete("no final state".into()))?;
-    let mut gate = CommandGate::new(plant.command_saturation());
+    let mut gate = CommandGate::new(plant.command_range());
     let mut commands = recording.commands.iter().map(|stamped| &stamped.sample);
     let mut comparison = Comparison::default();
     for state in states.iter().copied().chain([final_state]) {

@@ -30,7 +30,15 @@ fn build(kp: f64) -> (Plant, Box<dyn imp_controller::Controller>) {
     };
     let plant = Plant::new(&config, DT_S).unwrap();
     let dt_nd = DT_S / plant.time_constant_s();
-    let controller = imp_controller::build(&pid(kp), dt_nd, plant.command_saturation()).unwrap();
+    let controller = imp_controller::build(
+        &pid(kp),
+        dt_nd,
+        imp_controller::CommandLimits {
+            range: plant.command_range(),
+            area_limit: plant.area_limit_command_range(),
+        },
+    )
+    .unwrap();
     (plant, controller)
 }
 

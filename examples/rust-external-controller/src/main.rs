@@ -85,25 +85,39 @@ fn parse_args() -> Result<Args, String> {
     Ok(args)
 }
 
-/// Discrete PI u_k = Kp e_k + I_k, I_{k+1} = I_k + Ki dt_nd e_k, clamped to the saturation with
-/// the integrator frozen while the clamp is pushed further (conditional integration).
+/// Discrete PI of docs/controllers.md ("Exact evaluation order"), operation for operation, so
+/// its commands equal the built-in `pid` kind's bit for bit: u_k = I_k + (Kp r_k + (-Kp) y_k),
+/// I_{k+1} = I_k + ((Ki dt_nd) r_k + (-(Ki dt_nd)) y_k), the update withheld while u_k is beyond
+/// the anti-windup limits and the update pushes further out, u_k clamped to the command range.
 struct Pi {
     kp: f64,
     ki_dt: f64,
-    saturation: (f64, f64),
+    command_range: (f64, f64),
+    anti_windup: (f64, f64),
     integral: f64,
 }
 
 impl Pi {
-    fn step(&mut self, reference: f64, velocity: f64) -> f64 {
-        let error = reference - velocity;
-        let unclamped = self.kp * error + self.integral;
-        let (low, high) = self.saturation;
-        let pushing_further = (unclamped > high && error > 0.0) || (unclamped < low && error < 0.0);
-        if !pushing_further {
-            self.integral += self.ki_dt * error;
+    fn new(kp: f64, ki: f64, start: &StartParams) -> Pi {
+        let (range, area_limit) = (start.command_range, start.area_limit_command_range);
+        Pi {
+            kp,
+            ki_dt: ki * (start.dt_s / start.tau_s),
+            command_range: range,
+            anti_windup: (range.0.max(area_limit.0), range.1.min(area_limit.1)),
+            integral: 0.0,
         }
-        unclamped.clamp(low, high)
+    }
+
+    fn step(&mut self, reference: f64, velocity: f64) -> f64 {
+        let unclamped = self.integral + (self.kp * reference + (-self.kp) * velocity);
+        let next = self.integral + (self.ki_dt * reference + (-self.ki_dt) * velocity);
+        let push = next - self.integral;
+        let (low, high) = self.anti_windup;
+        if !((unclamped > high && push > 0.0) || (unclamped < low && push < 0.0)) {
+            self.integral = next;
+        }
+        unclamped.clamp(self.command_range.0, self.command_range.1)
     }
 }
 
@@ -280,12 +294,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
             Ok(None) => std::thread::sleep(Duration::from_millis(1)),
         }
     };
-    let mut pi = Pi {
-        kp: args.kp,
-        ki_dt: args.ki * (start.dt_s / start.tau_s),
-        saturation: start.command_saturation,
-        integral: 0.0,
-    };
+    let mut pi = Pi::new(args.kp, args.ki, &start);
     for tick in 0..start.steps {
         let waiting_since = Instant::now();
         let mut last_check = Instant::now();

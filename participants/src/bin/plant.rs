@@ -97,7 +97,7 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     };
 
     // Bad commands never reach the physics (imp_bus::command_gate has the policy).
-    let mut gate = CommandGate::new(start.command_saturation);
+    let mut gate = CommandGate::new(start.command_range);
     let mut previous = PreviousTick::default();
     for tick in 0..start.steps {
         if start.pacing == Pacing::Realtime {
