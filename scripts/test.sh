@@ -19,8 +19,9 @@ command -v unshare > /dev/null || { apt-get update -qq && apt-get install -y -qq
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
-# End-to-end tests spawn the plant, controller and orchestrator binaries from target/release.
-cargo build --workspace --release --bins
+# End-to-end tests spawn the plant, controller and orchestrator binaries from target/release; the
+# FMU tests pack the cdylib that only a full (not `--bins`) build writes there.
+cargo build --workspace --release
 cargo test --workspace --release
 
 # Two hosts on one machine over zenoh (network namespaces, root): docs/cross-host.md.
