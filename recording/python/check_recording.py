@@ -12,7 +12,7 @@ project. Checks:
   * log_time: the sample's own publish time (multi-process) or k*dt (in-process);
   * the `summary` metadata record equals summary.json, and its tick counts match.
 Prints one line per check group and exits non-zero on the first mismatch.
-Usage: check_recording.py RUN_DIR
+Usage: check_recording.py RUN_DIR SCHEMA_VERSION
 """
 import csv
 import json
@@ -41,7 +41,7 @@ def same_f64(recorded, text):
     return struct.pack("<d", recorded) == struct.pack("<d", expected)
 
 
-def main(run_dir):
+def main(run_dir, schema_version):
     run_dir = Path(run_dir)
     with open(run_dir / "run.mcap", "rb") as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
@@ -61,7 +61,7 @@ def main(run_dir):
     mode = run["mode"]
     print(f"metadata: mode {mode}, schema v{run['schema_version']}, "
           f"program {run['program_version']}, {run['machine.cpu_model']}")
-    if int(run["schema_version"]) != 1:
+    if int(run["schema_version"]) != schema_version:
         fail(f"schema version {run['schema_version']}")
 
     with open(run_dir / "trace.csv", newline="") as f:
@@ -90,7 +90,7 @@ def main(run_dir):
         message, state = states[k]
         if state.tick != k or int(row["tick"]) != k or message.sequence != k % 2**32:
             fail(f"state {k}: tick {state.tick}, sequence {message.sequence}")
-        if state.flags != 0 or state.schema_version != 1:
+        if state.flags != 0 or state.schema_version != schema_version:
             fail(f"state {k}: flags {state.flags}, schema {state.schema_version}")
         for field in STATE_FIELDS:
             if not same_f64(getattr(state, field), row[field]):
@@ -127,7 +127,7 @@ def main(run_dir):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 2:
+    if len(sys.argv) != 3:
         print(__doc__)
         sys.exit(2)
-    main(sys.argv[1])
+    main(sys.argv[1], int(sys.argv[2]))

@@ -339,10 +339,12 @@ fn twenty_crash_and_restart_cycles_leave_no_iceoryx_files_behind() {
 
 /// The script run in a private mount namespace: a 4 MiB tmpfs as the output directory, a
 /// realtime run into it, and after 0.5 s a filler file that takes the rest of the space.
+/// The run writes no run.mcap (`--no-record`): this test is about the trace's and latency.csv's
+/// whole rows; the recording's own truncation behaviour has its tests in `recording`.
 const FULL_DISK_SCRIPT: &str = r#"
 mount -t tmpfs -o size=4m tmpfs "$MNT" || exit 90
 "$ORCHESTRATOR" run "$SCENARIO" --out "$MNT/run" --run-id "$RUN_ID" --pacing realtime \
-    --duration-s 3 > /dev/null 2> "$HOST/stderr" &
+    --duration-s 3 --no-record > /dev/null 2> "$HOST/stderr" &
 run=$!
 sleep 0.5
 dd if=/dev/zero of="$MNT/filler" bs=64k 2> /dev/null

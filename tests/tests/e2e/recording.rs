@@ -48,11 +48,12 @@ fn shipped(name: &str) -> PathBuf {
     workspace_root().join("scenarios").join(name)
 }
 
-/// `recording/python/check_recording.py DIR` with the test venv's Python.
+/// `recording/python/check_recording.py DIR SCHEMA_VERSION` with the test venv's Python.
 fn python_check(dir: &Path) {
     let output = Command::new(python())
         .arg(workspace_root().join("recording/python/check_recording.py"))
         .arg(dir)
+        .arg(imp_schemas::SCHEMA_VERSION.to_string())
         .output()
         .expect("python runs");
     eprintln!("{}", text(&output));
@@ -319,9 +320,10 @@ fn truncated_corrupt_foreign_and_other_version_recordings_exit_2_and_write_nothi
     // A state message's first key byte (schema_version, tag 1 varint = 0x08) made invalid.
     let corrupt = dir.path().join("corrupt.mcap");
     let mut damaged = bytes.clone();
+    let version = u8::try_from(imp_schemas::SCHEMA_VERSION).expect("a one-byte varint");
     let first_state = damaged
         .windows(4)
-        .position(|w| w == [0x08, 0x01, 0x10, 0x00])
+        .position(|w| w == [0x08, version, 0x10, 0x00])
         .unwrap();
     damaged[first_state] = 0x0F;
     std::fs::write(&corrupt, &damaged).unwrap();
