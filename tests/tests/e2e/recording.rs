@@ -331,14 +331,21 @@ fn truncated_corrupt_foreign_and_other_version_recordings_exit_2_and_write_nothi
 
     refused(&out.join("trace.csv"), "MCAP magic");
 
-    let other_version = dir.path().join("v2.mcap");
+    let other_version = dir.path().join("next-schema.mcap");
     let mut metadata = Recording::read(&out.join("run.mcap")).unwrap().metadata;
     metadata.schema_version += 1;
     Recorder::create(&other_version, &metadata)
         .unwrap()
         .finish(None)
         .unwrap();
-    refused(&other_version, "schema version 2");
+    refused(
+        &other_version,
+        &format!(
+            "schema version {}, this program speaks {}",
+            imp_schemas::SCHEMA_VERSION + 1,
+            imp_schemas::SCHEMA_VERSION
+        ),
+    );
     assert!(matches!(
         Recording::read(&other_version),
         Err(RecordingError::SchemaVersion { .. })
