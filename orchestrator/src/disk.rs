@@ -76,7 +76,7 @@ mod tests {
         assert_eq!(estimate.latency_bytes, 1000 * (3 + 40 + 3));
         let longest_row = format!("999{}\n", ",-1.2345678901234567e-300".repeat(11));
         assert_eq!(longest_row.len() as u64, 3 + 11 * 24 + 12);
-        // The typo of the issue: 1e9 Hz for 0.625 s.
+        // A slip of the exponent: 1e9 Hz for 0.625 s.
         let typo = OutputEstimate::new(625_000_000, 625_000_000, 625_000_000);
         assert!(typo.total_bytes() > 100 * LARGE_OUTPUT_BYTES);
     }
