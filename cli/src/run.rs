@@ -9,11 +9,13 @@ use imp_orchestrator::disk::{free_bytes, human_bytes, OutputEstimate, LARGE_OUTP
 use imp_orchestrator::inprocess::{run_in_process_recording, sampling_report};
 use imp_orchestrator::progress::Progress;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
+use imp_orchestrator::row_file::TraceEvery;
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{Recorder, Recording};
+use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -63,6 +65,10 @@ pub struct RunArgs {
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
     pub stall_timeout_s: Option<f64>,
+    /// Keep every N-th tick in trace.csv and latency.csv (tick 0, N, 2N, … and the last
+    /// completed tick); summary.json and the latency figures still cover every tick.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub trace_every: u64,
     /// Do not write run.mcap (the recording of every bus sample; docs/recording.md).
     #[arg(long)]
     pub no_record: bool,
@@ -124,6 +130,10 @@ impl RunArgs {
 }
 
 impl RunArgs {
+    fn trace_every(&self) -> TraceEvery {
+        TraceEvery(NonZeroU64::new(self.trace_every).expect("clap refuses 0"))
+    }
+
     fn bus_options(&self) -> BusOptions {
         BusOptions {
             run_id: self.run_id.clone(),
@@ -201,6 +211,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let trace_path = out_dir.join("trace.csv");
     let mut trace = TraceWriter::create(&trace_path)
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?
+        .every(args.trace_every())
         .with_progress(progress.clone());
     let bus_settings = (!args.in_process).then_some(BusSettings {
         wait: WaitSettings {
@@ -254,12 +265,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     };
     let flushed = trace.finish();
     progress.finish();
-    let mut summary = Summary::new(&name, &scenario, &mode, &mut trace).map_err(|e| {
-        CliError::failed(format!(
-            "cannot read {} back for the summary: {e}",
-            trace_path.display()
-        ))
-    })?;
+    let mut summary = Summary::new(&name, &scenario, &mode, &trace);
     summary.sampling = sampling;
     summary.bus = bus_report.as_ref().map(|r| {
         let mut value = serde_json::to_value(r).expect("bus report serialises");

@@ -6,7 +6,38 @@
 
 use std::fs::File;
 use std::io::{self, Write};
+use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
+
+/// Which ticks a per-tick file keeps (`--trace-every N`): tick 0 and every N-th tick after it,
+/// plus the last tick pushed before the file is finished, so a thinned file still starts and
+/// ends where the run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TraceEvery(pub NonZeroU64);
+
+impl TraceEvery {
+    /// Every tick.
+    pub const TICK: TraceEvery = TraceEvery(NonZeroU64::MIN);
+
+    /// A multiple of N: kept as it comes.
+    pub fn keeps(self, tick: u64) -> bool {
+        tick % self.0.get() == 0
+    }
+
+    /// Rows a file keeps of a run of `ticks` ticks (0..ticks).
+    pub fn rows(self, ticks: u64) -> u64 {
+        match ticks {
+            0 => 0,
+            _ => ticks.div_ceil(self.0.get()) + u64::from(!self.keeps(ticks - 1)),
+        }
+    }
+}
+
+impl Default for TraceEvery {
+    fn default() -> Self {
+        TraceEvery::TICK
+    }
+}
 
 /// Rows are handed to the kernel in chunks of about this size [bytes]: large enough that the
 /// write calls cost nothing per tick, small enough that little is lost to a SIGKILL.
@@ -103,6 +134,20 @@ impl RowFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_nth_tick_from_zero_and_the_last_one() {
+        let every = |n: u64| TraceEvery(NonZeroU64::new(n).unwrap());
+        // Ticks 0..25 at N = 10: 0, 10, 20 and the last tick 24.
+        let kept: Vec<u64> = (0..25).filter(|&t| every(10).keeps(t) || t == 24).collect();
+        assert_eq!(kept, [0, 10, 20, 24]);
+        assert_eq!(every(10).rows(25), 4);
+        // Ticks 0..21: the last tick 20 is a multiple already.
+        assert_eq!(every(10).rows(21), 3);
+        assert_eq!(every(1).rows(7), 7);
+        assert_eq!(every(3).rows(1), 1);
+        assert_eq!(every(3).rows(0), 0);
+    }
 
     #[test]
     fn rows_reach_the_file_whole_and_only_at_flush_size_or_flush() {

@@ -43,15 +43,9 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Summary of a (possibly partial) trace; a file-backed trace is read back for the metrics.
-    pub fn new(
-        name: &str,
-        scenario: &Scenario,
-        mode: &str,
-        trace: &mut TraceWriter,
-    ) -> std::io::Result<Self> {
-        let metrics = trace.metrics(scenario.dt_s())?;
-        Ok(Self {
+    /// Summary of a (possibly partial) run: the metrics of every tick pushed into `trace`.
+    pub fn new(name: &str, scenario: &Scenario, mode: &str, trace: &TraceWriter) -> Self {
+        Self {
             scenario: name.to_string(),
             description: scenario.description.clone(),
             mode: mode.to_string(),
@@ -62,10 +56,10 @@ impl Summary {
             status: RunStatus::Completed,
             reason: None,
             last_completed_tick: trace.last_tick(),
-            metrics,
+            metrics: trace.metrics(scenario.dt_s()),
             sampling: None,
             bus: None,
-        })
+        }
     }
 
     pub fn failed(mut self, reason: impl Into<String>) -> Self {

@@ -5,14 +5,13 @@
 //! equal values give equal bytes. That is what makes the byte-for-byte determinism test possible.
 
 use crate::progress::Progress;
-use crate::row_file::RowFile;
-use std::fs::File;
-use std::io::{self, BufRead, BufReader, Write};
+use crate::row_file::{RowFile, TraceEvery};
+use std::io::{self, Write};
 use std::path::Path;
 
 use imp_plant::PlantOutput;
 
-use crate::metrics::{response_metrics, streamed_metrics, ResponseMetrics};
+use crate::metrics::{MetricsAccumulator, ResponseMetrics};
 
 /// Column names, in order. Units depend on the plant fidelity (see README).
 pub const TRACE_HEADER: &str =
@@ -40,12 +39,18 @@ impl TraceRow {
 /// Where the rows of a run go: kept in memory (sweeps, rate studies, tests), or streamed to
 /// `trace.csv` and nowhere else, so a run of any length records in constant memory.
 ///
-/// Rows reach the file whole ([`RowFile`]): a reader, also one after a SIGKILL of the run,
-/// never sees half a row. [`TraceWriter::finish`] (also called on drop) flushes, so a run that
+/// Every pushed row feeds the response metrics; the sink keeps the ticks [`TraceEvery`] keeps
+/// (every tick unless [`TraceWriter::every`] says otherwise). Rows reach the file whole
+/// ([`RowFile`]): a reader, also one after a SIGKILL of the run, never sees half a row.
+/// [`TraceWriter::finish`] (also called on drop) adds the last row and flushes, so a run that
 /// stops on an error still leaves every recorded row on disk.
 pub struct TraceWriter {
     sink: Sink,
+    every: TraceEvery,
+    /// The last row pushed, while the sink has not kept it.
+    held: Option<TraceRow>,
     last_tick: Option<u64>,
+    metrics: MetricsAccumulator,
     progress: Option<Progress>,
 }
 
@@ -57,20 +62,37 @@ enum Sink {
 impl TraceWriter {
     /// A writer that keeps rows in memory.
     pub fn in_memory() -> Self {
-        Self {
-            sink: Sink::Memory(Vec::new()),
-            last_tick: None,
-            progress: None,
-        }
+        Self::with_sink(Sink::Memory(Vec::new()))
     }
 
     /// A writer that streams to `path`, header first.
     pub fn create(path: &Path) -> io::Result<Self> {
-        Ok(Self {
-            sink: Sink::File(RowFile::create(path, TRACE_HEADER)?),
+        Ok(Self::with_sink(Sink::File(RowFile::create(
+            path,
+            TRACE_HEADER,
+        )?)))
+    }
+
+    fn with_sink(sink: Sink) -> Self {
+        Self {
+            sink,
+            every: TraceEvery::TICK,
+            held: None,
             last_tick: None,
+            metrics: MetricsAccumulator::default(),
             progress: None,
-        })
+        }
+    }
+
+    /// Keeps only the ticks `every` keeps; the metrics still see every tick.
+    pub fn every(mut self, every: TraceEvery) -> Self {
+        self.every = every;
+        self
+    }
+
+    /// Which ticks the sink keeps (a run's latency.csv keeps the same).
+    pub fn trace_every(&self) -> TraceEvery {
+        self.every
     }
 
     /// Advances `progress` by one tick per pushed row: both runners push exactly one row per
@@ -81,18 +103,32 @@ impl TraceWriter {
     }
 
     pub fn push(&mut self, row: TraceRow) -> io::Result<()> {
-        match &mut self.sink {
-            Sink::Memory(rows) => rows.push(row),
-            Sink::File(out) => out.push(row.output.tick, |text| write_row(text, &row))?,
-        }
+        self.metrics.push(&row);
         self.last_tick = Some(row.output.tick);
         if let Some(progress) = &self.progress {
             progress.advance(1);
         }
+        match self.every.keeps(row.output.tick) {
+            true => {
+                self.held = None;
+                self.keep(row)
+            }
+            false => {
+                self.held = Some(row);
+                Ok(())
+            }
+        }
+    }
+
+    fn keep(&mut self, row: TraceRow) -> io::Result<()> {
+        match &mut self.sink {
+            Sink::Memory(rows) => rows.push(row),
+            Sink::File(out) => out.push(row.output.tick, |text| write_row(text, &row))?,
+        }
         Ok(())
     }
 
-    /// The rows of an in-memory writer; empty for one that streams to a file.
+    /// The kept rows of an in-memory writer; empty for one that streams to a file.
     pub fn rows(&self) -> &[TraceRow] {
         match &self.sink {
             Sink::Memory(rows) => rows,
@@ -105,72 +141,28 @@ impl TraceWriter {
         self.last_tick
     }
 
-    /// Step-response metrics of every row pushed so far; a file writer is flushed and read
-    /// back row by row.
-    pub fn metrics(&mut self, dt_s: f64) -> io::Result<Option<ResponseMetrics>> {
-        self.finish()?;
-        match &self.sink {
-            Sink::Memory(rows) => Ok(response_metrics(rows, dt_s)),
-            Sink::File(out) => streamed_metrics(|| read_rows(out.path()), dt_s),
-        }
+    /// Step-response metrics of every row pushed so far, kept or not.
+    pub fn metrics(&self, dt_s: f64) -> Option<ResponseMetrics> {
+        self.metrics.metrics(dt_s)
     }
 
-    /// Flushes the file; safe to call more than once.
-    pub fn finish(&mut self) -> io::Result<()> {
+    /// Hands the whole rows kept so far to the file (a multi-process run does so every
+    /// millisecond); safe to call at any time.
+    pub fn flush(&mut self) -> io::Result<()> {
         match &mut self.sink {
             Sink::File(out) => out.flush(),
             Sink::Memory(_) => Ok(()),
         }
     }
-}
 
-/// The rows of a `trace.csv`, in order. Opening or reading errors surface as the first item.
-pub fn read_rows(path: &Path) -> impl Iterator<Item = io::Result<TraceRow>> {
-    let lines = File::open(path).map(|f| BufReader::new(f).lines().skip(1));
-    let (lines, error) = match lines {
-        Ok(lines) => (Some(lines), None),
-        Err(e) => (None, Some(Err(e))),
-    };
-    error
-        .into_iter()
-        .chain(lines.into_iter().flatten().map(|line| parse_row(&line?)))
-}
-
-/// Parses one line written by `write_row` (columns in [`TRACE_HEADER`] order).
-fn parse_row(line: &str) -> io::Result<TraceRow> {
-    let bad = || {
-        io::Error::new(
-            io::ErrorKind::InvalidData,
-            format!("malformed trace row `{line}`"),
-        )
-    };
-    let mut fields = line.split(',');
-    let tick: u64 = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
-    let mut v = [0.0f64; 11];
-    for slot in &mut v {
-        *slot = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
+    /// Keeps the last row pushed (the run's last completed tick) and flushes; safe to call
+    /// more than once.
+    pub fn finish(&mut self) -> io::Result<()> {
+        if let Some(row) = self.held.take() {
+            self.keep(row)?;
+        }
+        self.flush()
     }
-    if fields.next().is_some() {
-        return Err(bad());
-    }
-    let [t_s, reference, velocity, pressure, valve_area, command, disturbance, position, shaft_torque_nm, hydraulic_power_w, pump_efficiency] =
-        v;
-    Ok(TraceRow {
-        output: PlantOutput {
-            tick,
-            t_s,
-            reference,
-            velocity,
-            pressure,
-            valve_area,
-            position,
-            disturbance,
-            shaft_torque_nm,
-            hydraulic_power_w,
-            pump_efficiency,
-        },
-        command,
-    })
 }
 
 impl Drop for TraceWriter {
@@ -256,12 +248,14 @@ mod tests {
     }
 
     #[test]
-    fn rows_read_back_bit_exact_and_metrics_agree_with_memory() {
+    fn a_thinned_trace_keeps_every_nth_and_the_last_row_and_all_metrics() {
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("trace.csv");
-        let mut file = TraceWriter::create(&path).unwrap();
+        let (full_path, thin_path) = (dir.path().join("full.csv"), dir.path().join("thin.csv"));
+        let mut full = TraceWriter::create(&full_path).unwrap();
+        let every = TraceEvery(std::num::NonZeroU64::new(10).unwrap());
+        let mut thin = TraceWriter::create(&thin_path).unwrap().every(every);
         let mut memory = TraceWriter::in_memory();
-        for k in 0..50u64 {
+        for k in 0..57u64 {
             let t = k as f64 * 1e-3;
             let mut row = test_row(
                 k,
@@ -271,24 +265,39 @@ mod tests {
                 if k >= 40 { 0.75 } else { 0.0 },
             );
             row.command = 1.0 / (k as f64 + 3.0);
-            row.output.shaft_torque_nm = f64::NAN;
-            file.push(row).unwrap();
-            memory.push(row).unwrap();
+            for writer in [&mut full, &mut thin, &mut memory] {
+                writer.push(row).unwrap();
+            }
         }
-        file.finish().unwrap();
-        let read: Vec<TraceRow> = read_rows(&path).map(Result::unwrap).collect();
-        assert_eq!(read.len(), 50);
-        for (a, b) in read.iter().zip(memory.rows()) {
-            assert_eq!(a.command.to_bits(), b.command.to_bits());
-            assert_eq!(a.output.velocity.to_bits(), b.output.velocity.to_bits());
-            assert!(a.output.shaft_torque_nm.is_nan());
+        full.finish().unwrap();
+        thin.finish().unwrap();
+        thin.finish().unwrap();
+        let full_text = std::fs::read_to_string(&full_path).unwrap();
+        let thin_text = std::fs::read_to_string(&thin_path).unwrap();
+        let full_rows: Vec<&str> = full_text.lines().skip(1).collect();
+        let thin_rows: Vec<&str> = thin_text.lines().skip(1).collect();
+        let ticks: Vec<u64> = thin_rows
+            .iter()
+            .map(|line| line.split(',').next().unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(
+            ticks,
+            [0, 10, 20, 30, 40, 50, 56],
+            "every 10th and the last, once"
+        );
+        for (line, tick) in thin_rows.iter().zip(&ticks) {
+            assert_eq!(*line, full_rows[*tick as usize]);
         }
+        assert_eq!(memory.rows().len(), 57);
         assert!(
-            file.rows().is_empty(),
+            full.rows().is_empty(),
             "a file writer keeps no rows in memory"
         );
-        assert_eq!(file.metrics(1e-3).unwrap(), memory.metrics(1e-3).unwrap());
-        assert_eq!(file.last_tick(), Some(49));
+        let metrics = memory.metrics(1e-3).unwrap();
+        assert_eq!(metrics.steps, 57);
+        assert_eq!(thin.metrics(1e-3), Some(metrics.clone()));
+        assert_eq!(full.metrics(1e-3), Some(metrics));
+        assert_eq!(thin.last_tick(), Some(56));
     }
 
     #[test]

@@ -187,7 +187,7 @@ impl Collector {
     /// The bus figures of the completed ticks; flushes `latency.csv`.
     pub fn finish(mut self, run: RunFacts) -> Result<BusReport, BusRunError> {
         if let Some(log) = self.latency_log.as_mut() {
-            log.flush()?;
+            log.finish()?;
         }
         let span_ns = self
             .last_published_ns

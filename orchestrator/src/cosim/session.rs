@@ -248,7 +248,7 @@ impl<'r> Session<'r> {
         let latency_log = options
             .latency_csv
             .as_deref()
-            .map(LatencyLog::create)
+            .map(|path| LatencyLog::create(path, trace.trace_every()))
             .transpose()?;
         let mut collector = Collector::new(start, latency_log);
         let outcome = self.collect(&mut collector, trace, stall_timeout);
@@ -372,7 +372,7 @@ impl<'r> Session<'r> {
             self.drain(collector, trace)?;
             // Whole rows reach the files every poll, so a reader (or a SIGKILL) finds them
             // complete up to the last millisecond.
-            trace.finish()?;
+            trace.flush()?;
             collector.flush_latency_log()?;
             if collector.complete() {
                 return Ok(());

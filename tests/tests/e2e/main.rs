@@ -10,6 +10,7 @@ mod external_controller;
 mod fault_support;
 mod faults;
 mod layout;
+mod output_size;
 mod recording;
 mod scenario_physics;
 mod support;
