@@ -14,7 +14,7 @@ use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
-use imp_recording::{Recorder, Recording};
+use imp_recording::{Recorder, Recording, RecordingSize, RunMetadata};
 use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -204,7 +204,16 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(&name));
-    check_output_fits(&scenario, args.in_process, &out_dir).map_err(CliError::bad_input)?;
+    let bus_settings = (!args.in_process).then_some(BusSettings {
+        wait: WaitSettings {
+            strategy: args.wait,
+            spin_margin: args.spin_margin_us,
+        },
+        external_controller: args.external_controller,
+    });
+    let metadata = (!args.no_record).then(|| run_metadata(&recorded, &scenario, bus_settings));
+    check_output_fits(&scenario, &args, metadata.as_ref(), &out_dir)
+        .map_err(CliError::bad_input)?;
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| CliError::failed(format!("cannot create {}: {e}", out_dir.display())))?;
     let progress = Progress::new(format!("run {name}"), scenario.steps());
@@ -213,23 +222,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?
         .every(args.trace_every())
         .with_progress(progress.clone());
-    let bus_settings = (!args.in_process).then_some(BusSettings {
-        wait: WaitSettings {
-            strategy: args.wait,
-            spin_margin: args.spin_margin_us,
-        },
-        external_controller: args.external_controller,
-    });
     let recording_path = out_dir.join("run.mcap");
-    let mut recorder = match args.no_record {
-        true => None,
-        false => Some(
-            Recorder::create(
-                &recording_path,
-                &run_metadata(&recorded, &scenario, bus_settings),
-            )
-            .map_err(CliError::failed)?,
-        ),
+    let mut recorder = match &metadata {
+        None => None,
+        Some(metadata) => {
+            Some(Recorder::create(&recording_path, metadata).map_err(CliError::failed)?)
+        }
     };
     let sampling = sampling_report(&scenario).ok();
     for warning in sampling.iter().flat_map(|r| &r.warnings) {
@@ -320,21 +318,25 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 }
 
 /// Refuses a run whose files cannot fit into the free space of `out_dir` (or of its nearest
-/// existing parent, so nothing is created), naming both numbers; notes a large one.
-fn check_output_fits(scenario: &Scenario, in_process: bool, out_dir: &Path) -> Result<(), String> {
+/// existing parent, so nothing is created), naming both numbers; notes a large one. The
+/// recording (`metadata`, `None` with --no-record) is sized by the recorder itself.
+fn check_output_fits(
+    scenario: &Scenario,
+    args: &RunArgs,
+    metadata: Option<&RunMetadata>,
+    out_dir: &Path,
+) -> Result<(), String> {
     let steps = scenario.steps();
-    let estimate = OutputEstimate::new(steps, if in_process { 0 } else { steps }, steps);
-    let what = format!(
-        "{steps} ticks: trace.csv up to {}{}",
-        human_bytes(estimate.trace_bytes),
-        match in_process {
-            true => String::new(),
-            false => format!(
-                ", latency.csv up to {}",
-                human_bytes(estimate.latency_bytes)
-            ),
+    let recording = match metadata.map(RecordingSize::measure) {
+        None => None,
+        Some(Ok(size)) => Some(size),
+        Some(Err(e)) => {
+            eprintln!("warning: cannot size the recording, the estimate leaves it out: {e}");
+            None
         }
-    );
+    };
+    let estimate = OutputEstimate::of_run(steps, args.trace_every(), !args.in_process, recording);
+    let what = format!("{steps} ticks: {}", estimate.by_file());
     let existing = out_dir
         .ancestors()
         .find(|dir| dir.is_dir())
@@ -342,7 +344,8 @@ fn check_output_fits(scenario: &Scenario, in_process: bool, out_dir: &Path) -> R
     match free_bytes(existing) {
         Ok(free) if estimate.total_bytes() > free => Err(format!(
             "this run would write up to {} ({what}), but {} has {} free; check the rate \
-             (--rate-hz, bus.rate_hz) and the duration (--duration-s, duration_s)",
+             (--rate-hz, bus.rate_hz) and the duration (--duration-s, duration_s), or write \
+             less (--trace-every N, --no-record)",
             human_bytes(estimate.total_bytes()),
             existing.display(),
             human_bytes(free)

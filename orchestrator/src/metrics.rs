@@ -306,7 +306,11 @@ mod tests {
             let rows = trace(dt, n, |t| {
                 let k = (t / dt).round() as usize;
                 let rising = 0.8 * (1.0 - (-t / 0.05).exp());
-                let disturbance = onset.is_some_and(|i| k >= i).then_some(0.5).unwrap_or(0.0);
+                let disturbance = if onset.is_some_and(|i| k >= i) {
+                    0.5
+                } else {
+                    0.0
+                };
                 (0.8, rising + amplitude * noise(), disturbance)
             });
             let streamed = response_metrics(&rows, dt);

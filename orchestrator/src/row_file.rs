@@ -21,7 +21,7 @@ impl TraceEvery {
 
     /// A multiple of N: kept as it comes.
     pub fn keeps(self, tick: u64) -> bool {
-        tick % self.0.get() == 0
+        tick.is_multiple_of(self.0.get())
     }
 
     /// Rows a file keeps of a run of `ticks` ticks (0..ticks).

@@ -11,10 +11,12 @@
 mod metadata;
 pub mod proto;
 mod reader;
+mod size;
 mod writer;
 
 pub use metadata::{MachineInfo, RunMetadata, RunMode, RUN_METADATA, SUMMARY_METADATA};
 pub use reader::{ChannelStats, Recording, Stamped};
+pub use size::RecordingSize;
 pub use writer::{Recorder, FLUSH_INTERVAL, FLUSH_TICKS};
 
 /// Message and schema encoding of every channel.

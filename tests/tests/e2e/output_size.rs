@@ -6,6 +6,9 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use crate::support::{binaries_dir, exclusive, workspace_root};
+use imp_orchestrator::disk::OutputEstimate;
+use imp_orchestrator::row_file::TraceEvery;
+use imp_recording::{Recording, RecordingSize};
 
 /// 500 ticks at 1 kHz (0..499): the last tick is no multiple of 10.
 const SHORT_RUN: [&str; 4] = ["--pacing", "afap", "--duration-s", "0.5"];
@@ -129,4 +132,102 @@ fn trace_every_zero_is_refused_with_exit_code_2_and_nothing_written() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("--trace-every"), "{stderr}");
     assert!(!out.exists());
+}
+
+/// `up to 12.3 PB` after `file` in a refusal message, in bytes.
+fn estimate_of(message: &str, file: &str) -> Option<f64> {
+    let rest = &message[message.find(&format!("{file} up to "))? + file.len() + 7..];
+    let mut words = rest.split([' ', ',', ')']);
+    let value: f64 = words.next()?.parse().ok()?;
+    let unit = words.next()?;
+    let unit = ["B", "kB", "MB", "GB", "TB", "PB", "EB"]
+        .iter()
+        .position(|u| *u == unit)?;
+    Some(value * 1000f64.powi(unit as i32))
+}
+
+#[test]
+fn the_disk_estimate_follows_the_recording_and_the_trace_thinning() {
+    // 10^15 ticks: refused on any disk, whatever is left out.
+    let refusal = |extra: &[&str]| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("huge");
+        let output = Command::new(binaries_dir().join("orchestrator"))
+            .current_dir(workspace_root())
+            .args([
+                "run",
+                "scenarios/pi.toml",
+                "--rate-hz",
+                "1e9",
+                "--duration-s",
+                "1e6",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(!out.exists(), "nothing created");
+        eprintln!("{extra:?}: {stderr}");
+        stderr
+    };
+    let full = refusal(&[]);
+    let unrecorded = refusal(&["--no-record"]);
+    let thinned = refusal(&["--trace-every", "10"]);
+    let recording = estimate_of(&full, "run.mcap").expect("the recording is estimated");
+    assert!(
+        estimate_of(&unrecorded, "run.mcap").is_none(),
+        "{unrecorded}"
+    );
+    assert_eq!(estimate_of(&thinned, "run.mcap"), Some(recording));
+    for file in ["trace.csv", "latency.csv"] {
+        let (all, tenth) = (
+            estimate_of(&full, file).unwrap(),
+            estimate_of(&thinned, file).unwrap(),
+        );
+        assert_eq!(estimate_of(&unrecorded, file), Some(all));
+        // One row in ten (the shown figures have four significant digits).
+        assert!(
+            (all / tenth - 10.0).abs() < 0.01,
+            "{file}: {all} vs {tenth}"
+        );
+    }
+}
+
+#[test]
+fn the_disk_estimate_bounds_a_real_run_within_a_factor_of_two() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    run_ok(&out, &[]);
+    let recording = Recording::read(&out.join("run.mcap")).unwrap();
+    let size = RecordingSize::measure(&recording.metadata).unwrap();
+    let estimate = OutputEstimate::of_run(500, TraceEvery::TICK, true, Some(size));
+    let real = |file: &str| std::fs::metadata(out.join(file)).unwrap().len();
+    // Each file's bound: trace.csv and latency.csv take every figure at its longest
+    // (24 characters per f64, 20 per u64), run.mcap every varint at its longest.
+    for (file, estimated, factor) in [
+        ("trace.csv", estimate.trace_bytes, 3.0),
+        ("latency.csv", estimate.latency_bytes, 7.0),
+        ("run.mcap", estimate.recording_bytes, 1.25),
+    ] {
+        let ratio = estimated as f64 / real(file) as f64;
+        eprintln!(
+            "{file}: estimate {estimated} B, real {} B, ratio {ratio:.2}",
+            real(file)
+        );
+        assert!((1.0..factor).contains(&ratio), "{file}: ratio {ratio}");
+    }
+    let total_real: u64 = ["trace.csv", "latency.csv", "run.mcap"]
+        .iter()
+        .map(|f| real(f))
+        .sum();
+    let ratio = estimate.total_bytes() as f64 / total_real as f64;
+    eprintln!(
+        "total: estimate {} B, real {total_real} B, ratio {ratio:.2}",
+        estimate.total_bytes()
+    );
+    assert!((1.0..2.0).contains(&ratio), "total ratio {ratio}");
 }
