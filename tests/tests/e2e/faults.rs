@@ -16,8 +16,11 @@ use imp_orchestrator::scenario::Scenario;
 /// The default stall timeout of the 1 kHz runs below (max(100 ms, 100·dt)).
 const STALL_TIMEOUT: Duration = Duration::from_millis(100);
 /// How soon after its stall timeout a stalled run must have ended (exit grace after a stall,
-/// writing trace and summary), with room for a loaded machine.
-const STALL_END_BOUND: Duration = Duration::from_millis(900);
+/// writing trace and summary). Measured 64-104 ms in 12 runs at load 6.5-7.2, 64-108 ms in 8
+/// earlier ones and once 547 ms at load 9 (docs/reliability.md); a run that still gave the
+/// stalled participant the 1 s grace of a failure ended 1.01-1.05 s after it, which this bound
+/// refuses.
+const STALL_END_BOUND: Duration = Duration::from_millis(600);
 
 /// 3 s of realtime ticks at 1 kHz: long enough to strike anywhere in the middle.
 const REALTIME_RUN: [&str; 4] = ["--pacing", "realtime", "--duration-s", "3"];
@@ -95,16 +98,21 @@ fn stop_participant_mid_run(victim: &str, awaited: &str) {
     let victim_pid = if victim == "plant" { plant } else { controller };
     let stopped_at = send("STOP", victim_pid);
     let (ended, outputs) = run.wait(stopped_at);
+    // The watchdog fires a stall timeout after the last completed tick, which is at most the
+    // tick in flight (1 ms) before the stop; what follows is the end of the run.
+    let after_timeout = ended.elapsed.saturating_sub(STALL_TIMEOUT);
     eprintln!(
-        "{victim} SIGSTOP -> orchestrator exited after {:?} (default watchdog 100 ms + 50 ms exit grace after a stall)",
+        "{victim} SIGSTOP -> orchestrator exited after {:?}: {after_timeout:?} after the 100 ms stall timeout (50 ms exit grace after a stall, then SIGKILL)",
         ended.elapsed
     );
-    // The default stall timeout of a 1 kHz run, then at most ~150 ms to end it; the bound
-    // allows for the shared machine, the printed figure is the measurement.
     assert!(
-        ended.elapsed < STALL_TIMEOUT + STALL_END_BOUND,
-        "a stalled run took {:?} to end",
+        ended.elapsed >= STALL_TIMEOUT,
+        "ended before the stall timeout: {:?}",
         ended.elapsed
+    );
+    assert!(
+        after_timeout < STALL_END_BOUND,
+        "a stalled run took {after_timeout:?} after its stall timeout to end"
     );
     assert_eq!(ended.status.code(), Some(1), "{}", ended.stderr);
     assert!(
