@@ -196,15 +196,20 @@ pub struct AutoMarginReport {
 
 impl core::fmt::Display for AutoMarginReport {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        // A percentile at the bound lies in the top bins, which hold everything later: say so.
+        let overshoot = |us: u64| match us >= self.bound_us {
+            true => format!("≥ {} µs", self.bound_us.saturating_sub(1)),
+            false => format!("{us} µs"),
+        };
         write!(
             f,
-            "spin margin auto settled at {} µs (bound {} µs) over {} wake-ups, overshoot p50 {} µs \
-             p99 {} µs; CPU {:.3} s",
+            "spin margin auto settled at {} µs (bound {} µs) over {} wake-ups, overshoot p50 {} \
+             p99 {}; CPU {:.3} s",
             self.margin_us,
             self.bound_us,
             self.wake_ups,
-            self.overshoot_p50_us,
-            self.overshoot_p99_us,
+            overshoot(self.overshoot_p50_us),
+            overshoot(self.overshoot_p99_us),
             self.cpu_s
         )
     }
@@ -375,11 +380,19 @@ mod tests {
         let report = waiter.auto_margin_report().unwrap();
         assert_eq!(report.margin_us, 181);
         assert_eq!((report.overshoot_p50_us, report.bound_us), (101, 250));
+        assert!(
+            report
+                .to_string()
+                .contains("overshoot p50 101 µs p99 181 µs"),
+            "{report}"
+        );
         // Wake-ups later than the bound hold the margin at the bound.
         for _ in 0..100 {
             waiter.learn(5_000_000);
         }
         assert_eq!(waiter.spin_margin_us(), 250);
+        let report = waiter.auto_margin_report().unwrap();
+        assert!(report.to_string().contains("p99 ≥ 249 µs"), "{report}");
         let fixed = Waiter::new(WaitSettings::default(), Pacing::Realtime, 1_000_000);
         assert!(fixed.auto_margin_report().is_none());
     }
