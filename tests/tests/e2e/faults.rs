@@ -17,9 +17,8 @@ use imp_orchestrator::scenario::Scenario;
 const STALL_TIMEOUT: Duration = Duration::from_millis(100);
 /// How soon after its stall timeout a stalled run must have ended (exit grace after a stall,
 /// writing trace and summary). Measured 64-104 ms in 12 runs at load 6.5-7.2, 64-108 ms in 8
-/// earlier ones and once 547 ms at load 9 (docs/reliability.md); a run that still gave the
-/// stalled participant the 1 s grace of a failure ended 1.01-1.05 s after it, which this bound
-/// refuses.
+/// earlier ones and once 547 ms at load 9 (docs/reliability.md); with the 1 s grace of a failure
+/// for the stalled participant, runs ended 0.69-1.35 s after it, which this bound refuses.
 const STALL_END_BOUND: Duration = Duration::from_millis(600);
 
 /// 3 s of realtime ticks at 1 kHz: long enough to strike anywhere in the middle.
