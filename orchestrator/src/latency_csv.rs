@@ -7,15 +7,13 @@
 use std::io::{self, Write};
 use std::path::Path;
 
-use crate::row_file::{RowFile, TraceEvery};
+use crate::row_file::{RowFile, Thinned, TraceEvery};
 
 pub const LATENCY_HEADER: &str = "tick,latency_ns,jitter_ns";
 
 pub struct LatencyLog {
     out: RowFile,
-    every: TraceEvery,
-    /// The last tick recorded, while the file has not kept it.
-    held: Option<TickLatency>,
+    rows: Thinned<TickLatency>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -29,8 +27,7 @@ impl LatencyLog {
     pub fn create(path: &Path, every: TraceEvery) -> io::Result<LatencyLog> {
         Ok(LatencyLog {
             out: RowFile::create(path, LATENCY_HEADER)?,
-            every,
-            held: None,
+            rows: Thinned::new(every),
         })
     }
 
@@ -41,15 +38,9 @@ impl LatencyLog {
             latency_ns,
             jitter_ns,
         };
-        match self.every.keeps(tick) {
-            true => {
-                self.held = None;
-                self.keep(row)
-            }
-            false => {
-                self.held = Some(row);
-                Ok(())
-            }
+        match self.rows.offer(tick, row) {
+            Some(row) => self.keep(row),
+            None => Ok(()),
         }
     }
 
@@ -72,7 +63,7 @@ impl LatencyLog {
 
     /// Keeps the last tick recorded and flushes.
     pub fn finish(&mut self) -> io::Result<()> {
-        if let Some(row) = self.held.take() {
+        if let Some(row) = self.rows.take_held() {
             self.keep(row)?;
         }
         self.flush()

@@ -33,6 +33,43 @@ impl TraceEvery {
     }
 }
 
+/// The rows of a thinned file as they come: a kept tick's row goes out at once, any other is
+/// held as the last row so far, for [`Thinned::take_held`] when the file is finished.
+#[derive(Debug, Clone)]
+pub struct Thinned<R> {
+    every: TraceEvery,
+    held: Option<R>,
+}
+
+impl<R> Thinned<R> {
+    pub fn new(every: TraceEvery) -> Self {
+        Thinned { every, held: None }
+    }
+
+    pub fn every(&self) -> TraceEvery {
+        self.every
+    }
+
+    /// `Some(row)` when the file keeps `tick` now; otherwise the row is held.
+    pub fn offer(&mut self, tick: u64, row: R) -> Option<R> {
+        match self.every.keeps(tick) {
+            true => {
+                self.held = None;
+                Some(row)
+            }
+            false => {
+                self.held = Some(row);
+                None
+            }
+        }
+    }
+
+    /// The last row offered, if the file has not kept it yet.
+    pub fn take_held(&mut self) -> Option<R> {
+        self.held.take()
+    }
+}
+
 impl Default for TraceEvery {
     fn default() -> Self {
         TraceEvery::TICK

@@ -5,7 +5,7 @@
 //! equal values give equal bytes. That is what makes the byte-for-byte determinism test possible.
 
 use crate::progress::Progress;
-use crate::row_file::{RowFile, TraceEvery};
+use crate::row_file::{RowFile, Thinned, TraceEvery};
 use std::io::{self, Write};
 use std::path::Path;
 
@@ -46,9 +46,7 @@ impl TraceRow {
 /// stops on an error still leaves every recorded row on disk.
 pub struct TraceWriter {
     sink: Sink,
-    every: TraceEvery,
-    /// The last row pushed, while the sink has not kept it.
-    held: Option<TraceRow>,
+    rows: Thinned<TraceRow>,
     last_tick: Option<u64>,
     metrics: MetricsAccumulator,
     progress: Option<Progress>,
@@ -76,8 +74,7 @@ impl TraceWriter {
     fn with_sink(sink: Sink) -> Self {
         Self {
             sink,
-            every: TraceEvery::TICK,
-            held: None,
+            rows: Thinned::new(TraceEvery::TICK),
             last_tick: None,
             metrics: MetricsAccumulator::default(),
             progress: None,
@@ -86,13 +83,13 @@ impl TraceWriter {
 
     /// Keeps only the ticks `every` keeps; the metrics still see every tick.
     pub fn every(mut self, every: TraceEvery) -> Self {
-        self.every = every;
+        self.rows = Thinned::new(every);
         self
     }
 
     /// Which ticks the sink keeps (a run's latency.csv keeps the same).
     pub fn trace_every(&self) -> TraceEvery {
-        self.every
+        self.rows.every()
     }
 
     /// Advances `progress` by one tick per pushed row: both runners push exactly one row per
@@ -108,15 +105,9 @@ impl TraceWriter {
         if let Some(progress) = &self.progress {
             progress.advance(1);
         }
-        match self.every.keeps(row.output.tick) {
-            true => {
-                self.held = None;
-                self.keep(row)
-            }
-            false => {
-                self.held = Some(row);
-                Ok(())
-            }
+        match self.rows.offer(row.output.tick, row) {
+            Some(row) => self.keep(row),
+            None => Ok(()),
         }
     }
 
@@ -158,7 +149,7 @@ impl TraceWriter {
     /// Keeps the last row pushed (the run's last completed tick) and flushes; safe to call
     /// more than once.
     pub fn finish(&mut self) -> io::Result<()> {
-        if let Some(row) = self.held.take() {
+        if let Some(row) = self.rows.take_held() {
             self.keep(row)?;
         }
         self.flush()
