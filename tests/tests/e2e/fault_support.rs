@@ -99,6 +99,8 @@ impl OrchestratorRun {
 pub struct Outputs {
     pub summary: serde_json::Value,
     pub trace_rows: u64,
+    /// run.mcap, when there is one that reads.
+    pub recording: Option<imp_recording::Recording>,
 }
 
 impl Outputs {
@@ -112,6 +114,7 @@ impl Outputs {
         Outputs {
             summary,
             trace_rows,
+            recording: imp_recording::Recording::read(&out.join("run.mcap")).ok(),
         }
     }
 }

@@ -51,6 +51,13 @@ fn assert_failed_summary(outputs: &Outputs, reason_mentions: &str) {
     );
     assert_eq!(summary["ticks"].as_u64(), Some(outputs.trace_rows));
     assert!(summary["latency_ns"]["p50"].as_u64().is_some(), "{summary}");
+    // The recording is closed normally, with the failed run's summary inside.
+    let recording = outputs.recording.as_ref().expect("run.mcap reads");
+    assert_eq!(recording.truncation, None);
+    assert!(recording.states.len() as u64 >= outputs.trace_rows);
+    let recorded_summary: serde_json::Value =
+        serde_json::from_str(recording.summary_json.as_deref().expect("summary inside")).unwrap();
+    assert_eq!(recorded_summary["reason"], summary["reason"]);
 }
 
 fn kill_participant_mid_run(victim: &str) {
