@@ -3,11 +3,12 @@
 # B (controller) joined by a veth pair, each with its own iceoryx2 domain (config/iceoryx2.toml
 # in its working directory: own root path and shared-memory prefix), so samples can only cross
 # through the zenoh link. Checks and measures:
-#   1. afap pi.toml and tdof.toml across the link give traces byte-identical to local runs;
+#   1. afap pi.toml and tdof.toml across the link give traces byte-identical to local runs, with
+#      the controller on host B and the other way round (plant on host B);
 #   2. loop latency and ticks/s across the veth vs the raw zenoh floor over the same veth, and vs
 #      the same run on one host; realtime 1 kHz (default.toml) across the link;
-#   3. faults: remote controller killed, near or far link killed, veth down: detection time,
-#      exit code, reason, and nothing left on either host.
+#   3. faults: remote controller or remote plant killed, near or far link killed, veth down:
+#      detection time, exit code, reason, and nothing left on either host.
 # Needs root (ip netns). Sets up and tears down everything itself; every wait is bounded.
 # Usage: scripts/cross-host.sh [OUT_DIR]   (report: OUT_DIR/report.md, figures: OUT_DIR/*.json)
 set -euo pipefail
@@ -82,8 +83,8 @@ leftovers() { # files of our iceoryx2 domains, processes of ours in the namespac
   procs=$( (ip netns pids "$NS_A"; ip netns pids "$NS_B") | wc -l)
   echo "$files files, $procs processes"
 }
-controller_json() { # the scenario's [controller] table as the controller binary's --config
-  "$PY" -c 'import json,sys,tomllib; print(json.dumps(tomllib.load(open(sys.argv[1],"rb"))["controller"]))' "$1"
+participant_config() { # participant_config ROLE SCENARIO: the --config the orchestrator would pass
+  "$BIN/orchestrator" participant-config --role "$1" "$ROOT/$2"
 }
 
 # ---- 1. raw zenoh floor over the veth --------------------------------------------------------
@@ -96,7 +97,8 @@ echo "floor: $(cat "$OUT/floor.json")"
 
 # ---- a run across the link: orchestrator (which spawns imp-link near) on A, far + participant on B
 # link_run NAME SCENARIO [orchestrator args...] -- [participant command...]
-# ROLE (default controller) is the participant on host B; its default command is our binary.
+# ROLE (default controller) is the participant on host B; its default command is our binary of
+# that name with the scenario's --config.
 link_run() {
   local name=$1 scenario=$2 role=${ROLE:-controller}
   shift 2
@@ -104,7 +106,7 @@ link_run() {
   while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
   [ $# -gt 0 ] && shift
   cmd=("$@")
-  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/controller" --run-id "b-$name" --config "$(controller_json "$scenario")")
+  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/$role" --run-id "b-$name" --config "$(participant_config "$role" "$scenario")")
   RUN_BYTES_BEFORE=$(veth_bytes)
   on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" \
     -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
@@ -144,6 +146,17 @@ for scen in pi tdof; do
     >"$OUT/afap-$scen.json"
 done
 
+# ---- 2a. the other way round: plant on host B, controller and orchestrator on host A -----------
+for scen in pi tdof; do
+  ROLE=plant link_run "plant-$scen" "scenarios/$scen.toml" --pacing afap
+  link_wait "plant-$scen"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "plant-$scen exit codes"
+  cmp "$OUT/local-$scen/trace.csv" "$OUT/plant-$scen/trace.csv" || fail "plant-$scen trace differs"
+  ticks=$(($(wc -l <"$OUT/plant-$scen/trace.csv") - 1))
+  [ "$BYTES" -ge $((ticks * (121 + 33))) ] || fail "plant-$scen: only $BYTES bytes crossed the veth for $ticks ticks"
+  echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"link\":$(summary "$OUT/plant-$scen")}" >"$OUT/plant-$scen.json"
+done
+
 # ---- 2b. the shipped external controllers, unchanged, across the link == on one host ----------
 # external NAME COMMAND... (RUN in COMMAND is replaced by the run id)
 external() {
@@ -181,13 +194,15 @@ echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\"
   >"$OUT/realtime.json"
 
 # ---- 4. faults (realtime default scenario, fault after 1 s) -----------------------------------
+# fault NAME WHAT: WHAT = participant (the one on host B, ROLE), near, far or network.
 fault() {
-  local name=$1 what=$2
+  local name=$1 what=$2 role=${ROLE:-controller} local_role
+  [ "$role" = plant ] && local_role=controller || local_role=plant
   link_run "fault-$name" scenarios/default.toml
   sleep 1.0
   local t0 victim=
   case $what in
-    controller) victim=$(descendant "$FAR" controller) ;;
+    participant) victim=$(descendant "$FAR" "$role") ;;
     near) victim=$(descendant "$ORCH" imp-link) ;;
     far) victim=$(descendant "$FAR" imp-link) ;;
   esac
@@ -204,12 +219,13 @@ fault() {
   sleep 0.2 # the stamp of the orchestrator's last line
   local rows left t_stop
   rows=$(($(wc -l <"$OUT/fault-$name/trace.csv") - 1))
-  # Detected = the plant on host A prints that the orchestrator stopped the run.
-  t_stop=$(grep -m1 "plant: .*stopped" "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f1)
+  # Detected = the participant on host A prints that the orchestrator stopped the run.
+  t_stop=$(grep -m1 "$local_role: .*stopped" "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f1)
   left=$(leftovers)
   echo "fault $name: stopped after $(((${t_stop:-t1} - t0) / 1000000)) ms, orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, far $CODE_FAR; $rows rows kept; left: $left"
   [ "$CODE_ORCH" = 1 ] || fail "fault $name: orchestrator exit $CODE_ORCH"
   [ "$rows" -gt 500 ] || fail "fault $name: trace lost ($rows rows)"
+  [ "$left" = "0 files, 0 processes" ] || fail "fault $name: left behind $left"
   "$PY" - "$OUT/fault-$name.json" "$name" "$(((${t_stop:-t1} - t0) / 1000))" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$CODE_FAR" "$rows" "$left" \
     "$OUT/fault-$name.orchestrator.err" "$OUT/fault-$name.far.err" <<'EOF'
 import json, sys
@@ -225,12 +241,15 @@ json.dump({"fault": name, "stopped_after_ms": int(stop_us) / 1000,
           open(out, "w"), indent=1)
 EOF
 }
-fault controller controller
+fault controller participant
+ROLE=plant fault plant participant
 fault near-link near
 fault far-link far
 fault network network
 
-echo "left behind after all runs: $(leftovers)"
+left=$(leftovers)
+echo "left behind after all runs: $left"
+[ "$left" = "0 files, 0 processes" ] || fail "left behind after all runs: $left"
 "$PY" "$ROOT/scripts/cross_host_report.py" "$OUT" >"$OUT/report.md"
 cat "$OUT/report.md"
 [ "$FAILED" = 0 ] && echo "cross-host: all checks passed" || { echo "cross-host: FAILED"; exit 1; }

@@ -35,6 +35,14 @@ for scen in ("pi", "tdof"):
             f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
             f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
         )
+for scen in ("pi", "tdof"):
+    fig, ref = load(f"plant-{scen}.json"), load(f"afap-{scen}.json")["local"]
+    bus = fig["link"]
+    lines.append(
+        f"| {scen}.toml afap ({fig['ticks']} ticks), plant on host B | across the link | {latency(bus)} "
+        f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
+        f"| byte-identical to one host ({latency(ref)} µs) |"
+    )
 for name in ("rust", "python"):
     if (out / f"external-{name}.json").exists():
         fig = load(f"external-{name}.json")
@@ -63,7 +71,7 @@ lines += [
     "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orchestrator / far | rows kept | left behind | orchestrator says | near side says |",
     "|---|---:|---:|---|---:|---|---|---|",
 ]
-for name in ("controller", "near-link", "far-link", "network"):
+for name in ("controller", "plant", "near-link", "far-link", "network"):
     f = load(f"fault-{name}.json")
     c = f["exit_codes"]
     lines.append(

@@ -4,6 +4,7 @@
 
 mod error;
 mod figures;
+mod participant_config;
 mod rates;
 mod replay;
 mod run;
@@ -49,6 +50,9 @@ enum Command {
     /// Feed a recording's states to a controller (or its commands to the plant) tick by tick and
     /// compare the answers with the recorded ones; exit 0 only when identical.
     Replay(replay::ReplayArgs),
+    /// Print the `--config` JSON the orchestrator gives a spawned plant or controller, for
+    /// starting it by hand on another host (docs/cross-host.md).
+    ParticipantConfig(participant_config::ParticipantConfigArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +72,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(args),
         Command::Inspect(args) => replay::inspect(args),
         Command::Replay(args) => replay::replay(args),
+        Command::ParticipantConfig(args) => participant_config::participant_config(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

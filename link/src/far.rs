@@ -30,6 +30,7 @@ use imp_schemas::{
     HELLO_MAGIC,
 };
 
+use crate::near::LINK_WAIT;
 use crate::session::{LinkSession, Side};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
@@ -331,18 +332,26 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         let params = local_start.start_params().expect("a Start message");
         let mut waiter = Waiter::new(options.wait, params.pacing, params.dt_ns());
         let mut polls = 0u32;
-        // After the final state only Stop is due: poll without spinning.
-        let mut final_passed = false;
+        // As on the near side: block on the link while the next sample is due from it (after
+        // the final state only Stop is due, from the link).
+        let mut awaiting_link = ToLocal::OPENS_A_TICK;
         loop {
             let mut passed = None;
-            while let Some(message) = link.try_receive()? {
+            let mut link_wait = match awaiting_link {
+                true => LINK_WAIT.min(Duration::from_nanos(
+                    self.next_housekeeping_ns.saturating_sub(monotonic_ns()),
+                )),
+                false => Duration::ZERO,
+            };
+            while let Some(message) = link.receive_within(link_wait)? {
+                link_wait = Duration::ZERO;
                 match ToLocal::from_message(&message) {
                     Some(sample) => {
                         self.output
                             .send_copy(sample.shifted(self.clock_offset_ns))
                             .map_err(ice("send"))?;
                         self.output_ready.notify().map_err(ice("notify"))?;
-                        final_passed |= sample.is_final();
+                        awaiting_link = sample.is_final();
                         passed = Some(sample.next_state_tick());
                     }
                     None => match message {
@@ -358,7 +367,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             if let Some(sample) = self.input.receive().map_err(ice("receive"))? {
                 let sample = sample.shifted(-self.clock_offset_ns);
                 link.send(&sample.into_message())?;
-                final_passed |= sample.is_final();
+                awaiting_link = true;
                 passed = Some(sample.next_state_tick());
             }
             let now = monotonic_ns();
@@ -372,7 +381,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                         waiter.nap_before(params.tick_start_ns(tick));
                     }
                 }
-                None if final_passed => std::thread::sleep(IDLE_POLL),
+                None if awaiting_link => {}
                 None => {
                     waiter.backoff(polls);
                     polls = polls.saturating_add(1);

@@ -23,6 +23,9 @@ use crate::{LinkError, LinkSettings};
 const FINISH_WAIT: Duration = Duration::from_secs(7);
 /// Sleep between polls while nothing is time critical.
 const IDLE_POLL: Duration = Duration::from_micros(500);
+/// While the next sample is due from the link, block on it at most this long per pass (then
+/// keep the link alive and look again).
+pub(crate) const LINK_WAIT: Duration = Duration::from_millis(1);
 
 #[derive(Debug, Clone)]
 pub struct NearOptions {
@@ -192,7 +195,9 @@ fn wait_for_start<Out: LoopSample, In: LoopSample>(
 }
 
 /// Relays until the final state has passed. A Stop from the orchestrator comes back as
-/// `Err(Bus(Stopped))`.
+/// `Err(Bus(Stopped))`. Lock-step tells which input comes next: after a sample went across,
+/// the answer comes from the link, and the thread blocks on it instead of polling the bus, so
+/// only the processes with work compete for the cores.
 fn relay<Out: LoopSample, In: LoopSample>(
     link: &mut LinkSession,
     participant: &mut Participant<Out, In>,
@@ -201,17 +206,26 @@ fn relay<Out: LoopSample, In: LoopSample>(
 ) -> Result<(), LinkError> {
     let mut waiter = Waiter::new(join.wait, start.pacing, start.dt_ns());
     let mut polls = 0u32;
+    let mut awaiting_link = Out::OPENS_A_TICK;
     loop {
         let mut passed = None;
         if let Some(sample) = participant.try_receive()? {
             link.send(&sample.into_message())?;
             passed = Some((sample.is_final(), sample.next_state_tick()));
+            awaiting_link = true;
         }
-        while let Some(message) = link.try_receive()? {
+        let mut link_wait = if awaiting_link {
+            LINK_WAIT
+        } else {
+            Duration::ZERO
+        };
+        while let Some(message) = link.receive_within(link_wait)? {
+            link_wait = Duration::ZERO;
             match Out::from_message(&message) {
                 Some(sample) => {
                     participant.send(sample)?;
                     passed = Some((sample.is_final(), sample.next_state_tick()));
+                    awaiting_link = false;
                 }
                 None => match message {
                     LinkMessage::Alive { .. } => {}
@@ -229,6 +243,7 @@ fn relay<Out: LoopSample, In: LoopSample>(
                     waiter.nap_before(start.tick_start_ns(tick));
                 }
             }
+            None if awaiting_link => {}
             None => {
                 waiter.backoff(polls);
                 polls = polls.saturating_add(1);

@@ -118,6 +118,11 @@ impl LinkSettings {
             ("mode", "\"peer\"".to_string()),
             ("scouting/multicast/enabled", "false".into()),
             ("scouting/gossip/enabled", "false".into()),
+            // zenoh's low-latency transport writes each put to the socket from the sending
+            // thread instead of handing it to a transmit task: one thread wake-up less per
+            // message (docs/cross-host.md, "Figures"). It needs QoS off; the link has one flow.
+            ("transport/unicast/lowlatency", "true".into()),
+            ("transport/unicast/qos/enabled", "false".into()),
             // The other side may start later: retry quickly, give up after the connect timeout.
             (
                 "connect/timeout_ms",
@@ -227,7 +232,14 @@ impl LinkSession {
 
     /// The next message from the other side, if one has arrived (alive messages included).
     pub fn try_receive(&mut self) -> Result<Option<LinkMessage>, LinkError> {
-        let Some(bytes) = self.try_receive_raw()? else {
+        self.receive_within(Duration::ZERO)
+    }
+
+    /// The next message from the other side, waiting up to `timeout` for it: the thread sleeps
+    /// until zenoh's receiving thread hands the message over, so a side whose next input comes
+    /// from the link leaves the cores to the processes that have work.
+    pub fn receive_within(&mut self, timeout: Duration) -> Result<Option<LinkMessage>, LinkError> {
+        let Some(bytes) = self.receive_raw_within(timeout)? else {
             return Ok(None);
         };
         let message = LinkMessage::decode(&bytes).ok_or_else(|| {
@@ -263,10 +275,16 @@ impl LinkSession {
 
     /// The next payload from the other side, if one has arrived.
     pub(crate) fn try_receive_raw(&mut self) -> Result<Option<Vec<u8>>, LinkError> {
-        let sample = self
-            .subscriber
-            .try_recv()
-            .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
+        self.receive_raw_within(Duration::ZERO)
+    }
+
+    /// The next payload from the other side, waiting up to `timeout` for it.
+    fn receive_raw_within(&mut self, timeout: Duration) -> Result<Option<Vec<u8>>, LinkError> {
+        let sample = match timeout.is_zero() {
+            true => self.subscriber.try_recv(),
+            false => self.subscriber.recv_timeout(timeout),
+        }
+        .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
         Ok(sample.map(|sample| {
             self.last_heard_ns = Some(monotonic_ns());
             sample.payload().to_bytes().into_owned()

@@ -112,6 +112,9 @@ impl LinkMessage {
 /// A per-tick sample (state or command) as the link relays it.
 pub trait LoopSample: Copy + core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static {
     const NAME: &'static str;
+    /// A state opens each tick: the side that receives states from the link waits on the link
+    /// first.
+    const OPENS_A_TICK: bool;
     fn into_message(self) -> LinkMessage;
     fn from_message(message: &LinkMessage) -> Option<Self>;
     fn tick(&self) -> u64;
@@ -133,6 +136,7 @@ fn shift(timestamp_ns: u64, offset_ns: i64) -> u64 {
 
 impl LoopSample for StateSample {
     const NAME: &'static str = "state";
+    const OPENS_A_TICK: bool = true;
     fn into_message(self) -> LinkMessage {
         LinkMessage::State(self)
     }
@@ -162,6 +166,7 @@ impl LoopSample for StateSample {
 
 impl LoopSample for CommandSample {
     const NAME: &'static str = "command";
+    const OPENS_A_TICK: bool = false;
     fn into_message(self) -> LinkMessage {
         LinkMessage::Command(self)
     }

@@ -17,8 +17,8 @@ use iceoryx2::node::NodeState;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_schemas::{
-    CommandSample, ControlKind, ControlSample, Hello, Pacing, Role, StartParams, StateSample,
-    StopReason, Verdict, HELLO_MAGIC, SCHEMA_VERSION,
+    CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample, StopReason,
+    Verdict, HELLO_MAGIC, SCHEMA_VERSION,
 };
 
 /// No control message for this long means the orchestrator is gone (protocol section 7).
@@ -29,6 +29,11 @@ const CONTROL_CHECK: Duration = Duration::from_millis(1);
 /// sends no more heartbeats, but this notices it 100 times sooner), and only once a state sample
 /// is this late.
 const LIVENESS_CHECK: Duration = Duration::from_millis(20);
+/// Polls of the state subscriber before each further poll yields the core (the bus's
+/// spin-yield wait, docs/protocol.md "Waiting"): a state that arrives within ~10-20 µs is caught
+/// spinning; a later one (the next realtime tick, a plant behind a network link) leaves the core
+/// to the processes that produce it.
+const SPIN_POLLS: u32 = 200;
 
 type Error = Box<dyn std::error::Error>;
 
@@ -298,6 +303,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
     for tick in 0..start.steps {
         let waiting_since = Instant::now();
         let mut last_check = Instant::now();
+        let mut polls = 0u32;
         let state = loop {
             if let Some(sample) = states.receive()? {
                 break *sample;
@@ -308,9 +314,10 @@ fn run(args: &Args) -> Result<Ended, Error> {
                 }
                 last_check = Instant::now();
             }
-            // Realtime ticks are ≥ 100 µs apart: yield instead of burning the core.
-            if start.pacing == Pacing::Realtime {
-                std::thread::yield_now();
+            polls = polls.saturating_add(1);
+            match polls > SPIN_POLLS {
+                true => std::thread::yield_now(),
+                false => std::hint::spin_loop(),
             }
         };
         if state.tick != tick || state.is_final() {

@@ -30,6 +30,7 @@ pub use imp_bus::{WaitSettings, WaitStrategy};
 pub use imp_schemas::Role;
 pub use processes::locate_binary;
 pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
+pub use session::{controller_table, plant_tables};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;

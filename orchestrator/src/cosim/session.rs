@@ -543,8 +543,8 @@ fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> V
     ]
 }
 
-/// The scenario tables the `plant` binary reads (see plant/src/main.rs).
-fn plant_tables(scenario: &Scenario) -> String {
+/// The `plant` binary's `--config`: the scenario tables it reads (participants/src/bin/plant.rs).
+pub fn plant_tables(scenario: &Scenario) -> String {
     serde_json::json!({
         "plant": scenario.plant,
         "valve": scenario.valve,
@@ -554,6 +554,7 @@ fn plant_tables(scenario: &Scenario) -> String {
     .to_string()
 }
 
-fn controller_table(scenario: &Scenario) -> String {
+/// The `controller` binary's `--config`: the scenario's `[controller]` table.
+pub fn controller_table(scenario: &Scenario) -> String {
     serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
 }
