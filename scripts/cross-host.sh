@@ -184,6 +184,13 @@ else
 fi
 
 # ---- 3. realtime 1 kHz across the link (default scenario, 3 s) --------------------------------
+# First the machine's own wake-up floor right now (`orchestrator bench`: one thread sleeping to
+# 1 kHz deadlines as a participant does), so the deadline misses below can be judged. The bench's
+# short settings (about 40 s) measure the floor for 3 s like the run; its other figures are not
+# used here.
+on_a timeout 300 "$BIN/orchestrator" bench --repeats 1 --afap-ticks 20000 --floor-rounds 10000 \
+  --realtime-1khz-s 3 --realtime-10khz-s 1 --scenario "$ROOT/scenarios/default.toml" \
+  --out "$OUT/bench.json" >"$OUT/bench.out" 2>&1 || fail "orchestrator bench (wake-up floor)"
 on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
 link_run link-realtime scenarios/default.toml

@@ -30,8 +30,7 @@ use imp_schemas::{
     HELLO_MAGIC,
 };
 
-use crate::near::LINK_WAIT;
-use crate::session::{LinkSession, Side};
+use crate::session::{link_wait, LinkSession, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
@@ -332,26 +331,32 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         let params = local_start.start_params().expect("a Start message");
         let mut waiter = Waiter::new(options.wait, params.pacing, params.dt_ns());
         let mut polls = 0u32;
-        // As on the near side: block on the link while the next sample is due from it (after
-        // the final state only Stop is due, from the link).
+        // As on the near side: the next sample is due from the link after one went across.
+        let blocking = link_wait(waiter.strategy, params.pacing);
         let mut awaiting_link = ToLocal::OPENS_A_TICK;
+        // After the final state only Stop is due, from the link: block whatever the pacing.
+        let mut final_passed = false;
         loop {
             let mut passed = None;
-            let mut link_wait = match awaiting_link {
-                true => LINK_WAIT.min(Duration::from_nanos(
-                    self.next_housekeeping_ns.saturating_sub(monotonic_ns()),
-                )),
-                false => Duration::ZERO,
-            };
-            while let Some(message) = link.receive_within(link_wait)? {
-                link_wait = Duration::ZERO;
+            let block_for = match (final_passed, awaiting_link) {
+                (true, _) => LINK_WAIT,
+                (false, true) => blocking,
+                (false, false) => Duration::ZERO,
+            }
+            .min(Duration::from_nanos(
+                self.next_housekeeping_ns.saturating_sub(monotonic_ns()),
+            ));
+            let mut wait = block_for;
+            while let Some(message) = link.receive_within(wait)? {
+                wait = Duration::ZERO;
                 match ToLocal::from_message(&message) {
                     Some(sample) => {
                         self.output
                             .send_copy(sample.shifted(self.clock_offset_ns))
                             .map_err(ice("send"))?;
                         self.output_ready.notify().map_err(ice("notify"))?;
-                        awaiting_link = sample.is_final();
+                        awaiting_link = false;
+                        final_passed |= sample.is_final();
                         passed = Some(sample.next_state_tick());
                     }
                     None => match message {
@@ -368,6 +373,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                 let sample = sample.shifted(-self.clock_offset_ns);
                 link.send(&sample.into_message())?;
                 awaiting_link = true;
+                final_passed |= sample.is_final();
                 passed = Some(sample.next_state_tick());
             }
             let now = monotonic_ns();
@@ -381,7 +387,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                         waiter.nap_before(params.tick_start_ns(tick));
                     }
                 }
-                None if awaiting_link => {}
+                // This pass has waited on the link already.
+                None if !block_for.is_zero() => {}
                 None => {
                     waiter.backoff(polls);
                     polls = polls.saturating_add(1);

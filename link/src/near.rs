@@ -14,7 +14,7 @@ use imp_bus::wait::Waiter;
 use imp_bus::{BusError, ControllerParticipant, JoinOptions, Participant, PlantParticipant};
 use imp_schemas::{ControlSample, Hello, Role, StartParams, StopReason, Verdict};
 
-use crate::session::{LinkSession, Side};
+use crate::session::{link_wait, LinkSession, Side};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
@@ -23,9 +23,6 @@ use crate::{LinkError, LinkSettings};
 const FINISH_WAIT: Duration = Duration::from_secs(7);
 /// Sleep between polls while nothing is time critical.
 const IDLE_POLL: Duration = Duration::from_micros(500);
-/// While the next sample is due from the link, block on it at most this long per pass (then
-/// keep the link alive and look again).
-pub(crate) const LINK_WAIT: Duration = Duration::from_millis(1);
 
 #[derive(Debug, Clone)]
 pub struct NearOptions {
@@ -196,8 +193,7 @@ fn wait_for_start<Out: LoopSample, In: LoopSample>(
 
 /// Relays until the final state has passed. A Stop from the orchestrator comes back as
 /// `Err(Bus(Stopped))`. Lock-step tells which input comes next: after a sample went across,
-/// the answer comes from the link, and the thread blocks on it instead of polling the bus, so
-/// only the processes with work compete for the cores.
+/// the answer comes from the link ([`link_wait`] says whether to block on it).
 fn relay<Out: LoopSample, In: LoopSample>(
     link: &mut LinkSession,
     participant: &mut Participant<Out, In>,
@@ -206,6 +202,7 @@ fn relay<Out: LoopSample, In: LoopSample>(
 ) -> Result<(), LinkError> {
     let mut waiter = Waiter::new(join.wait, start.pacing, start.dt_ns());
     let mut polls = 0u32;
+    let blocking = link_wait(waiter.strategy, start.pacing);
     let mut awaiting_link = Out::OPENS_A_TICK;
     loop {
         let mut passed = None;
@@ -214,13 +211,13 @@ fn relay<Out: LoopSample, In: LoopSample>(
             passed = Some((sample.is_final(), sample.next_state_tick()));
             awaiting_link = true;
         }
-        let mut link_wait = if awaiting_link {
-            LINK_WAIT
-        } else {
-            Duration::ZERO
+        let block_for = match awaiting_link {
+            true => blocking,
+            false => Duration::ZERO,
         };
-        while let Some(message) = link.receive_within(link_wait)? {
-            link_wait = Duration::ZERO;
+        let mut wait = block_for;
+        while let Some(message) = link.receive_within(wait)? {
+            wait = Duration::ZERO;
             match Out::from_message(&message) {
                 Some(sample) => {
                     participant.send(sample)?;
@@ -243,7 +240,8 @@ fn relay<Out: LoopSample, In: LoopSample>(
                     waiter.nap_before(start.tick_start_ns(tick));
                 }
             }
-            None if awaiting_link => {}
+            // This pass has waited on the link already.
+            None if !block_for.is_zero() => {}
             None => {
                 waiter.backoff(polls);
                 polls = polls.saturating_add(1);

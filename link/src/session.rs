@@ -12,6 +12,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
+use imp_bus::WaitStrategy;
+use imp_schemas::Pacing;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -34,6 +36,25 @@ pub const DEFAULT_SILENCE_LIMIT: Duration = Duration::from_millis(60);
 /// time critical and creating ports or a process exit may take tens of milliseconds: the bus's
 /// own limit for a silent orchestrator.
 pub const SETUP_SILENCE_LIMIT: Duration = imp_bus::ORCHESTRATOR_SILENCE_LIMIT;
+
+/// While a side's next input is due from the link and [`link_wait`] blocks, it blocks at most
+/// this long per pass, then keeps the link alive and looks again.
+pub const LINK_WAIT: Duration = Duration::from_millis(1);
+
+/// How long to block on the link per pass while the next input is due from there; zero means
+/// poll it with the wait strategy. In afap the loop never idles and every process of it has
+/// work in turn: a side spinning through a network round trip takes a core from the ones that
+/// work (on 2 cores, blocking halved the afap loop latency across the veth). In realtime the
+/// loop idles most of each period, and spinning through the short round trip saves the
+/// wake-up (polling: about a third of the deadline misses of blocking on the same machine;
+/// docs/cross-host.md, "Figures"). `spin` always polls, `event` always blocks.
+pub fn link_wait(strategy: WaitStrategy, pacing: Pacing) -> Duration {
+    match (strategy, pacing) {
+        (WaitStrategy::Spin, _) => Duration::ZERO,
+        (WaitStrategy::Event, _) | (_, Pacing::Afap) => LINK_WAIT,
+        (WaitStrategy::SpinYield | WaitStrategy::SleepSpin, Pacing::Realtime) => Duration::ZERO,
+    }
+}
 
 /// Which end of the link this process is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -405,6 +426,20 @@ mod tests {
             assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
             assert_eq!(get(&config, "scouting/gossip/enabled"), "false");
             assert_eq!(get(&config, "mode"), "\"peer\"");
+        }
+    }
+
+    #[test]
+    fn only_afap_or_event_blocks_on_the_link() {
+        use Pacing::{Afap, Realtime};
+        for strategy in WaitStrategy::ALL {
+            let blocks = |pacing| !link_wait(strategy, pacing).is_zero();
+            let expected = match strategy {
+                WaitStrategy::Spin => (false, false),
+                WaitStrategy::Event => (true, true),
+                WaitStrategy::SpinYield | WaitStrategy::SleepSpin => (true, false),
+            };
+            assert_eq!((blocks(Afap), blocks(Realtime)), expected, "{strategy}");
         }
     }
 
