@@ -209,14 +209,14 @@ fault() {
   sleep 1.0
   local t0 victim=
   case $what in
-    participant) victim=$(descendant "$FAR" "$role") ;;
-    near) victim=$(descendant "$ORCH" imp-link) ;;
-    far) victim=$(descendant "$FAR" imp-link) ;;
+    participant) victim=$(descendant "$FAR" "$role") || true ;;
+    near) victim=$(descendant "$ORCH" imp-link) || true ;;
+    far) victim=$(descendant "$FAR" imp-link) || true ;;
   esac
   t0=$(now_ns)
   case $what in
     network) ip -n "$NS_A" link set "$VETH_A" down ;;
-    *) kill -9 "$victim" ;;
+    *) [ -n "$victim" ] && kill -9 "$victim" || fail "fault $name: no $what process to kill" ;;
   esac
   CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
   local t1
@@ -253,6 +253,46 @@ ROLE=plant fault plant participant
 fault near-link near
 fault far-link far
 fault network network
+
+# ---- 4b. the far side killed mid-handshake: the controller has said hello, Start not yet sent --
+# The near side is held (SIGSTOP) once the link is up, so the controller's hello reaches the far
+# side but no verdict can come back; then the far side is killed and the near side released.
+link_run fault-handshake scenarios/default.toml
+near= victim=
+for _ in $(seq 1000); do near=$(descendant "$ORCH" imp-link) && break; sleep 0.01; done # ≤ 10 s
+wait_for_line() { # wait_for_line FILE TEXT: ≤ 10 s, polled every ms
+  for _ in $(seq 10000); do grep -q "$2" "$1" 2>/dev/null && return 0; sleep 0.001; done
+  return 1
+}
+if [ -n "$near" ] && wait_for_line "$OUT/fault-handshake.far.err" "waiting up to"; then
+  kill -STOP "$near"
+  wait_for_line "$OUT/fault-handshake.far.err" "hello from" || fail "fault handshake: no hello"
+  victim=$(descendant "$FAR" imp-link) || true
+fi
+t0=$(now_ns)
+[ -n "$victim" ] && kill -9 "$victim" || fail "fault handshake: no far side to kill"
+[ -n "$near" ] && kill -CONT "$near"
+CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+t1=$(now_ns)
+CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+# The controller, orphaned on host B, ends on its own once its orchestrator (the far side) is
+# silent or its node dead (docs/protocol.md, section 7): wait for it, bounded.
+for _ in $(seq 100); do [ -z "$(ip netns pids "$NS_B")" ] && break; sleep 0.05; done
+rows=$(($(wc -l <"$OUT/fault-handshake/trace.csv" 2>/dev/null || echo 1) - 1))
+left=$(leftovers)
+echo "fault handshake: orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, far $CODE_FAR; $rows rows; left: $left"
+[ "$CODE_ORCH" = 1 ] || fail "fault handshake: orchestrator exit $CODE_ORCH"
+[ "$rows" -le 0 ] || fail "fault handshake: the run started ($rows rows) before the far side was killed"
+[ "$left" = "0 files, 0 processes" ] || fail "fault handshake: left behind $left"
+"$PY" - "$OUT/fault-handshake.json" "$(((t1 - t0) / 1000))" "$CODE_ORCH" "$rows" "$left" \
+  "$OUT/fault-handshake.orchestrator.err" <<'EOF2'
+import json, sys
+out, exit_us, orch, rows, left, err = sys.argv[1:]
+lines = [l.split(" ", 1)[-1].strip() for l in open(err) if l.strip()]
+json.dump({"orchestrator_exit_after_ms": int(exit_us) / 1000, "orchestrator_exit": int(orch),
+           "rows": int(rows), "left_behind": left, "orchestrator": lines[-1] if lines else "",
+           "near": next((l for l in lines if l.startswith("imp-link: ")), "")}, open(out, "w"), indent=1)
+EOF2
 
 left=$(leftovers)
 echo "left behind after all runs: $left"

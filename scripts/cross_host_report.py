@@ -88,4 +88,12 @@ for name in ("controller", "plant", "near-link", "far-link", "network"):
         f"| {name} | {f['stopped_after_ms']:.0f} ms | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['far']} "
         f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} | {f['near'][:200]} |"
     )
+h = load("fault-handshake.json")
+lines += [
+    "",
+    f"Far side killed mid-handshake (controller admitted, before Start): the orchestrator exited "
+    f"{h['orchestrator_exit']} after {h['orchestrator_exit_after_ms']:.0f} ms with {h['rows']} rows, "
+    f"left behind {h['left_behind']} (the orphaned controller included); orchestrator: "
+    f"`{h['orchestrator']}`; near side: `{h['near']}`.",
+]
 print("\n".join(lines))

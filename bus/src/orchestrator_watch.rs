@@ -18,7 +18,6 @@ use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeState;
 use iceoryx2::prelude::*;
 use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
-use imp_schemas::ControlSample;
 
 use crate::services::PubSub;
 use crate::{BusError, ORCHESTRATOR_SILENCE_LIMIT};
@@ -28,16 +27,20 @@ use crate::{BusError, ORCHESTRATOR_SILENCE_LIMIT};
 pub const LIVENESS_CHECK_PERIOD: Duration = Duration::from_millis(20);
 
 pub struct OrchestratorWatch {
-    /// The node of the control service's only publisher, the orchestrator.
+    /// The node of the watched service's only publisher, the orchestrator.
     node_id: Option<UniqueNodeId>,
     last_heard_ns: u64,
     next_liveness_check_ns: u64,
 }
 
 impl OrchestratorWatch {
-    pub fn new(control: &PubSub<ControlSample>, now_ns: u64) -> OrchestratorWatch {
+    /// Watches the only publisher of `service`: `control`, or `verdict` during the handshake.
+    pub fn new<T: core::fmt::Debug + ZeroCopySend>(
+        service: &PubSub<T>,
+        now_ns: u64,
+    ) -> OrchestratorWatch {
         let mut node_id = None;
-        control
+        service
             .dynamic_config()
             .list_publishers(|publisher: &PublisherDetails| {
                 node_id = Some(publisher.node_id);

@@ -382,7 +382,8 @@ pub fn handshake(
 }
 
 /// Handshake: send `hello` until the orchestrator's [`Verdict`] for its nonce arrives. Uses only
-/// the frozen layouts, so a schema mismatch gets a readable refusal.
+/// the frozen layouts, so a schema mismatch gets a readable refusal. An orchestrator that dies
+/// meanwhile (its node, the verdict's publisher, is dead) ends the wait at once.
 fn say_hello(
     node: &Node<ipc::Service>,
     options: &JoinOptions,
@@ -412,9 +413,11 @@ fn say_hello(
         .publisher_builder()
         .create()
         .map_err(|e| BusError::iceoryx("hello publisher", e))?;
+    let mut orchestrator = OrchestratorWatch::new(&services.verdict, monotonic_ns());
     let mut next_hello_ns = 0;
     loop {
         let now = monotonic_ns();
+        orchestrator.check_alive(now)?;
         if now >= next_hello_ns {
             hellos
                 .send_copy(hello)

@@ -224,7 +224,14 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                             .send_copy(Verdict::new(hello.nonce, false, &why))
                             .map_err(ice("send verdict"))?;
                     }
-                    _ => {
+                    Some(_) => link.send(&LinkMessage::Hello(*hello))?,
+                    None => {
+                        eprintln!(
+                            "imp-link far: hello from {} {:?} (pid {}), asking the orchestrator across the link",
+                            self.role.as_str(),
+                            hello.name(),
+                            hello.pid
+                        );
                         link.send(&LinkMessage::Hello(*hello))?;
                         pending = Some(*hello);
                     }

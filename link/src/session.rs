@@ -42,12 +42,11 @@ pub const SETUP_SILENCE_LIMIT: Duration = imp_bus::ORCHESTRATOR_SILENCE_LIMIT;
 pub const LINK_WAIT: Duration = Duration::from_millis(1);
 
 /// How long to block on the link per pass while the next input is due from there; zero means
-/// poll it with the wait strategy. In afap the loop never idles and every process of it has
-/// work in turn: a side spinning through a network round trip takes a core from the ones that
-/// work (on 2 cores, blocking halved the afap loop latency across the veth). In realtime the
-/// loop idles most of each period, and spinning through the short round trip saves the
-/// wake-up (polling: about a third of the deadline misses of blocking on the same machine;
-/// docs/cross-host.md, "Figures"). `spin` always polls, `event` always blocks.
+/// poll it with the wait strategy. In afap the loop never idles and its processes have work in
+/// turn: a side spinning through a network round trip takes a core from the ones that work. In
+/// realtime the loop idles most of each period, and spinning through the short round trip saves
+/// a wake-up (docs/cross-host.md, "How the link waits"). `spin` always polls, `event` always
+/// blocks.
 pub fn link_wait(strategy: WaitStrategy, pacing: Pacing) -> Duration {
     match (strategy, pacing) {
         (WaitStrategy::Spin, _) => Duration::ZERO,
