@@ -138,11 +138,6 @@ impl LinkSettings {
             ("mode", "\"peer\"".to_string()),
             ("scouting/multicast/enabled", "false".into()),
             ("scouting/gossip/enabled", "false".into()),
-            // zenoh's low-latency transport writes each put to the socket from the sending
-            // thread instead of handing it to a transmit task: one thread wake-up less per
-            // message (docs/cross-host.md, "Figures"). It needs QoS off; the link has one flow.
-            ("transport/unicast/lowlatency", "true".into()),
-            ("transport/unicast/qos/enabled", "false".into()),
             // The other side may start later: retry quickly, give up after the connect timeout.
             (
                 "connect/timeout_ms",
