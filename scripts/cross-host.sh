@@ -187,10 +187,12 @@ fi
 # First the machine's own wake-up floor right now (`orchestrator bench`: one thread sleeping to
 # 1 kHz deadlines as a participant does), so the deadline misses below can be judged. The bench's
 # short settings (about 40 s) measure the floor for 3 s like the run; its other figures are not
-# used here.
+# used here. The floor is context, not a check: a bench whose own runs stall on a loaded machine
+# writes no figures, and the report says so.
 on_a timeout 300 "$BIN/orchestrator" bench --repeats 1 --afap-ticks 20000 --floor-rounds 10000 \
   --realtime-1khz-s 3 --realtime-10khz-s 1 --scenario "$ROOT/scenarios/default.toml" \
-  --out "$OUT/bench.json" >"$OUT/bench.out" 2>&1 || fail "orchestrator bench (wake-up floor)"
+  --out "$OUT/bench.json" >"$OUT/bench.out" 2>&1 ||
+  echo "orchestrator bench failed ($(tail -n 1 "$OUT/bench.out")): no wake-up floor in the report"
 on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
 link_run link-realtime scenarios/default.toml

@@ -66,16 +66,19 @@ for where in ("local", "link"):
         f"{bus['deadline_misses']} / {bus['ticks']} ({100 * bus['deadline_misses'] / bus['ticks']:.2f} %) | {d['t_eff_p50_s'] * 1e3:.3f} / {d['t_eff_p999_s'] * 1e3:.3f} | "
         f"{d['bandwidth_bound_p50_rad_s']:.0f} / {d['bandwidth_bound_p999_rad_s']:.0f} |"
     )
-bench = {f["name"]: f["median"] for f in load("bench.json")["figures"]}
-floor_1khz = lambda what: bench[f"1 kHz floor: {what}"]
-lines += [
-    "",
-    f"Machine wake-up floor in the same run (`orchestrator bench`, one thread sleeping to 1 kHz "
-    f"deadlines for 3 s as a participant waits): {floor_1khz('wake-ups later than one period'):.2f} % "
-    f"of wake-ups later than one period, lateness p99 / p99.9 = {floor_1khz('lateness p99'):.0f} / "
-    f"{floor_1khz('lateness p99.9'):.0f} µs. A tick needs two processes to wake on one host and four "
-    f"across the link (plant, both link sides, controller).",
-]
+if (out / "bench.json").exists():
+    bench = {f["name"]: f["median"] for f in load("bench.json")["figures"]}
+    floor_1khz = lambda what: bench[f"1 kHz floor: {what}"]
+    lines += [
+        "",
+        f"Machine wake-up floor in the same run (`orchestrator bench`, one thread sleeping to 1 kHz "
+        f"deadlines for 3 s as a participant waits): {floor_1khz('wake-ups later than one period'):.2f} % "
+        f"of wake-ups later than one period, lateness p99 / p99.9 = {floor_1khz('lateness p99'):.0f} / "
+        f"{floor_1khz('lateness p99.9'):.0f} µs. A tick needs two processes to wake on one host and four "
+        f"across the link (plant, both link sides, controller).",
+    ]
+else:
+    lines += ["", "Machine wake-up floor: not measured (`orchestrator bench` failed, see bench.out)."]
 lines += [
     "",
     "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orchestrator / far | rows kept | left behind | orchestrator says | near side says |",
@@ -91,7 +94,7 @@ for name in ("controller", "plant", "near-link", "far-link", "network"):
 h = load("fault-handshake.json")
 lines += [
     "",
-    f"Far side killed mid-handshake (controller admitted, before Start): the orchestrator exited "
+    f"Far side killed mid-handshake (the controller's hello across, no verdict back yet): the orchestrator exited "
     f"{h['orchestrator_exit']} after {h['orchestrator_exit_after_ms']:.0f} ms with {h['rows']} rows, "
     f"left behind {h['left_behind']} (the orphaned controller included); orchestrator: "
     f"`{h['orchestrator']}`; near side: `{h['near']}`.",
