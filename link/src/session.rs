@@ -12,6 +12,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
+use imp_bus::WaitStrategy;
+use imp_schemas::Pacing;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -34,6 +36,24 @@ pub const DEFAULT_SILENCE_LIMIT: Duration = Duration::from_millis(60);
 /// time critical and creating ports or a process exit may take tens of milliseconds: the bus's
 /// own limit for a silent orchestrator.
 pub const SETUP_SILENCE_LIMIT: Duration = imp_bus::ORCHESTRATOR_SILENCE_LIMIT;
+
+/// While a side's next input is due from the link and [`link_wait`] blocks, it blocks at most
+/// this long per pass, then keeps the link alive and looks again.
+pub const LINK_WAIT: Duration = Duration::from_millis(1);
+
+/// How long to block on the link per pass while the next input is due from there; zero means
+/// poll it with the wait strategy. In afap the loop never idles and its processes have work in
+/// turn: a side spinning through a network round trip takes a core from the ones that work. In
+/// realtime the loop idles most of each period, and spinning through the short round trip saves
+/// a wake-up (docs/cross-host.md, "How the link waits"). `spin` always polls, `event` always
+/// blocks.
+pub fn link_wait(strategy: WaitStrategy, pacing: Pacing) -> Duration {
+    match (strategy, pacing) {
+        (WaitStrategy::Spin, _) => Duration::ZERO,
+        (WaitStrategy::Event, _) | (_, Pacing::Afap) => LINK_WAIT,
+        (WaitStrategy::SpinYield | WaitStrategy::SleepSpin, Pacing::Realtime) => Duration::ZERO,
+    }
+}
 
 /// Which end of the link this process is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -227,7 +247,14 @@ impl LinkSession {
 
     /// The next message from the other side, if one has arrived (alive messages included).
     pub fn try_receive(&mut self) -> Result<Option<LinkMessage>, LinkError> {
-        let Some(bytes) = self.try_receive_raw()? else {
+        self.receive_within(Duration::ZERO)
+    }
+
+    /// The next message from the other side, waiting up to `timeout` for it: the thread sleeps
+    /// until zenoh's receiving thread hands the message over, so a side whose next input comes
+    /// from the link leaves the cores to the processes that have work.
+    pub fn receive_within(&mut self, timeout: Duration) -> Result<Option<LinkMessage>, LinkError> {
+        let Some(bytes) = self.receive_raw_within(timeout)? else {
             return Ok(None);
         };
         let message = LinkMessage::decode(&bytes).ok_or_else(|| {
@@ -263,10 +290,16 @@ impl LinkSession {
 
     /// The next payload from the other side, if one has arrived.
     pub(crate) fn try_receive_raw(&mut self) -> Result<Option<Vec<u8>>, LinkError> {
-        let sample = self
-            .subscriber
-            .try_recv()
-            .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
+        self.receive_raw_within(Duration::ZERO)
+    }
+
+    /// The next payload from the other side, waiting up to `timeout` for it.
+    fn receive_raw_within(&mut self, timeout: Duration) -> Result<Option<Vec<u8>>, LinkError> {
+        let sample = match timeout.is_zero() {
+            true => self.subscriber.try_recv(),
+            false => self.subscriber.recv_timeout(timeout),
+        }
+        .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
         Ok(sample.map(|sample| {
             self.last_heard_ns = Some(monotonic_ns());
             sample.payload().to_bytes().into_owned()
@@ -387,6 +420,20 @@ mod tests {
             assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
             assert_eq!(get(&config, "scouting/gossip/enabled"), "false");
             assert_eq!(get(&config, "mode"), "\"peer\"");
+        }
+    }
+
+    #[test]
+    fn only_afap_or_event_blocks_on_the_link() {
+        use Pacing::{Afap, Realtime};
+        for strategy in WaitStrategy::ALL {
+            let blocks = |pacing| !link_wait(strategy, pacing).is_zero();
+            let expected = match strategy {
+                WaitStrategy::Spin => (false, false),
+                WaitStrategy::Event => (true, true),
+                WaitStrategy::SpinYield | WaitStrategy::SleepSpin => (true, false),
+            };
+            assert_eq!((blocks(Afap), blocks(Realtime)), expected, "{strategy}");
         }
     }
 
