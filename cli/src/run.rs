@@ -291,9 +291,14 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     }
     if let Some(recorder) = recorder {
         let summary_json = std::fs::read_to_string(&summary_path).ok();
-        recorder
-            .finish(summary_json.as_deref())
-            .map_err(|e| CliError::failed(format!("{}: {e}", recording_path.display())))?;
+        if let Err(e) = recorder.finish(summary_json.as_deref()) {
+            // A run that failed already (perhaps on this very recording) keeps its own reason
+            // and exit code.
+            match &result {
+                Ok(()) => return Err(CliError::failed(e.to_string())),
+                Err(_) => eprintln!("error: {e}"),
+            }
+        }
     }
     print_summary(&summary, &out_dir);
     if !args.no_record {

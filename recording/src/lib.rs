@@ -15,7 +15,7 @@ mod writer;
 
 pub use metadata::{MachineInfo, RunMetadata, RunMode, RUN_METADATA, SUMMARY_METADATA};
 pub use reader::{ChannelStats, Recording, Stamped};
-pub use writer::{Recorder, FLUSH_INTERVAL, FLUSH_TICKS};
+pub use writer::{Recorder, BATCH_STATES, HAND_OVER_INTERVAL, MAX_LOST_TICKS};
 
 /// Message and schema encoding of every channel.
 pub const ENCODING: &str = "protobuf";
@@ -74,8 +74,9 @@ pub enum RecordingError {
         path: String,
         source: std::io::Error,
     },
-    #[error("writing the recording: {0}")]
-    Write(#[from] mcap::McapError),
+    /// Writing failed; `reason` says why and which ticks the file keeps.
+    #[error("writing {path}: {reason}")]
+    Write { path: String, reason: String },
     #[error("{path}: not a recording of this program: {reason}")]
     Foreign { path: String, reason: String },
     #[error("{path}: recorded with schema version {found}, this program speaks {expected}")]
@@ -90,6 +91,16 @@ pub enum RecordingError {
     Truncated { path: String, reason: String },
     #[error("{0}")]
     Invalid(String),
+}
+
+impl RecordingError {
+    /// The message without the path, for an error raised again.
+    fn reason(&self) -> String {
+        match self {
+            RecordingError::Write { reason, .. } => reason.clone(),
+            other => other.to_string(),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -142,22 +142,29 @@ fn every_bit_and_field_survives_the_round_trip() {
 }
 
 #[test]
-fn a_recording_cut_anywhere_reads_up_to_its_last_complete_chunk() {
+fn a_recording_cut_anywhere_reads_up_to_its_last_complete_message() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
     write_run(&path, false);
+    // The abandoned writer thread may still be writing: work on one snapshot, as a reader
+    // after a SIGKILL would.
     let bytes = std::fs::read(&path).unwrap();
-    // Without a footer the recording is incomplete but everything flushed is readable.
-    let whole = Recording::read(&path).unwrap();
+    let snapshot = dir.path().join("snapshot.mcap");
+    std::fs::write(&snapshot, &bytes).unwrap();
+    // Without a footer the recording is incomplete but everything written is readable.
+    let whole = Recording::read(&snapshot).unwrap();
     assert!(whole.truncation.is_some());
     let flushed = whole.states.len() as u64;
     assert!(
-        flushed >= TICKS - crate::FLUSH_TICKS,
+        flushed >= TICKS - crate::MAX_LOST_TICKS,
         "{flushed} states flushed"
     );
     let cut = dir.path().join("cut.mcap");
     let mut previous = 0;
-    for len in (mcap::MAGIC.len()..bytes.len()).step_by(97) {
+    for len in (mcap::MAGIC.len()..bytes.len())
+        .step_by(97)
+        .chain([bytes.len()])
+    {
         std::fs::write(&cut, &bytes[..len]).unwrap();
         match Recording::read(&cut) {
             Ok(recording) => {
@@ -245,4 +252,20 @@ fn a_damaged_message_is_reported_where_it_is() {
     let error = Recording::read(&path).unwrap_err();
     assert!(matches!(error, RecordingError::Corrupt { .. }), "{error}");
     assert!(error.to_string().contains("/imp/state"), "{error}");
+}
+
+#[test]
+fn a_failed_write_names_the_file_and_what_it_keeps() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        return;
+    }
+    let error = Recorder::create(full, &metadata())
+        .err()
+        .expect("/dev/full refuses every write");
+    let text = error.to_string();
+    assert!(matches!(error, RecordingError::Write { .. }), "{text}");
+    assert!(text.starts_with("writing /dev/full: "), "{text}");
+    assert!(text.contains("No space left on device"), "{text}");
+    assert!(text.contains("it keeps no tick"), "{text}");
 }

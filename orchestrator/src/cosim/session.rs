@@ -415,7 +415,7 @@ impl<'r> Session<'r> {
             collector.on_command(*command, trace)?;
         }
         if let Some(recorder) = self.recorder.as_deref_mut() {
-            recorder.flush_if_due()?;
+            recorder.hand_over()?;
         }
         Ok(())
     }

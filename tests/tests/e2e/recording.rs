@@ -10,7 +10,7 @@ use crate::support::{binaries_dir, exclusive, python, unique_run_id, workspace_r
 use imp_orchestrator::inprocess::run_in_process;
 use imp_orchestrator::scenario::Scenario;
 use imp_orchestrator::trace::TraceWriter;
-use imp_recording::{Recorder, Recording, RecordingError, RunMode, FLUSH_TICKS};
+use imp_recording::{Recorder, Recording, RecordingError, RunMode, MAX_LOST_TICKS};
 use imp_schemas::{ControlKind, StateSample};
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -96,7 +96,7 @@ fn bits(state: &StateSample) -> [u64; 10] {
 }
 
 #[test]
-fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_chunk() {
+fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_message() {
     let _one_at_a_time = exclusive();
     let run = OrchestratorRun::start("pi.toml", &["--pacing", "realtime", "--duration-s", "3"]);
     run.participant("plant");
@@ -129,7 +129,7 @@ fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_
         .sample
         .start_params()
         .unwrap();
-    // Every state up to the last complete chunk, in order, equal to the reference run.
+    // Every state up to the last complete message, in order, equal to the reference run.
     let mut scenario = Scenario::load(&shipped("pi.toml")).unwrap();
     scenario.duration_s = 3.0;
     let mut reference = TraceWriter::in_memory();
@@ -150,11 +150,11 @@ fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_
     let scheduled = (killed_ns - start.epoch_ns) / start.dt_ns() + 1;
     let recorded = recording.states.len() as u64;
     eprintln!(
-        "SIGKILL after {scheduled} scheduled ticks: {recorded} states on disk, tail lost {} ticks (bound {FLUSH_TICKS}); {reason}",
+        "SIGKILL after {scheduled} scheduled ticks: {recorded} states on disk, tail lost {} ticks (bound {MAX_LOST_TICKS}); {reason}",
         scheduled.saturating_sub(recorded)
     );
     assert!(
-        scheduled.saturating_sub(recorded) <= FLUSH_TICKS,
+        scheduled.saturating_sub(recorded) <= MAX_LOST_TICKS,
         "{scheduled} ticks scheduled, {recorded} recorded"
     );
 
