@@ -263,8 +263,15 @@ fn recording_cost_afap(
 ) -> Result<(), FloorError> {
     let options = bus_options(args, None, false);
     let recording = bench_recording_path();
-    let run = |with: bool| multi_process(scenario, &options, with.then_some(recording.as_path()));
-    let ((plain, _), (recorded, _)) = match repeat % 2 {
+    // The orchestrator's (this process's) CPU per tick: what recording adds to the drain.
+    let run = |with: bool| {
+        let cpu_before = imp_bus::clock::process_cpu_s();
+        let (report, _) = multi_process(scenario, &options, with.then_some(recording.as_path()))?;
+        let cpu_per_tick_us =
+            (imp_bus::clock::process_cpu_s() - cpu_before) / report.ticks as f64 * 1e6;
+        Ok::<_, FloorError>((report, cpu_per_tick_us))
+    };
+    let ((plain, plain_cpu_us), (recorded, recorded_cpu_us)) = match repeat % 2 {
         0 => (run(false)?, run(true)?),
         _ => {
             let recorded = run(true)?;
@@ -291,6 +298,18 @@ fn recording_cost_afap(
         "afap rate with / without recording",
         "ratio",
         recorded.ticks_per_s / plain.ticks_per_s,
+    );
+    table.record(
+        RECORDING,
+        "afap orchestrator CPU per tick without recording",
+        "µs",
+        plain_cpu_us,
+    );
+    table.record(
+        RECORDING,
+        "afap orchestrator CPU per tick with recording",
+        "µs",
+        recorded_cpu_us,
     );
     table.record(
         RECORDING,

@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use imp_recording::{Recorder, Recording, Topic};
-use imp_replay::{compare_commands, replay_controller, replay_plant, Comparison};
-use imp_schemas::CommandSample;
+use imp_replay::{compare_commands, compare_states, replay_controller, Comparison};
+use imp_schemas::{CommandSample, Pacing, Role, StateSample};
 
-use imp_orchestrator::cosim::{run_multi_process_keeping_figures, BusOptions};
+use imp_orchestrator::cosim::{run_multi_process_keeping_figures, BusOptions, StandIn};
 use imp_orchestrator::inprocess::build_loop;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::Scenario;
@@ -31,14 +31,16 @@ pub struct ReplayArgs {
     /// recorded plant and bus step).
     #[arg(long, conflicts_with = "plant")]
     pub controller: Option<PathBuf>,
-    /// Feed the recorded commands into the recorded scenario's plant and compare its states.
-    #[arg(long)]
-    pub plant: bool,
+    /// Feed the recorded commands to a plant process over the bus (a stand-in controller sends
+    /// them) and compare its states: the recorded scenario's plant, or with `--plant=OTHER.toml`
+    /// that scenario's [plant] and [valve] tables.
+    #[arg(long, value_name = "SCENARIO.toml", num_args = 0..=1, require_equals = true)]
+    pub plant: Option<Option<PathBuf>>,
     /// Replay over the bus to an external controller process, attached exactly as to a live run
     /// (docs/protocol.md): a plant publishes the recorded states, the controller answers.
     #[arg(long, conflicts_with_all = ["plant", "controller"])]
     pub external_controller: bool,
-    /// Services live under imp/<RUN_ID>/ (with --external-controller) [default: a fresh id, printed].
+    /// Services of the replay on the bus live under imp/<RUN_ID>/ [default: a fresh id, printed].
     #[arg(long)]
     pub run_id: Option<String>,
     /// How long to wait for the external controller to attach [s].
@@ -174,7 +176,10 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     let (recording, source, mut scenario) =
         open(&args.recording, false).map_err(CliError::BadInput)?;
     if args.external_controller {
-        return replay_on_the_bus(&args, &recording, &source, &scenario);
+        return replay_controller_on_the_bus(&args, &recording, &source, &scenario);
+    }
+    if let Some(other) = &args.plant {
+        return replay_plant_on_the_bus(&args, other.as_deref(), &recording, &source, scenario);
     }
     let mut against = "the recorded controller".to_string();
     if let Some(path) = &args.controller {
@@ -183,38 +188,80 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
             .controller;
         against = format!("the controller of {}", path.display());
     }
-    let (mut plant, mut controller) = build_loop(&scenario).map_err(CliError::bad_input)?;
-    let outcome = match args.plant {
-        true => {
-            against = "the recorded plant".into();
-            replay_plant(&recording, &mut plant)
-        }
-        false => replay_controller(&recording, controller.as_mut()),
-    };
-    let comparison =
-        outcome.map_err(|e| CliError::BadInput(format!("{}: {e}", args.recording.display())))?;
+    let (_, mut controller) = build_loop(&scenario).map_err(CliError::bad_input)?;
+    let comparison = replay_controller(&recording, controller.as_mut())
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.recording.display())))?;
     report(&args, &against, &comparison)
 }
 
 /// The recorded states published by a replaying plant on the bus, answered by an external
 /// controller; its commands (from the replay's own recording) compared with the recorded ones.
-fn replay_on_the_bus(
+fn replay_controller_on_the_bus(
     args: &ReplayArgs,
     recording: &Recording,
     source: &RecordedScenario,
     scenario: &Scenario,
 ) -> Result<(), CliError> {
-    let out = out_dir(args);
     let options = BusOptions {
-        run_id: args.run_id.clone(),
         external_controller: true,
         attach_timeout: Duration::from_secs_f64(args.attach_timeout_s),
-        plant_replay: Some(args.recording.clone()),
-        ..BusOptions::default()
+        ..replay_options(args, Role::Plant)
     };
+    let replayed = run_on_the_bus(args, source, scenario, &options)?;
+    let commands: Vec<CommandSample> = replayed.commands.iter().map(|c| c.sample).collect();
+    let comparison = compare_commands(recording, &commands).map_err(CliError::failed)?;
+    report(args, "the external controller", &comparison)
+}
+
+/// The recorded commands sent by a replaying controller on the bus to a plant process (the
+/// recorded plant, or `other`'s [plant] and [valve]); its states (from the replay's own
+/// recording) compared with the recorded ones. The replay runs afap: pacing changes no value.
+fn replay_plant_on_the_bus(
+    args: &ReplayArgs,
+    other: Option<&Path>,
+    recording: &Recording,
+    source: &RecordedScenario,
+    mut scenario: Scenario,
+) -> Result<(), CliError> {
+    let mut against = "the recorded plant".to_string();
+    if let Some(path) = other {
+        let other = Scenario::load(path).map_err(CliError::bad_input)?;
+        scenario.plant = other.plant;
+        scenario.valve = other.valve;
+        against = format!("the plant of {}", path.display());
+    }
+    scenario.bus.pacing = Pacing::Afap;
+    let options = replay_options(args, Role::Controller);
+    let replayed = run_on_the_bus(args, source, &scenario, &options)?;
+    let states: Vec<StateSample> = replayed.states.iter().map(|s| s.sample).collect();
+    let comparison = compare_states(recording, &states).map_err(CliError::failed)?;
+    report(args, &against, &comparison)
+}
+
+/// A bus run in which the spawned `stand_in` replays its side of the recording.
+fn replay_options(args: &ReplayArgs, stand_in: Role) -> BusOptions {
+    BusOptions {
+        run_id: args.run_id.clone(),
+        stand_in: Some(StandIn {
+            role: stand_in,
+            recording: args.recording.clone(),
+        }),
+        ..BusOptions::default()
+    }
+}
+
+/// Runs `scenario` on the bus with `options`, writing the replay's own trace.csv and run.mcap
+/// to the output directory; returns that recording.
+fn run_on_the_bus(
+    args: &ReplayArgs,
+    source: &RecordedScenario,
+    scenario: &Scenario,
+    options: &BusOptions,
+) -> Result<Recording, CliError> {
+    let out = out_dir(args);
     let settings = BusSettings {
         wait: options.wait,
-        external_controller: true,
+        external_controller: options.external_controller,
     };
     let replay_recording = out.join("run.mcap");
     let outcome = std::fs::create_dir_all(&out)
@@ -227,7 +274,7 @@ fn replay_on_the_bus(
                 Recorder::create(&replay_recording, &metadata).map_err(|e| e.to_string())?;
             let run = run_multi_process_keeping_figures(
                 scenario,
-                &options,
+                options,
                 &mut trace,
                 Some(&mut recorder),
             );
@@ -236,10 +283,7 @@ fn replay_on_the_bus(
             run.map_err(|failure| failure.error.to_string())?;
             Recording::read(&replay_recording).map_err(|e| e.to_string())
         });
-    let replayed = outcome.map_err(|e| CliError::Failed(format!("replay over the bus: {e}")))?;
-    let commands: Vec<CommandSample> = replayed.commands.iter().map(|c| c.sample).collect();
-    let comparison = compare_commands(recording, &commands).map_err(CliError::failed)?;
-    report(args, "the external controller", &comparison)
+    outcome.map_err(|e| CliError::Failed(format!("replay over the bus: {e}")))
 }
 
 fn out_dir(args: &ReplayArgs) -> PathBuf {

@@ -138,7 +138,7 @@ impl RunArgs {
             plant_realtime: self.launch.plant(),
             controller_realtime: self.launch.controller(),
             latency_csv: None,
-            plant_replay: None,
+            stand_in: None,
             remote: self.remote(),
         }
     }

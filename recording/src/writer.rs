@@ -387,10 +387,15 @@ impl Sink {
     }
 
     /// `error`, naming the file and the ticks it keeps.
-    fn error(&self, error: impl std::fmt::Display) -> RecordingError {
+    fn error(&self, error: mcap::McapError) -> RecordingError {
+        let cause = match error {
+            // Its own text does not say which I/O error.
+            mcap::McapError::Io(io) => io.to_string(),
+            other => other.to_string(),
+        };
         RecordingError::Write {
             path: self.path.clone(),
-            reason: format!("{error}; {}", self.keeps()),
+            reason: format!("{cause}; {}", self.keeps()),
         }
     }
 

@@ -1,18 +1,16 @@
 //! Replay: a controller regression test against a recorded run.
 //!
 //! [`replay_controller`] feeds the recorded state samples, tick by tick, to a controller and
-//! compares the commands it answers with the recorded ones; [`replay_plant`] feeds the recorded
-//! commands (through the same [`CommandGate`] as the live plant) into a plant and compares its
-//! states. [`compare_commands`] compares commands collected elsewhere (an external controller
-//! answering a replay on the bus). Values are compared bit for bit; the [`Comparison`] says
+//! compares the commands it answers with the recorded ones. [`compare_commands`] compares
+//! commands collected elsewhere (an external controller answering a replay on the bus), and
+//! [`compare_states`] the states of a plant process fed the recorded commands on the bus. Values are compared bit for bit; the [`Comparison`] says
 //! whether everything is identical, the first divergent tick, max |Δ|, and writes a diff CSV.
 
 mod comparison;
 
-use imp_bus::{CommandGate, CommandRejected};
 use imp_controller::{Controller, Measurement};
 use imp_participants::wire::plant_output;
-use imp_plant::{Plant, PlantOutput};
+use imp_plant::PlantOutput;
 use imp_recording::Recording;
 use imp_schemas::{CommandSample, StateSample};
 
@@ -23,8 +21,6 @@ pub use comparison::{Comparison, Divergence};
 pub enum ReplayError {
     #[error("the recording is incomplete: {0}")]
     Incomplete(String),
-    #[error("the recorded commands do not drive the plant: {0}")]
-    Commands(#[from] CommandRejected),
 }
 
 /// The recorded (non-final) states in tick order, checked to be ticks 0, 1, 2, ...
@@ -125,40 +121,44 @@ fn outputs(output: &PlantOutput) -> [(&'static str, f64); 10] {
     ]
 }
 
-/// Drives `plant` with the recorded commands, as the live plant applied them (same gate, in
-/// arrival order), and compares every output of every state, the final one included. The plant
-/// must be built as the recorded run built it (same config, bus step, transport delay).
-pub fn replay_plant(recording: &Recording, plant: &mut Plant) -> Result<Comparison, ReplayError> {
-    let states = loop_states(recording)?;
+/// Compares the states of a plant driven by the recorded commands (the plant process of a
+/// replay on the bus, whose controller answers with the recorded commands) with the recorded
+/// ones: every output of every state, the final one included.
+pub fn compare_states(
+    recording: &Recording,
+    replayed: &[StateSample],
+) -> Result<Comparison, ReplayError> {
     let final_state = recording
         .states
         .iter()
         .map(|stamped| &stamped.sample)
         .find(|state| state.is_final())
         .ok_or_else(|| ReplayError::Incomplete("no final state".into()))?;
-    let mut gate = CommandGate::new(plant.command_range());
-    let mut commands = recording.commands.iter().map(|stamped| &stamped.sample);
+    let recorded: Vec<&StateSample> = loop_states(recording)?
+        .into_iter()
+        .chain([final_state])
+        .collect();
+    if replayed.len() != recorded.len() {
+        return Err(ReplayError::Incomplete(format!(
+            "the replayed plant sent {} states, the recording has {}",
+            replayed.len(),
+            recorded.len()
+        )));
+    }
     let mut comparison = Comparison::default();
-    for state in states.iter().copied().chain([final_state]) {
-        let replayed = outputs(&plant.output());
-        let values: Vec<(&str, f64, f64)> = outputs(&plant_output(state))
-            .iter()
-            .zip(replayed)
-            .map(|(&(name, recorded), (_, replayed))| (name, recorded, replayed))
-            .collect();
-        comparison.tick(state.tick, &values);
-        if state.is_final() {
-            break;
+    for (recorded, replayed) in recorded.into_iter().zip(replayed) {
+        if (replayed.tick, replayed.is_final()) != (recorded.tick, recorded.is_final()) {
+            return Err(ReplayError::Incomplete(format!(
+                "the replayed plant sent state {} where the recording has state {}",
+                replayed.tick, recorded.tick
+            )));
         }
-        let applied = loop {
-            let command = commands.next().ok_or_else(|| {
-                ReplayError::Incomplete(format!("no command for tick {}", state.tick))
-            })?;
-            if let Some(applied) = gate.admit(command)? {
-                break applied;
-            }
-        };
-        plant.step(applied);
+        let values: Vec<(&str, f64, f64)> = outputs(&plant_output(recorded))
+            .into_iter()
+            .zip(outputs(&plant_output(replayed)))
+            .map(|((name, recorded), (_, replayed))| (name, recorded, replayed))
+            .collect();
+        comparison.tick(recorded.tick, &values);
     }
     Ok(comparison)
 }

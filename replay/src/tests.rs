@@ -5,7 +5,7 @@ use imp_plant::{Plant, PlantConfig, Signal};
 use imp_recording::{MachineInfo, Recorder, Recording, RunMetadata, RunMode};
 use imp_schemas::{CommandSample, StateSample};
 
-use crate::{compare_commands, replay_controller, replay_plant};
+use crate::{compare_commands, compare_states, replay_controller};
 
 const DT_S: f64 = 1e-3;
 const STEPS: u64 = 300;
@@ -131,21 +131,44 @@ fn the_recorded_controller_replays_identically_and_a_changed_gain_diverges_where
     assert!(comparison.within(comparison.max_abs_delta()));
 }
 
+/// The states a plant publishes when fed the recorded commands through the plant's command
+/// gate, in arrival order: what the plant process of a replay on the bus sends.
+fn driven_by_recorded_commands(recording: &Recording) -> Vec<StateSample> {
+    let (mut plant, _) = build(0.12);
+    let mut gate = imp_bus::CommandGate::new(plant.command_range());
+    let mut commands = recording.commands.iter().map(|stamped| &stamped.sample);
+    let mut states = Vec::new();
+    for _ in 0..STEPS {
+        states.push(state(&plant, 0));
+        let applied = loop {
+            if let Some(applied) = gate.admit(commands.next().unwrap()).unwrap() {
+                break applied;
+            }
+        };
+        plant.step(applied);
+    }
+    states.push(state(&plant, imp_schemas::STATE_FLAG_FINAL));
+    states
+}
+
 #[test]
 fn the_plant_replays_identically_and_a_changed_command_moves_the_next_state() {
     let recording = record(0.12, None);
-    let (mut plant, _) = build(0.12);
-    let comparison = replay_plant(&recording, &mut plant).unwrap();
+    let replayed = driven_by_recorded_commands(&recording);
+    let comparison = compare_states(&recording, &replayed).unwrap();
     assert!(comparison.identical(), "{}", comparison.verdict());
     assert_eq!(comparison.ticks, STEPS + 1, "every state and the final one");
 
     let recording = record(0.12, Some(150));
-    let (mut plant, _) = build(0.12);
-    let comparison = replay_plant(&recording, &mut plant).unwrap();
+    let replayed = driven_by_recorded_commands(&recording);
+    let comparison = compare_states(&recording, &replayed).unwrap();
     // The default plant has a valve dead time, so the command reaches the velocity later,
     // but the valve's own state moves one tick after the command.
     let first = comparison.first_divergence().unwrap();
     assert_eq!(first.tick, 151, "{}", comparison.verdict());
+
+    let error = compare_states(&recording, &replayed[..10]).unwrap_err();
+    assert!(error.to_string().contains("sent 10 states"), "{error}");
 }
 
 #[test]

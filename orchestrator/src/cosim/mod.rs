@@ -58,11 +58,20 @@ pub struct BusOptions {
     pub controller_realtime: RealtimeSettings,
     /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
     pub latency_csv: Option<PathBuf>,
-    /// The spawned plant publishes the states of this recording instead of integrating
-    /// (controller replay over the bus, `orchestrator replay --external-controller`).
-    pub plant_replay: Option<PathBuf>,
+    /// One spawned participant replays its side of this recording instead of computing it
+    /// (`orchestrator replay` over the bus).
+    pub stand_in: Option<StandIn>,
     /// A participant on another host (docs/cross-host.md): spawn `imp-link near` in its place.
     pub remote: Option<RemoteParticipant>,
+}
+
+/// A spawned participant started with `--replay RUN.mcap`: the plant publishes the recorded
+/// states (a controller replay), the controller answers with the recorded commands (a plant
+/// replay). The other side cannot tell the difference from a live run.
+#[derive(Debug, Clone)]
+pub struct StandIn {
+    pub role: Role,
+    pub recording: PathBuf,
 }
 
 /// A participant on another host behind `imp-link far`: the run spawns `imp-link near` as its
@@ -95,7 +104,7 @@ impl Default for BusOptions {
             plant_realtime: RealtimeSettings::default(),
             controller_realtime: RealtimeSettings::default(),
             latency_csv: None,
-            plant_replay: None,
+            stand_in: None,
             remote: None,
         }
     }

@@ -61,8 +61,11 @@ pub fn run(
         .resolve(tau_s)
         .map_err(|e| before_start(e.into()))?
         .dead_time_s;
-    let external =
-        options.external_controller || matches!(scenario.controller, ControllerConfig::External(_));
+    // A controller standing in for a recorded one is spawned, whatever the scenario says.
+    let controller_stands_in = matches!(&options.stand_in, Some(s) if s.role == Role::Controller);
+    let external = !controller_stands_in
+        && (options.external_controller
+            || matches!(scenario.controller, ControllerConfig::External(_)));
     let run_id = match &options.run_id {
         Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
         None => RunId::generate(),
@@ -273,9 +276,9 @@ impl<'r> Session<'r> {
                     _ => options.controller_realtime,
                 }
                 .to_args(),
-                match (role, &options.plant_replay) {
-                    (Role::Plant, Some(path)) => {
-                        vec!["--replay".into(), path.display().to_string()]
+                match &options.stand_in {
+                    Some(stand_in) if stand_in.role == role => {
+                        vec!["--replay".into(), stand_in.recording.display().to_string()]
                     }
                     _ => Vec::new(),
                 },
@@ -503,9 +506,10 @@ impl<'r> Session<'r> {
     /// Sends Stop and reaps the spawned participants (killing those that do not exit in time);
     /// returns what went wrong on their side.
     fn stop(&mut self, reason: StopReason) -> Vec<String> {
-        if let Err(e) = self.send_control(ControlSample::stop(reason, monotonic_ns()), "send Stop")
-        {
-            eprintln!("orchestrator: {e}; participants will time out");
+        match self.send_control(ControlSample::stop(reason, monotonic_ns()), "send Stop") {
+            // Stop went out; a recorder that cannot take it has reported its failure already.
+            Ok(()) | Err(BusRunError::Recording(_)) => {}
+            Err(e) => eprintln!("orchestrator: {e}; participants will time out"),
         }
         let grace = match reason {
             StopReason::Completed => EXIT_GRACE,

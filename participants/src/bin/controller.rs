@@ -1,5 +1,6 @@
 //! `controller`: a control law as a bus participant. Joins a run, waits for Start, then answers
-//! every state sample k with command k (docs/protocol.md).
+//! every state sample k with command k (docs/protocol.md). With `--replay` it answers with the
+//! commands of a recording instead (a plant replay over the bus).
 
 use std::process::ExitCode;
 
@@ -23,6 +24,17 @@ struct Cli {
     /// The scenario's [controller] table as JSON, e.g. {"kind": "pid", ...}.
     #[arg(long)]
     config: String,
+    /// Answer with the commands recorded in this run.mcap instead of computing them (plant
+    /// replay over the bus: the plant sees a live run).
+    #[arg(long, value_name = "RUN.mcap")]
+    replay: Option<std::path::PathBuf>,
+}
+
+/// Where the commands come from.
+enum Answers {
+    Live(Box<dyn imp_controller::Controller>),
+    /// Every recorded command sample in the order the run's orchestrator received it.
+    Recorded(std::vec::IntoIter<CommandSample>),
 }
 
 fn main() -> ExitCode {
@@ -50,7 +62,10 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
         range: start.command_range,
         area_limit: start.area_limit_command_range,
     };
-    let mut controller = imp_controller::build(&config, dt_nd, limits)?;
+    let mut answers = match &cli.replay {
+        None => Answers::Live(imp_controller::build(&config, dt_nd, limits)?),
+        Some(path) => Answers::Recorded(recorded_commands(path)?.into_iter()),
+    };
 
     for tick in 0..start.steps {
         if start.pacing == Pacing::Realtime {
@@ -66,12 +81,40 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
             state.tick,
             state.flags
         );
-        let command = controller.step(&Measurement {
-            tick,
-            reference: state.reference,
-            velocity: state.velocity,
-        });
-        bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
+        match &mut answers {
+            Answers::Live(controller) => {
+                let command = controller.step(&Measurement {
+                    tick,
+                    reference: state.reference,
+                    velocity: state.velocity,
+                });
+                bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
+            }
+            // What the recorded controller sent after state k, duplicates and stale ticks
+            // included, up to its first command for tick k.
+            Answers::Recorded(recorded) => loop {
+                let sample = recorded
+                    .next()
+                    .with_context(|| format!("the recording has no command for tick {tick}"))?;
+                bus.send(CommandSample {
+                    published_ns: monotonic_ns(),
+                    ..sample
+                })?;
+                if sample.tick == tick {
+                    break;
+                }
+            },
+        }
     }
     Ok(bus.await_stop()?)
+}
+
+/// Every command sample of a complete recording, in recorded order.
+fn recorded_commands(path: &std::path::Path) -> anyhow::Result<Vec<CommandSample>> {
+    let recording = imp_recording::Recording::read(path)?.require_complete(path)?;
+    Ok(recording
+        .commands
+        .iter()
+        .map(|stamped| stamped.sample)
+        .collect())
 }

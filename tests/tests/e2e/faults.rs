@@ -12,6 +12,7 @@ use crate::fault_support::{
 };
 use crate::support::{binaries_dir, exclusive, iceoryx_files, workspace_root};
 use imp_orchestrator::scenario::Scenario;
+use imp_recording::Recording;
 
 /// The default stall timeout of the 1 kHz runs below (max(100 ms, 100·dt)).
 const STALL_TIMEOUT: Duration = Duration::from_millis(100);
@@ -339,18 +340,18 @@ fn twenty_crash_and_restart_cycles_leave_no_iceoryx_files_behind() {
 
 /// The script run in a private mount namespace: a 4 MiB tmpfs as the output directory, a
 /// realtime run into it, and after 0.5 s a filler file that takes the rest of the space.
-/// The run writes no run.mcap (`--no-record`): this test is about the trace's and latency.csv's
-/// whole rows; the recording's own truncation behaviour has its tests in `recording`.
+/// The run records (run.mcap), so whichever of its three files meets the full disk first
+/// stops it.
 const FULL_DISK_SCRIPT: &str = r#"
 mount -t tmpfs -o size=4m tmpfs "$MNT" || exit 90
 "$ORCHESTRATOR" run "$SCENARIO" --out "$MNT/run" --run-id "$RUN_ID" --pacing realtime \
-    --duration-s 3 --no-record > /dev/null 2> "$HOST/stderr" &
+    --duration-s 3 > /dev/null 2> "$HOST/stderr" &
 run=$!
 sleep 0.5
 dd if=/dev/zero of="$MNT/filler" bs=64k 2> /dev/null
 wait $run
 echo $? > "$HOST/code"
-cp "$MNT/run/trace.csv" "$MNT/run/latency.csv" "$HOST/"
+cp "$MNT/run/trace.csv" "$MNT/run/latency.csv" "$MNT/run/run.mcap" "$HOST/"
 "#;
 
 #[test]
@@ -385,7 +386,9 @@ fn a_full_disk_mid_run_is_a_clean_stop_with_whole_rows() {
     assert_eq!(code.trim(), "1", "{stderr}");
     assert!(stderr.contains("No space left on device"), "{stderr}");
     assert!(
-        stderr.contains("trace.csv") || stderr.contains("latency.csv"),
+        ["trace.csv", "latency.csv", "run.mcap"]
+            .iter()
+            .any(|file| stderr.contains(file)),
         "the reason names the file: {stderr}"
     );
     assert!(
@@ -395,6 +398,28 @@ fn a_full_disk_mid_run_is_a_clean_stop_with_whole_rows() {
     let trace_rows = assert_whole_rows(&host.path().join("trace.csv"), 12);
     assert_whole_rows(&host.path().join("latency.csv"), 3);
     assert!(trace_rows > 0 && trace_rows < 3000, "{trace_rows} rows");
+    // The recording reads up to its last complete message: every tick from 0 on, in order.
+    let recording = Recording::read(&host.path().join("run.mcap")).unwrap();
+    eprintln!(
+        "run.mcap: {} states, {} commands, {}",
+        recording.states.len(),
+        recording.commands.len(),
+        recording.truncation.as_deref().unwrap_or("complete")
+    );
+    assert!(!recording.states.is_empty());
+    if stderr.contains("run.mcap") {
+        let kept = recording.states.last().unwrap().sample.tick;
+        assert!(
+            stderr.contains(&format!("it keeps every message up to tick {kept}")),
+            "the reason names the recording's last tick {kept}: {stderr}"
+        );
+    }
+    for (tick, stamped) in recording.states.iter().enumerate() {
+        assert_eq!(stamped.sample.tick, tick as u64);
+    }
+    for (tick, stamped) in recording.commands.iter().enumerate() {
+        assert_eq!(stamped.sample.tick, tick as u64);
+    }
     // No participant of the run is left behind.
     let left: Vec<String> = std::fs::read_dir("/proc")
         .unwrap()

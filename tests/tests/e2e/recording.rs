@@ -228,11 +228,9 @@ fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_g
     let recording = out.join("run.mcap");
     let recording = recording.to_str().unwrap();
 
-    for extra in [&[][..], &["--plant"][..]] {
-        let replay = orchestrator(&[&["replay", recording][..], extra].concat());
-        assert!(replay.status.success(), "{}", text(&replay));
-        assert!(text(&replay).contains("identical"), "{}", text(&replay));
-    }
+    let replay = orchestrator(&["replay", recording]);
+    assert!(replay.status.success(), "{}", text(&replay));
+    assert!(text(&replay).contains("identical"), "{}", text(&replay));
 
     // The proportional gain first matters at the first tick with a non-zero control error.
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
@@ -278,6 +276,80 @@ fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_g
         "1e-12",
     ]);
     assert_eq!(strict.status.code(), Some(1), "{}", text(&strict));
+}
+
+/// First trace row (tick) whose column `name` is non-zero.
+fn first_nonzero(trace: &str, name: &str) -> String {
+    let mut lines = trace.lines();
+    let column = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap();
+    lines
+        .map(|line| line.split(',').collect::<Vec<_>>())
+        .find(|cols| cols[column].parse::<f64>().unwrap() != 0.0)
+        .map(|cols| cols[0].to_string())
+        .unwrap()
+}
+
+#[test]
+fn plant_replay_over_the_bus_is_identical_and_diverges_where_a_changed_damping_first_matters() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = delayed_step_scenario(dir.path(), 0.12);
+    let out = dir.path().join("run");
+    run(&scenario, &out, &["--pacing", "afap"]);
+    let recording = out.join("run.mcap");
+    let recording = recording.to_str().unwrap();
+
+    let replay = orchestrator(&["replay", recording, "--plant"]);
+    assert!(replay.status.success(), "{}", text(&replay));
+    assert!(text(&replay).contains("identical"), "{}", text(&replay));
+    // The states came from a plant process on the bus: the replay's own recording has them,
+    // with their publish times, and the hellos of both participants.
+    let own = Recording::read(&out.join("replay/run.mcap")).unwrap();
+    assert_eq!(own.metadata.mode, RunMode::MultiProcess);
+    assert_eq!(own.states.len(), 626, "625 ticks + final");
+    assert!(own
+        .states
+        .iter()
+        .all(|s| s.log_time_ns == s.sample.published_ns && s.sample.published_ns > 0));
+    assert!(own.channels[&imp_recording::Topic::Hello].messages >= 2);
+
+    // Damping acts on the piston velocity, so a changed b̂ first shows in the first state
+    // with a moving piston (the reference steps at 0.05 s, the valve dead time follows).
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let first_motion = first_nonzero(&trace, "velocity");
+    assert!(first_motion.parse::<u64>().unwrap() > 50, "{first_motion}");
+    let damped = dir.path().join("damped.toml");
+    let text_of = std::fs::read_to_string(&scenario).unwrap();
+    std::fs::write(
+        &damped,
+        text_of.replace(
+            "fidelity = \"linear\"",
+            "fidelity = \"linear\"\n\n[plant.linear]\ndamping_hat = 0.3",
+        ),
+    )
+    .unwrap();
+    let replay = orchestrator(&[
+        "replay",
+        recording,
+        &format!("--plant={}", damped.display()),
+    ]);
+    assert_eq!(replay.status.code(), Some(1), "{}", text(&replay));
+    assert!(
+        text(&replay).contains(&format!("diverges at tick {first_motion} (velocity:")),
+        "{}",
+        text(&replay)
+    );
+    let diff = std::fs::read_to_string(out.join("replay/diff.csv")).unwrap();
+    let first_row = diff.lines().nth(1).unwrap();
+    assert!(
+        first_row.starts_with(&format!("{first_motion},velocity,")),
+        "{diff}"
+    );
 }
 
 /// `inspect` and `replay` of `path` exit 2 with `mentions` in the message and create nothing.
