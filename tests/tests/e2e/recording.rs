@@ -217,14 +217,21 @@ fn delayed_step_scenario(dir: &Path, kp: f64) -> PathBuf {
     path
 }
 
+/// An afap run of [`delayed_step_scenario`] with kp = 0.12 into `dir`/run: the scenario and
+/// the run directory.
+fn recorded_delayed_step(dir: &Path) -> (PathBuf, PathBuf) {
+    let scenario = delayed_step_scenario(dir, 0.12);
+    let out = dir.join("run");
+    run(&scenario, &out, &["--pacing", "afap"]);
+    (scenario, out)
+}
+
 #[test]
 fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_gain_first_matters()
 {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
-    let scenario = delayed_step_scenario(dir.path(), 0.12);
-    let out = dir.path().join("run");
-    run(&scenario, &out, &["--pacing", "afap"]);
+    let (_, out) = recorded_delayed_step(dir.path());
     let recording = out.join("run.mcap");
     let recording = recording.to_str().unwrap();
 
@@ -245,18 +252,7 @@ fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_g
     let changed = delayed_step_scenario(dir.path(), 0.13);
     let changed = changed.to_str().unwrap();
     let replay = orchestrator(&["replay", recording, "--controller", changed]);
-    assert_eq!(replay.status.code(), Some(1), "{}", text(&replay));
-    assert!(
-        text(&replay).contains(&format!("diverges at tick {first_error_tick} ")),
-        "{}",
-        text(&replay)
-    );
-    let diff = std::fs::read_to_string(out.join("replay/diff.csv")).unwrap();
-    let first_row = diff.lines().nth(1).unwrap();
-    assert!(
-        first_row.starts_with(&format!("{first_error_tick},command,")),
-        "{diff}"
-    );
+    assert_diverges(&replay, &out, &first_error_tick, "command");
 
     let tolerant = orchestrator(&[
         "replay",
@@ -298,9 +294,7 @@ fn first_nonzero(trace: &str, name: &str) -> String {
 fn plant_replay_over_the_bus_is_identical_and_diverges_where_a_changed_damping_first_matters() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
-    let scenario = delayed_step_scenario(dir.path(), 0.12);
-    let out = dir.path().join("run");
-    run(&scenario, &out, &["--pacing", "afap"]);
+    let (scenario, out) = recorded_delayed_step(dir.path());
     let recording = out.join("run.mcap");
     let recording = recording.to_str().unwrap();
 
@@ -338,16 +332,22 @@ fn plant_replay_over_the_bus_is_identical_and_diverges_where_a_changed_damping_f
         recording,
         &format!("--plant={}", damped.display()),
     ]);
-    assert_eq!(replay.status.code(), Some(1), "{}", text(&replay));
+    assert_diverges(&replay, &out, &first_motion, "velocity");
+}
+
+/// `replay` exited 1, first diverging at `tick` on `channel`, in its verdict and in the first
+/// row of the diff.csv it wrote to `out`/replay.
+fn assert_diverges(replay: &Output, out: &Path, tick: &str, channel: &str) {
+    assert_eq!(replay.status.code(), Some(1), "{}", text(replay));
     assert!(
-        text(&replay).contains(&format!("diverges at tick {first_motion} (velocity:")),
+        text(replay).contains(&format!("diverges at tick {tick} ({channel}:")),
         "{}",
-        text(&replay)
+        text(replay)
     );
     let diff = std::fs::read_to_string(out.join("replay/diff.csv")).unwrap();
     let first_row = diff.lines().nth(1).unwrap();
     assert!(
-        first_row.starts_with(&format!("{first_motion},velocity,")),
+        first_row.starts_with(&format!("{tick},{channel},")),
         "{diff}"
     );
 }
