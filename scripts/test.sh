@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: installs what the tests need (the Python
 # iceoryx2 binding for the external-controller test, FMPy for the FMU tests, the PyPI mcap
-# reader for the recording test), builds all binaries, runs the suite.
+# reader and the npm @mcap/core + protobufjs reader for the recording test), builds all
+# binaries, runs the suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,6 +11,10 @@ cd "$(dirname "$0")/.."
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r examples/python/requirements.txt
 # The independent run.mcap reader of the recording tests (recording/python/check_recording.py).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r recording/python/requirements.txt
+# The second independent run.mcap reader, the npm packages Foxglove reads MCAP and protobuf with
+# (recording/js/check_recording.mjs; versions pinned by its package-lock.json).
+command -v npm > /dev/null || { apt-get update -qq && apt-get install -y -qq nodejs npm; }
+npm ci --prefix recording/js --no-audit --no-fund --silent
 # FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 

@@ -60,14 +60,28 @@ fn python_check(dir: &Path) {
     assert!(output.status.success(), "{}", text(&output));
 }
 
+/// `recording/js/check_recording.mjs DIR SCHEMA_VERSION` with node: the npm `@mcap/core` and
+/// `protobufjs` readers Foxglove uses (installed by scripts/test.sh).
+fn node_check(dir: &Path) {
+    let output = Command::new("node")
+        .arg(workspace_root().join("recording/js/check_recording.mjs"))
+        .arg(dir)
+        .arg(imp_schemas::SCHEMA_VERSION.to_string())
+        .output()
+        .expect("node runs (scripts/test.sh installs it and recording/js's packages)");
+    eprintln!("{}", text(&output));
+    assert!(output.status.success(), "{}", text(&output));
+}
+
 #[test]
-fn the_pypi_mcap_reader_decodes_every_message_and_matches_trace_and_summary() {
+fn the_pypi_and_npm_mcap_readers_decode_every_message_and_match_trace_and_summary() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
     // Linear plant: its three pump channels are NaN on the wire.
     let bus = dir.path().join("bus");
     run(&shipped("pi.toml"), &bus, &["--pacing", "afap"]);
     python_check(&bus);
+    node_check(&bus);
     let in_process = dir.path().join("in-process");
     run(
         &shipped("nonlinear-pi.toml"),
@@ -75,6 +89,7 @@ fn the_pypi_mcap_reader_decodes_every_message_and_matches_trace_and_summary() {
         &["--in-process"],
     );
     python_check(&in_process);
+    node_check(&in_process);
     let recording = Recording::read(&in_process.join("run.mcap")).unwrap();
     assert_eq!(recording.metadata.mode, RunMode::InProcess);
 }
