@@ -15,7 +15,7 @@ mod writer;
 
 pub use metadata::{MachineInfo, RunMetadata, RunMode, RUN_METADATA, SUMMARY_METADATA};
 pub use reader::{ChannelStats, Recording, Stamped};
-pub use writer::{Recorder, BATCH_STATES, HAND_OVER_INTERVAL, MAX_LOST_TICKS};
+pub use writer::{Recorder, BATCH_STATES, HAND_OVER_INTERVAL, MAX_BATCH_STATES, MAX_LOST_TICKS};
 
 /// Message and schema encoding of every channel.
 pub const ENCODING: &str = "protobuf";

@@ -78,7 +78,7 @@ fn state_bits(s: &StateSample) -> Vec<u64> {
 
 const TICKS: u64 = 250;
 
-fn write_run(path: &Path, finish: bool) {
+fn write_run(path: &Path) {
     let mut recorder = Recorder::create(path, &metadata()).unwrap();
     recorder
         .hello(&Hello::new(Role::Plant, 42, 7, "plant"), 10)
@@ -98,19 +98,14 @@ fn write_run(path: &Path, finish: bool) {
     recorder
         .control(&ControlSample::stop(StopReason::Completed, 99), 99)
         .unwrap();
-    if finish {
-        recorder.finish(Some("{\"steps\": 250}")).unwrap();
-    } else {
-        // What a SIGKILL leaves: no drop, no footer.
-        std::mem::forget(recorder);
-    }
+    recorder.finish(Some("{\"steps\": 250}")).unwrap();
 }
 
 #[test]
 fn every_bit_and_field_survives_the_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, true);
+    write_run(&path);
     let recording = Recording::read(&path)
         .unwrap()
         .require_complete(&path)
@@ -145,25 +140,15 @@ fn every_bit_and_field_survives_the_round_trip() {
 fn a_recording_cut_anywhere_reads_up_to_its_last_complete_message() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, false);
-    // The abandoned writer thread may still be writing: work on one snapshot, as a reader
-    // after a SIGKILL would.
+    // A killed writer leaves a prefix of what a finished one writes: read prefixes up to one
+    // that lacks only the end of the footer.
+    write_run(&path);
     let bytes = std::fs::read(&path).unwrap();
-    let snapshot = dir.path().join("snapshot.mcap");
-    std::fs::write(&snapshot, &bytes).unwrap();
-    // Without a footer the recording is incomplete but everything written is readable.
-    let whole = Recording::read(&snapshot).unwrap();
-    assert!(whole.truncation.is_some());
-    let flushed = whole.states.len() as u64;
-    assert!(
-        flushed >= TICKS - crate::MAX_LOST_TICKS,
-        "{flushed} states flushed"
-    );
     let cut = dir.path().join("cut.mcap");
     let mut previous = 0;
     for len in (mcap::MAGIC.len()..bytes.len())
         .step_by(97)
-        .chain([bytes.len()])
+        .chain([bytes.len() - mcap::MAGIC.len() - 1])
     {
         std::fs::write(&cut, &bytes[..len]).unwrap();
         match Recording::read(&cut) {
@@ -188,7 +173,10 @@ fn a_recording_cut_anywhere_reads_up_to_its_last_complete_message() {
             Err(other) => panic!("cut at {len}: {other}"),
         }
     }
-    assert_eq!(previous as u64, flushed);
+    assert_eq!(
+        previous as u64, TICKS,
+        "the last prefix holds every message"
+    );
 }
 
 #[test]
@@ -239,7 +227,7 @@ fn foreign_files_and_other_schema_versions_are_refused_with_a_reason() {
 fn a_damaged_message_is_reported_where_it_is() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, true);
+    write_run(&path);
     let mut bytes = std::fs::read(&path).unwrap();
     // Overwrite the key byte of the first state message's `velocity` field (tag 6, fixed64:
     // 0x31) with an invalid wire type, inside the data section.

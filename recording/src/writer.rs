@@ -22,15 +22,17 @@ use mcap::{WriteOptions, Writer};
 use crate::metadata::{RunMetadata, RUN_METADATA, SUMMARY_METADATA};
 use crate::{proto, RecordingError, Topic, ENCODING};
 
-/// A batch goes to the writer thread when it holds this many state samples (waiting for the
-/// writer if it is still busy with the previous one)...
+/// A batch goes to the writer thread, if it is idle, when it holds this many state samples...
 pub const BATCH_STATES: u64 = 50;
-/// ... or, if the writer is idle, at the first [`Recorder::hand_over`] this long after the
-/// last hand-over, so a slow run reaches the disk too.
+/// ... or at the first [`Recorder::hand_over`] this long after the last hand-over, so a slow
+/// run reaches the disk too.
 pub const HAND_OVER_INTERVAL: Duration = Duration::from_millis(10);
+/// A writer still busy (held off the CPU on a loaded machine) is waited for only once the open
+/// batch holds this many states: until then the drain goes on, so the loop is not held back.
+pub const MAX_BATCH_STATES: u64 = 1000;
 /// At any moment at most the open batch and the one being written are not yet in the file:
 /// a process killed at any moment loses at most this many ticks of what it was given.
-pub const MAX_LOST_TICKS: u64 = 2 * BATCH_STATES;
+pub const MAX_LOST_TICKS: u64 = 2 * MAX_BATCH_STATES;
 
 /// One sample as it crossed the bus, with its `log_time` [ns].
 #[derive(Debug, Clone, Copy)]
@@ -95,7 +97,7 @@ impl Recorder {
         self.push(Entry::State(*sample, log_time_ns))?;
         self.states_in_batch += 1;
         if self.states_in_batch >= BATCH_STATES {
-            self.send(true)?;
+            self.send(self.states_in_batch >= MAX_BATCH_STATES)?;
         }
         Ok(())
     }
@@ -167,13 +169,8 @@ impl Recorder {
         let Some(to_writer) = &self.to_writer else {
             return Ok(());
         };
-        let next = match self.recycled.try_recv() {
-            Ok(empty) => empty,
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => {
-                Vec::with_capacity(self.batch.capacity())
-            }
-        };
-        let batch = std::mem::replace(&mut self.batch, next);
+        // An empty Vec allocates nothing: a busy writer costs no allocation per attempt.
+        let batch = std::mem::take(&mut self.batch);
         let sent = match wait {
             true => to_writer.send(batch).map_err(|_| ()),
             false => match to_writer.try_send(batch) {
@@ -188,6 +185,12 @@ impl Recorder {
         };
         match sent {
             Ok(()) => {
+                self.batch = match self.recycled.try_recv() {
+                    Ok(empty) => empty,
+                    Err(TryRecvError::Empty | TryRecvError::Disconnected) => {
+                        Vec::with_capacity(4 * BATCH_STATES as usize)
+                    }
+                };
                 self.states_in_batch = 0;
                 self.last_hand_over = Instant::now();
                 Ok(())
