@@ -22,7 +22,8 @@ use mcap::{WriteOptions, Writer};
 use crate::metadata::{RunMetadata, RUN_METADATA, SUMMARY_METADATA};
 use crate::{proto, RecordingError, Topic, ENCODING};
 
-/// A batch goes to the writer thread, if it is idle, when it holds this many state samples...
+/// A batch goes to the writer thread, if it is idle, when it holds this many state samples (or
+/// a multiple of it)...
 pub const BATCH_STATES: u64 = 50;
 /// ... or at the first [`Recorder::hand_over`] this long after the last hand-over, so a slow
 /// run reaches the disk too.
@@ -96,7 +97,8 @@ impl Recorder {
     pub fn state(&mut self, sample: &StateSample, log_time_ns: u64) -> Result<(), RecordingError> {
         self.push(Entry::State(*sample, log_time_ns))?;
         self.states_in_batch += 1;
-        if self.states_in_batch >= BATCH_STATES {
+        // Offered again every BATCH_STATES states while the writer is busy.
+        if self.states_in_batch.is_multiple_of(BATCH_STATES) {
             self.send(self.states_in_batch >= MAX_BATCH_STATES)?;
         }
         Ok(())

@@ -48,29 +48,27 @@ fn shipped(name: &str) -> PathBuf {
     workspace_root().join("scenarios").join(name)
 }
 
-/// `recording/python/check_recording.py DIR SCHEMA_VERSION` with the test venv's Python.
-fn python_check(dir: &Path) {
-    let output = Command::new(python())
-        .arg(workspace_root().join("recording/python/check_recording.py"))
+/// `INTERPRETER SCRIPT DIR SCHEMA_VERSION`: an independent reader's check of `dir`, which must
+/// pass. The readers: `recording/python/check_recording.py` with the test venv's Python (PyPI
+/// `mcap`), `recording/js/check_recording.mjs` with node (the npm `@mcap/core` and `protobufjs`
+/// that Foxglove uses); scripts/test.sh installs both.
+fn reader_check(interpreter: &Path, script: &str, dir: &Path) {
+    let output = Command::new(interpreter)
+        .arg(workspace_root().join(script))
         .arg(dir)
         .arg(imp_schemas::SCHEMA_VERSION.to_string())
         .output()
-        .expect("python runs");
+        .unwrap_or_else(|e| panic!("{} runs: {e}", interpreter.display()));
     eprintln!("{}", text(&output));
     assert!(output.status.success(), "{}", text(&output));
 }
 
-/// `recording/js/check_recording.mjs DIR SCHEMA_VERSION` with node: the npm `@mcap/core` and
-/// `protobufjs` readers Foxglove uses (installed by scripts/test.sh).
+fn python_check(dir: &Path) {
+    reader_check(&python(), "recording/python/check_recording.py", dir);
+}
+
 fn node_check(dir: &Path) {
-    let output = Command::new("node")
-        .arg(workspace_root().join("recording/js/check_recording.mjs"))
-        .arg(dir)
-        .arg(imp_schemas::SCHEMA_VERSION.to_string())
-        .output()
-        .expect("node runs (scripts/test.sh installs it and recording/js's packages)");
-    eprintln!("{}", text(&output));
-    assert!(output.status.success(), "{}", text(&output));
+    reader_check(Path::new("node"), "recording/js/check_recording.mjs", dir);
 }
 
 #[test]
