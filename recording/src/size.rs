@@ -3,7 +3,7 @@
 
 use imp_schemas::{CommandSample, StateSample};
 
-use crate::writer::{Recorder, FLUSH_TICKS};
+use crate::writer::{Recorder, BATCH_STATES};
 use crate::{RecordingError, RunMetadata};
 
 /// Upper bound of the size of a run.mcap, as a fixed part and a part per tick.
@@ -11,19 +11,19 @@ use crate::{RecordingError, RunMetadata};
 pub struct RecordingSize {
     /// Header, schemas, channels, the run metadata, the summary section and the footer [bytes].
     pub fixed_bytes: u64,
-    /// One tick: its state and command samples, their share of chunk and index records [bytes].
+    /// One tick: its state and command samples, their message records [bytes].
     pub bytes_per_tick: u64,
 }
 
 impl RecordingSize {
-    /// Records whole chunks of the largest samples there are (every varint at its longest)
+    /// Records whole batches of the largest samples there are (every varint at its longest)
     /// with `metadata`, twice, and takes the difference: what every further tick costs.
     pub fn measure(metadata: &RunMetadata) -> Result<RecordingSize, RecordingError> {
         let dir = tempfile::tempdir().map_err(|source| RecordingError::Io {
             path: std::env::temp_dir().display().to_string(),
             source,
         })?;
-        let short_ticks = 2 * FLUSH_TICKS;
+        let short_ticks = 4 * BATCH_STATES;
         let short = recorded_bytes(&dir.path().join("short.mcap"), metadata, short_ticks)?;
         let long = recorded_bytes(&dir.path().join("long.mcap"), metadata, 2 * short_ticks)?;
         let bytes_per_tick = (long - short).div_ceil(short_ticks);

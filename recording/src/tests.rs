@@ -78,7 +78,7 @@ fn state_bits(s: &StateSample) -> Vec<u64> {
 
 const TICKS: u64 = 250;
 
-fn write_run(path: &Path, finish: bool) {
+fn write_run(path: &Path) {
     let mut recorder = Recorder::create(path, &metadata()).unwrap();
     recorder
         .hello(&Hello::new(Role::Plant, 42, 7, "plant"), 10)
@@ -98,19 +98,14 @@ fn write_run(path: &Path, finish: bool) {
     recorder
         .control(&ControlSample::stop(StopReason::Completed, 99), 99)
         .unwrap();
-    if finish {
-        recorder.finish(Some("{\"steps\": 250}")).unwrap();
-    } else {
-        // What a SIGKILL leaves: no drop, no footer.
-        std::mem::forget(recorder);
-    }
+    recorder.finish(Some("{\"steps\": 250}")).unwrap();
 }
 
 #[test]
 fn every_bit_and_field_survives_the_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, true);
+    write_run(&path);
     let recording = Recording::read(&path)
         .unwrap()
         .require_complete(&path)
@@ -142,22 +137,19 @@ fn every_bit_and_field_survives_the_round_trip() {
 }
 
 #[test]
-fn a_recording_cut_anywhere_reads_up_to_its_last_complete_chunk() {
+fn a_recording_cut_anywhere_reads_up_to_its_last_complete_message() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, false);
+    // A killed writer leaves a prefix of what a finished one writes: read prefixes up to one
+    // that lacks only the end of the footer.
+    write_run(&path);
     let bytes = std::fs::read(&path).unwrap();
-    // Without a footer the recording is incomplete but everything flushed is readable.
-    let whole = Recording::read(&path).unwrap();
-    assert!(whole.truncation.is_some());
-    let flushed = whole.states.len() as u64;
-    assert!(
-        flushed >= TICKS - crate::FLUSH_TICKS,
-        "{flushed} states flushed"
-    );
     let cut = dir.path().join("cut.mcap");
     let mut previous = 0;
-    for len in (mcap::MAGIC.len()..bytes.len()).step_by(97) {
+    for len in (mcap::MAGIC.len()..bytes.len())
+        .step_by(97)
+        .chain([bytes.len() - mcap::MAGIC.len() - 1])
+    {
         std::fs::write(&cut, &bytes[..len]).unwrap();
         match Recording::read(&cut) {
             Ok(recording) => {
@@ -181,7 +173,10 @@ fn a_recording_cut_anywhere_reads_up_to_its_last_complete_chunk() {
             Err(other) => panic!("cut at {len}: {other}"),
         }
     }
-    assert_eq!(previous as u64, flushed);
+    assert_eq!(
+        previous as u64, TICKS,
+        "the last prefix holds every message"
+    );
 }
 
 #[test]
@@ -232,7 +227,7 @@ fn foreign_files_and_other_schema_versions_are_refused_with_a_reason() {
 fn a_damaged_message_is_reported_where_it_is() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    write_run(&path, true);
+    write_run(&path);
     let mut bytes = std::fs::read(&path).unwrap();
     // Overwrite the key byte of the first state message's `velocity` field (tag 6, fixed64:
     // 0x31) with an invalid wire type, inside the data section.
@@ -245,4 +240,20 @@ fn a_damaged_message_is_reported_where_it_is() {
     let error = Recording::read(&path).unwrap_err();
     assert!(matches!(error, RecordingError::Corrupt { .. }), "{error}");
     assert!(error.to_string().contains("/imp/state"), "{error}");
+}
+
+#[test]
+fn a_failed_write_names_the_file_and_what_it_keeps() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        return;
+    }
+    let error = Recorder::create(full, &metadata())
+        .err()
+        .expect("/dev/full refuses every write");
+    let text = error.to_string();
+    assert!(matches!(error, RecordingError::Write { .. }), "{text}");
+    assert!(text.starts_with("writing /dev/full: "), "{text}");
+    assert!(text.contains("No space left on device"), "{text}");
+    assert!(text.contains("it keeps no tick"), "{text}");
 }

@@ -10,7 +10,7 @@ use crate::support::{binaries_dir, exclusive, python, unique_run_id, workspace_r
 use imp_orchestrator::inprocess::run_in_process;
 use imp_orchestrator::scenario::Scenario;
 use imp_orchestrator::trace::TraceWriter;
-use imp_recording::{Recorder, Recording, RecordingError, RunMode, FLUSH_TICKS};
+use imp_recording::{Recorder, Recording, RecordingError, RunMode, MAX_LOST_TICKS};
 use imp_schemas::{ControlKind, StateSample};
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -48,26 +48,38 @@ fn shipped(name: &str) -> PathBuf {
     workspace_root().join("scenarios").join(name)
 }
 
-/// `recording/python/check_recording.py DIR SCHEMA_VERSION` with the test venv's Python.
-fn python_check(dir: &Path) {
-    let output = Command::new(python())
-        .arg(workspace_root().join("recording/python/check_recording.py"))
+/// `INTERPRETER SCRIPT DIR SCHEMA_VERSION`: an independent reader's check of `dir`, which must
+/// pass. The readers: `recording/python/check_recording.py` with the test venv's Python (PyPI
+/// `mcap`), `recording/js/check_recording.mjs` with node (the npm `@mcap/core` and `protobufjs`
+/// that Foxglove uses); scripts/test.sh installs both.
+fn reader_check(interpreter: &Path, script: &str, dir: &Path) {
+    let output = Command::new(interpreter)
+        .arg(workspace_root().join(script))
         .arg(dir)
         .arg(imp_schemas::SCHEMA_VERSION.to_string())
         .output()
-        .expect("python runs");
+        .unwrap_or_else(|e| panic!("{} runs: {e}", interpreter.display()));
     eprintln!("{}", text(&output));
     assert!(output.status.success(), "{}", text(&output));
 }
 
+fn python_check(dir: &Path) {
+    reader_check(&python(), "recording/python/check_recording.py", dir);
+}
+
+fn node_check(dir: &Path) {
+    reader_check(Path::new("node"), "recording/js/check_recording.mjs", dir);
+}
+
 #[test]
-fn the_pypi_mcap_reader_decodes_every_message_and_matches_trace_and_summary() {
+fn the_pypi_and_npm_mcap_readers_decode_every_message_and_match_trace_and_summary() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
     // Linear plant: its three pump channels are NaN on the wire.
     let bus = dir.path().join("bus");
     run(&shipped("pi.toml"), &bus, &["--pacing", "afap"]);
     python_check(&bus);
+    node_check(&bus);
     let in_process = dir.path().join("in-process");
     run(
         &shipped("nonlinear-pi.toml"),
@@ -75,6 +87,7 @@ fn the_pypi_mcap_reader_decodes_every_message_and_matches_trace_and_summary() {
         &["--in-process"],
     );
     python_check(&in_process);
+    node_check(&in_process);
     let recording = Recording::read(&in_process.join("run.mcap")).unwrap();
     assert_eq!(recording.metadata.mode, RunMode::InProcess);
 }
@@ -96,7 +109,7 @@ fn bits(state: &StateSample) -> [u64; 10] {
 }
 
 #[test]
-fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_chunk() {
+fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_message() {
     let _one_at_a_time = exclusive();
     let run = OrchestratorRun::start("pi.toml", &["--pacing", "realtime", "--duration-s", "3"]);
     run.participant("plant");
@@ -129,7 +142,7 @@ fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_
         .sample
         .start_params()
         .unwrap();
-    // Every state up to the last complete chunk, in order, equal to the reference run.
+    // Every state up to the last complete message, in order, equal to the reference run.
     let mut scenario = Scenario::load(&shipped("pi.toml")).unwrap();
     scenario.duration_s = 3.0;
     let mut reference = TraceWriter::in_memory();
@@ -150,11 +163,11 @@ fn a_sigkilled_orchestrator_leaves_a_recording_readable_up_to_its_last_complete_
     let scheduled = (killed_ns - start.epoch_ns) / start.dt_ns() + 1;
     let recorded = recording.states.len() as u64;
     eprintln!(
-        "SIGKILL after {scheduled} scheduled ticks: {recorded} states on disk, tail lost {} ticks (bound {FLUSH_TICKS}); {reason}",
+        "SIGKILL after {scheduled} scheduled ticks: {recorded} states on disk, tail lost {} ticks (bound {MAX_LOST_TICKS}); {reason}",
         scheduled.saturating_sub(recorded)
     );
     assert!(
-        scheduled.saturating_sub(recorded) <= FLUSH_TICKS,
+        scheduled.saturating_sub(recorded) <= MAX_LOST_TICKS,
         "{scheduled} ticks scheduled, {recorded} recorded"
     );
 
@@ -217,22 +230,27 @@ fn delayed_step_scenario(dir: &Path, kp: f64) -> PathBuf {
     path
 }
 
+/// An afap run of [`delayed_step_scenario`] with kp = 0.12 into `dir`/run: the scenario and
+/// the run directory.
+fn recorded_delayed_step(dir: &Path) -> (PathBuf, PathBuf) {
+    let scenario = delayed_step_scenario(dir, 0.12);
+    let out = dir.join("run");
+    run(&scenario, &out, &["--pacing", "afap"]);
+    (scenario, out)
+}
+
 #[test]
 fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_gain_first_matters()
 {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
-    let scenario = delayed_step_scenario(dir.path(), 0.12);
-    let out = dir.path().join("run");
-    run(&scenario, &out, &["--pacing", "afap"]);
+    let (_, out) = recorded_delayed_step(dir.path());
     let recording = out.join("run.mcap");
     let recording = recording.to_str().unwrap();
 
-    for extra in [&[][..], &["--plant"][..]] {
-        let replay = orchestrator(&[&["replay", recording][..], extra].concat());
-        assert!(replay.status.success(), "{}", text(&replay));
-        assert!(text(&replay).contains("identical"), "{}", text(&replay));
-    }
+    let replay = orchestrator(&["replay", recording]);
+    assert!(replay.status.success(), "{}", text(&replay));
+    assert!(text(&replay).contains("identical"), "{}", text(&replay));
 
     // The proportional gain first matters at the first tick with a non-zero control error.
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
@@ -247,18 +265,7 @@ fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_g
     let changed = delayed_step_scenario(dir.path(), 0.13);
     let changed = changed.to_str().unwrap();
     let replay = orchestrator(&["replay", recording, "--controller", changed]);
-    assert_eq!(replay.status.code(), Some(1), "{}", text(&replay));
-    assert!(
-        text(&replay).contains(&format!("diverges at tick {first_error_tick} ")),
-        "{}",
-        text(&replay)
-    );
-    let diff = std::fs::read_to_string(out.join("replay/diff.csv")).unwrap();
-    let first_row = diff.lines().nth(1).unwrap();
-    assert!(
-        first_row.starts_with(&format!("{first_error_tick},command,")),
-        "{diff}"
-    );
+    assert_diverges(&replay, &out, &first_error_tick, "command");
 
     let tolerant = orchestrator(&[
         "replay",
@@ -278,6 +285,84 @@ fn replay_is_identical_against_its_own_controller_and_diverges_where_a_changed_g
         "1e-12",
     ]);
     assert_eq!(strict.status.code(), Some(1), "{}", text(&strict));
+}
+
+/// First trace row (tick) whose column `name` is non-zero.
+fn first_nonzero(trace: &str, name: &str) -> String {
+    let mut lines = trace.lines();
+    let column = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap();
+    lines
+        .map(|line| line.split(',').collect::<Vec<_>>())
+        .find(|cols| cols[column].parse::<f64>().unwrap() != 0.0)
+        .map(|cols| cols[0].to_string())
+        .unwrap()
+}
+
+#[test]
+fn plant_replay_over_the_bus_is_identical_and_diverges_where_a_changed_damping_first_matters() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let (scenario, out) = recorded_delayed_step(dir.path());
+    let recording = out.join("run.mcap");
+    let recording = recording.to_str().unwrap();
+
+    let replay = orchestrator(&["replay", recording, "--plant"]);
+    assert!(replay.status.success(), "{}", text(&replay));
+    assert!(text(&replay).contains("identical"), "{}", text(&replay));
+    // The states came from a plant process on the bus: the replay's own recording has them,
+    // with their publish times, and the hellos of both participants.
+    let own = Recording::read(&out.join("replay/run.mcap")).unwrap();
+    assert_eq!(own.metadata.mode, RunMode::MultiProcess);
+    assert_eq!(own.states.len(), 626, "625 ticks + final");
+    assert!(own
+        .states
+        .iter()
+        .all(|s| s.log_time_ns == s.sample.published_ns && s.sample.published_ns > 0));
+    assert!(own.channels[&imp_recording::Topic::Hello].messages >= 2);
+
+    // Damping acts on the piston velocity, so a changed b̂ first shows in the first state
+    // with a moving piston (the reference steps at 0.05 s, the valve dead time follows).
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let first_motion = first_nonzero(&trace, "velocity");
+    assert!(first_motion.parse::<u64>().unwrap() > 50, "{first_motion}");
+    let damped = dir.path().join("damped.toml");
+    let text_of = std::fs::read_to_string(&scenario).unwrap();
+    std::fs::write(
+        &damped,
+        text_of.replace(
+            "fidelity = \"linear\"",
+            "fidelity = \"linear\"\n\n[plant.linear]\ndamping_hat = 0.3",
+        ),
+    )
+    .unwrap();
+    let replay = orchestrator(&[
+        "replay",
+        recording,
+        &format!("--plant={}", damped.display()),
+    ]);
+    assert_diverges(&replay, &out, &first_motion, "velocity");
+}
+
+/// `replay` exited 1, first diverging at `tick` on `channel`, in its verdict and in the first
+/// row of the diff.csv it wrote to `out`/replay.
+fn assert_diverges(replay: &Output, out: &Path, tick: &str, channel: &str) {
+    assert_eq!(replay.status.code(), Some(1), "{}", text(replay));
+    assert!(
+        text(replay).contains(&format!("diverges at tick {tick} ({channel}:")),
+        "{}",
+        text(replay)
+    );
+    let diff = std::fs::read_to_string(out.join("replay/diff.csv")).unwrap();
+    let first_row = diff.lines().nth(1).unwrap();
+    assert!(
+        first_row.starts_with(&format!("{tick},{channel},")),
+        "{diff}"
+    );
 }
 
 /// `inspect` and `replay` of `path` exit 2 with `mentions` in the message and create nothing.
