@@ -12,6 +12,8 @@ cd "$(dirname "$0")/.."
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r recording/python/requirements.txt
 # FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
+# pythonfmu builds the third-party FMI 2.0 FMUs the import tests run (fmu-import/tests/).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-import/tests/requirements.txt
 
 # The full-disk fault test mounts a small tmpfs in a private mount namespace (unshare, from
 # util-linux; CI runs this script as root).
