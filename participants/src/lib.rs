@@ -5,8 +5,14 @@
 //!   (docs/protocol.md).
 //! * [`wire`]: the one mapping between plant outputs and state samples, used by the `plant`
 //!   binary, the orchestrator's trace collector and the benches.
+//! * [`fmu`]: a co-simulation FMU as plant or controller (`kind = "fmu"`).
+//! * `lockstep` (feature `binaries`): the participants' side of the loop, for every plant and
+//!   controller.
 //! * `args` (feature `binaries`): the command-line flags every participant binary shares.
 
 #[cfg(feature = "binaries")]
 pub mod args;
+pub mod fmu;
+#[cfg(feature = "binaries")]
+pub mod lockstep;
 pub mod wire;

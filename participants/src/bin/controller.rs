@@ -3,13 +3,12 @@
 
 use std::process::ExitCode;
 
-use anyhow::{ensure, Context};
+use anyhow::Context;
 use clap::Parser;
-use imp_bus::clock::monotonic_ns;
-use imp_bus::{BusError, ControllerParticipant};
+use imp_bus::ControllerParticipant;
 use imp_controller::{ControllerConfig, Measurement};
 use imp_participants::args::ParticipantArgs;
-use imp_schemas::{CommandSample, Pacing, StopReason};
+use imp_schemas::StopReason;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -52,26 +51,11 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     };
     let mut controller = imp_controller::build(&config, dt_nd, limits)?;
 
-    for tick in 0..start.steps {
-        if start.pacing == Pacing::Realtime {
-            bus.nap_before(start.tick_start_ns(tick));
-        }
-        let state = match bus.receive() {
-            Err(BusError::Stopped(reason)) => return Ok(reason),
-            other => other?,
-        };
-        ensure!(
-            state.tick == tick && !state.is_final(),
-            "expected state {tick}, got state {} (flags {:#x})",
-            state.tick,
-            state.flags
-        );
-        let command = controller.step(&Measurement {
-            tick,
+    imp_participants::lockstep::run_controller(&mut bus, &start, |state| {
+        Ok(controller.step(&Measurement {
+            tick: state.tick,
             reference: state.reference,
             velocity: state.velocity,
-        });
-        bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
-    }
-    Ok(bus.await_stop()?)
+        }))
+    })
 }

@@ -6,11 +6,11 @@ use std::process::ExitCode;
 
 use anyhow::{ensure, Context};
 use clap::Parser;
-use imp_bus::clock::monotonic_ns;
-use imp_bus::{BusError, CommandGate, PlantParticipant};
+use imp_bus::PlantParticipant;
 use imp_participants::args::ParticipantArgs;
+use imp_participants::lockstep::SteppedPlant;
 use imp_plant::{Plant, PlantConfig, PlantOutput, Signal, ValveConfig};
-use imp_schemas::{Pacing, StateSample, StopReason, STATE_FLAG_FINAL};
+use imp_schemas::StopReason;
 use serde::Deserialize;
 
 #[derive(Parser, Debug)]
@@ -52,13 +52,6 @@ fn plant_config(json: &str) -> anyhow::Result<PlantConfig> {
     Ok(config)
 }
 
-/// When the previous tick's command arrived, and how long after its state.
-#[derive(Default, Clone, Copy)]
-struct PreviousTick {
-    command_received_ns: u64,
-    loop_latency_ns: u64,
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(&cli) {
@@ -87,48 +80,37 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     );
     plant.set_transport_delay_ticks(start.transport_delay_ticks as usize);
 
-    let replayed = match &cli.replay {
-        Some(path) => Some(recorded_outputs(path, start.steps)?),
-        None => None,
+    let mut stepped = Integrated {
+        plant,
+        replayed: match &cli.replay {
+            Some(path) => Some(recorded_outputs(path, start.steps)?),
+            None => None,
+        },
     };
-    let output = |plant: &Plant, tick: u64| match &replayed {
-        Some(outputs) => outputs[tick as usize],
-        None => plant.output(),
-    };
+    imp_participants::lockstep::run_plant(&mut bus, &start, &mut stepped)
+}
 
-    // Bad commands never reach the physics (imp_bus::command_gate has the policy).
-    let mut gate = CommandGate::new(start.command_range);
-    let mut previous = PreviousTick::default();
-    for tick in 0..start.steps {
-        if start.pacing == Pacing::Realtime {
-            bus.wait_until(start.tick_start_ns(tick))?;
-        }
-        let published_ns = publish(&mut bus, &output(&plant, tick), 0, previous)?;
-        let command = loop {
-            let sample = match bus.receive() {
-                Err(BusError::Stopped(reason)) => return Ok(reason),
-                other => other?,
-            };
-            if let Some(command) = gate.admit(&sample)? {
-                break command;
-            }
-        };
-        let received_ns = monotonic_ns();
-        previous = PreviousTick {
-            command_received_ns: received_ns,
-            loop_latency_ns: received_ns - published_ns,
-        };
-        if replayed.is_none() {
-            plant.step(command);
-        }
+/// The plant library, or the states of a recording in its place (`--replay`: commands are
+/// received, checked and ignored).
+struct Integrated {
+    plant: Plant,
+    replayed: Option<Vec<PlantOutput>>,
+}
+
+impl SteppedPlant for Integrated {
+    fn output(&mut self, tick: u64) -> anyhow::Result<PlantOutput> {
+        Ok(match &self.replayed {
+            Some(outputs) => outputs[tick as usize],
+            None => self.plant.output(),
+        })
     }
-    publish(
-        &mut bus,
-        &output(&plant, start.steps),
-        STATE_FLAG_FINAL,
-        previous,
-    )?;
-    Ok(bus.await_stop()?)
+
+    fn step(&mut self, _tick: u64, command: f64) -> anyhow::Result<()> {
+        if self.replayed.is_none() {
+            self.plant.step(command);
+        }
+        Ok(())
+    }
 }
 
 /// The plant outputs of every recorded state, the final one included (`steps + 1`).
@@ -147,22 +129,4 @@ fn recorded_outputs(path: &std::path::Path, steps: u64) -> anyhow::Result<Vec<Pl
         outputs.len()
     );
     Ok(outputs)
-}
-
-/// Publishes the outputs of the current tick; returns the publish timestamp [ns].
-fn publish(
-    bus: &mut PlantParticipant,
-    output: &PlantOutput,
-    flags: u32,
-    previous: PreviousTick,
-) -> Result<u64, BusError> {
-    let published_ns = monotonic_ns();
-    bus.send(StateSample {
-        flags,
-        published_ns,
-        prev_command_received_ns: previous.command_received_ns,
-        prev_loop_latency_ns: previous.loop_latency_ns,
-        ..imp_participants::wire::state_sample(output)
-    })?;
-    Ok(published_ns)
 }
