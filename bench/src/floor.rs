@@ -153,7 +153,11 @@ impl Floor {
             Some(scenario) => {
                 let (plant, _) = build_loop(scenario)?;
                 let controller = PeerController {
-                    config: scenario.controller.clone(),
+                    config: scenario
+                        .controller
+                        .law()
+                        .cloned()
+                        .ok_or(imp_orchestrator::inprocess::RunError::NotOurController)?,
                     dt_nd: scenario.dt_s() / plant.time_constant_s(),
                     limits: command_limits(&plant),
                 };

@@ -15,6 +15,7 @@ pub mod disk;
 pub mod inprocess;
 pub mod latency_csv;
 pub mod metrics;
+pub mod model_tables;
 pub mod progress;
 pub mod rate_study;
 pub mod record;

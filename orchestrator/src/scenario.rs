@@ -2,19 +2,21 @@
 //!
 //! ```toml
 //! duration_s = 0.625            # run length [s]
-//! [plant]      # fidelity and model parameters (imp_plant), defaults = dissertation tables
+//! [plant]      # fidelity and model parameters (imp_plant), defaults = dissertation tables;
+//!              # kind = "fmu": an FMU runs as the plant (docs/fmi.md)
 //! [valve]      # preset = "none" | "slow" | "fast" | "custom"
 //! [reference]  # kind = "step" | "ramp" | "sine" | "chirp" | "none"  (nondimensional v̂)
 //! [disturbance]# same kinds (nondimensional F̂); default step 0.75 at 5 τ
-//! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external"
+//! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external" | "fmu"
 //! [bus]        # rate_hz, pacing, transport_delay_ticks, transport_delay_s
 //! ```
 //!
 //! Every table rejects unknown keys. Errors name the key and the line.
 
-use imp_controller::ControllerConfig;
+pub use crate::model_tables::{ControllerTable, PlantTable};
 use imp_plant::{PlantConfig, Signal, ValveConfig};
 pub use imp_schemas::Pacing;
+use imp_schemas::Role;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -31,10 +33,11 @@ pub struct Scenario {
     /// Run length [s].
     #[serde(default = "default_duration_s")]
     pub duration_s: f64,
-    /// `[plant]`: fidelity, model parameters, integrator step. Its valve and signals are the
-    /// scenario's own tables, merged in by [`Scenario::plant_config`].
+    /// `[plant]`: fidelity, model parameters, integrator step, and an FMU to run in the
+    /// plant's place. Its valve and signals are the scenario's own tables, merged in by
+    /// [`Scenario::plant_config`].
     #[serde(default)]
-    pub plant: PlantConfig,
+    pub plant: PlantTable,
     #[serde(default)]
     pub valve: ValveConfig,
     #[serde(default = "Signal::default_reference")]
@@ -42,7 +45,7 @@ pub struct Scenario {
     #[serde(default = "Signal::default_disturbance")]
     pub disturbance: Signal,
     #[serde(default)]
-    pub controller: ControllerConfig,
+    pub controller: ControllerTable,
     #[serde(default)]
     pub bus: BusConfig,
 }
@@ -152,19 +155,18 @@ impl Scenario {
 
     /// Parses and validates scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let scenario: Scenario =
-            toml::from_str(text).map_err(|e| match controller_culprit(text) {
-                Some(key) => ScenarioError::Invalid {
-                    path: origin.to_string(),
-                    line: line_of_key(text, &key),
-                    key,
-                    message: e.message().to_string(),
-                },
-                None => ScenarioError::Parse {
-                    path: origin.to_string(),
-                    message: e.to_string().trim_end().to_string(),
-                },
-            })?;
+        let scenario: Scenario = toml::from_str(text).map_err(|e| match table_culprit(text) {
+            Some(key) => ScenarioError::Invalid {
+                path: origin.to_string(),
+                line: line_of_key(text, &key),
+                key,
+                message: e.message().to_string(),
+            },
+            None => ScenarioError::Parse {
+                path: origin.to_string(),
+                message: e.to_string().trim_end().to_string(),
+            },
+        })?;
         scenario
             .validate()
             .map_err(|(key, message)| ScenarioError::Invalid {
@@ -230,12 +232,27 @@ impl Scenario {
         self.plant_config()
             .validate()
             .map_err(|e| (e.key().to_string(), e.to_string()))?;
-        self.controller.validate().map_err(|e| {
-            let key = e
-                .key()
-                .map_or("controller".to_string(), |k| format!("controller.{k}"));
-            (key, e.to_string())
-        })?;
+        match &self.controller {
+            ControllerTable::Law(law) => law.validate().map_err(|e| {
+                let key = e
+                    .key()
+                    .map_or("controller".to_string(), |k| format!("controller.{k}"));
+                (key, e.to_string())
+            })?,
+            ControllerTable::Fmu(fmu) => {
+                fmu.check(Role::Controller)
+                    .map_err(|e| (e.key, e.message))?;
+            }
+        }
+        if let Some(fmu) = &self.plant.fmu {
+            fmu.check(Role::Plant).map_err(|e| (e.key, e.message))?;
+            if self.transport_delay_ticks() != 0 {
+                return Err((
+                    "bus.transport_delay_ticks".into(),
+                    "an FMU plant runs without transport delay (the delay line is the plant library's)".into(),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -261,42 +278,93 @@ impl Scenario {
             valve: self.valve,
             reference: self.reference.clone(),
             disturbance: self.disturbance.clone(),
-            ..self.plant.clone()
+            ..self.plant.model.clone()
         }
     }
 }
 
-/// The `controller.<key>` at fault when `[controller]` does not deserialise.
+/// The `<table>.<key>` at fault when `[plant]` or `[controller]` does not deserialise.
 ///
-/// serde reads the internally tagged `[controller]` table into a buffer first, so its errors
-/// point at the table header and a type error does not even name the key. Only on that error
-/// path: an unknown key is the one the message names; otherwise the culprit is the first key
-/// whose removal makes the error go away or become "missing field `key`".
-fn controller_culprit(text: &str) -> Option<String> {
+/// serde reads these tables into a buffer first (the controller is internally tagged, either
+/// may be an FMU), so their errors point at the table header and a type error does not even
+/// name the key. Only on that error path: an unknown key is the one the message names;
+/// otherwise the culprit is the first key, searched depth first, whose removal makes the error
+/// go away or become "missing field `key`".
+fn table_culprit(text: &str) -> Option<String> {
     let doc: toml::Table = toml::from_str(text).ok()?;
-    let table = doc.get("controller")?.as_table()?;
-    let fails =
-        |t: &toml::Table| ControllerConfig::deserialize(toml::Value::Table(t.clone())).err();
-    let error = fails(table)?.to_string();
-    if let Some(unknown) = error
-        .split("unknown field `")
-        .nth(1)
-        .and_then(|rest| rest.split('`').next())
-        .filter(|key| table.contains_key(*key))
-    {
-        return Some(format!("controller.{unknown}"));
-    }
-    table.keys().filter(|k| *k != "kind").find_map(|key| {
-        let mut without = table.clone();
-        without.remove(key);
-        match fails(&without) {
-            None => Some(format!("controller.{key}")),
-            Some(e) if e.to_string().contains(&format!("missing field `{key}`")) => {
-                Some(format!("controller.{key}"))
+    let plant = |t: &toml::Table| PlantTable::deserialize(toml::Value::Table(t.clone())).err();
+    let controller =
+        |t: &toml::Table| ControllerTable::deserialize(toml::Value::Table(t.clone())).err();
+    let checks: [(&str, &dyn Fn(&toml::Table) -> Option<toml::de::Error>); 2] =
+        [("plant", &plant), ("controller", &controller)];
+    checks.iter().find_map(|(name, fails)| {
+        let table = doc.get(*name)?.as_table()?;
+        let error = fails(table)?.to_string();
+        if let Some(unknown) = error
+            .split("unknown field `")
+            .nth(1)
+            .and_then(|rest| rest.split('`').next())
+        {
+            if let Some(path) = key_path(table, unknown) {
+                return Some(format!("{name}.{path}"));
             }
-            Some(_) => None,
         }
+        culprit_below(table, table, &[], fails).map(|path| format!("{name}.{path}"))
     })
+}
+
+/// The dotted path of the first key named `key` in `table`, depth first.
+fn key_path(table: &toml::Table, key: &str) -> Option<String> {
+    if table.contains_key(key) {
+        return Some(key.to_string());
+    }
+    table.iter().find_map(|(name, value)| {
+        key_path(value.as_table()?, key).map(|below| format!("{name}.{below}"))
+    })
+}
+
+/// The deepest key under `prefix` whose removal from `root` fixes the error (see
+/// [`table_culprit`]).
+fn culprit_below(
+    root: &toml::Table,
+    table: &toml::Table,
+    prefix: &[&str],
+    fails: &dyn Fn(&toml::Table) -> Option<toml::de::Error>,
+) -> Option<String> {
+    table
+        .iter()
+        .filter(|(k, _)| *k != "kind")
+        .find_map(|(key, value)| {
+            let mut path = prefix.to_vec();
+            path.push(key);
+            let mut without = root.clone();
+            remove_path(&mut without, &path);
+            let fixed = match fails(&without) {
+                None => true,
+                Some(e) => e.to_string().contains(&format!("missing field `{key}`")),
+            };
+            if !fixed {
+                return None;
+            }
+            let deeper = value
+                .as_table()
+                .and_then(|inner| culprit_below(root, inner, &path, fails));
+            Some(deeper.unwrap_or_else(|| path.join(".")))
+        })
+}
+
+fn remove_path(table: &mut toml::Table, path: &[&str]) {
+    match path {
+        [last] => {
+            table.remove(*last);
+        }
+        [first, rest @ ..] => {
+            if let Some(inner) = table.get_mut(*first).and_then(toml::Value::as_table_mut) {
+                remove_path(inner, rest);
+            }
+        }
+        [] => {}
+    }
 }
 
 /// 1-based line of a dotted key (`valve.damping_ratio`) in TOML text, if it is written there.

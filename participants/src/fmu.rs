@@ -113,7 +113,10 @@ impl FmuConfig {
                 key: format!("{table}.{direction}.{signal}"),
                 message,
             };
-            for (signal, _) in allowed.iter().filter(|(s, required)| *required && !mapped.contains_key(*s)) {
+            for (signal, _) in allowed
+                .iter()
+                .filter(|(s, required)| *required && !mapped.contains_key(*s))
+            {
                 return Err(error(
                     signal,
                     format!("required: the FMU variable that is the {table}'s {signal}"),
@@ -124,7 +127,10 @@ impl FmuConfig {
                     let known: Vec<&str> = allowed.iter().map(|(s, _)| *s).collect();
                     return Err(error(
                         signal,
-                        format!("the {table} has no {direction} signal `{signal}` (it has: {})", known.join(", ")),
+                        format!(
+                            "the {table} has no {direction} signal `{signal}` (it has: {})",
+                            known.join(", ")
+                        ),
                     ));
                 }
                 let found = fmu
@@ -168,13 +174,12 @@ pub struct MappedFmu {
 }
 
 /// The parameter `name` and the value to set it to, checked against the FMU.
-fn parameter_value(
-    fmu: &Fmu,
-    name: &str,
-    start: &StartValue,
-) -> Result<(Variable, Value), String> {
+fn parameter_value(fmu: &Fmu, name: &str, start: &StartValue) -> Result<(Variable, Value), String> {
     let variable = fmu
-        .variable(name, &[Causality::Parameter, Causality::StructuralParameter])
+        .variable(
+            name,
+            &[Causality::Parameter, Causality::StructuralParameter],
+        )
         .map_err(|e| e.to_string())?;
     let wrong = |what: &str| {
         format!(
@@ -386,7 +391,11 @@ impl<'f> FmuController<'f> {
     pub fn step(&mut self, tick: u64, reference: f64, velocity: f64) -> Result<f64, FmuRunError> {
         let fail = at(Some(tick));
         let both = [reference, velocity];
-        let values = if self.feeds_reference { &both[..] } else { &both[1..] };
+        let values = if self.feeds_reference {
+            &both[..]
+        } else {
+            &both[1..]
+        };
         self.instance
             .set_float64(&self.inputs, values)
             .map_err(&fail)?;

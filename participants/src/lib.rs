@@ -6,6 +6,7 @@
 //! * [`wire`]: the one mapping between plant outputs and state samples, used by the `plant`
 //!   binary, the orchestrator's trace collector and the benches.
 //! * [`fmu`]: a co-simulation FMU as plant or controller (`kind = "fmu"`).
+//! * [`stepped`]: the plant as both runners drive it, ours or an FMU.
 //! * `lockstep` (feature `binaries`): the participants' side of the loop, for every plant and
 //!   controller.
 //! * `args` (feature `binaries`): the command-line flags every participant binary shares.
@@ -15,4 +16,5 @@ pub mod args;
 pub mod fmu;
 #[cfg(feature = "binaries")]
 pub mod lockstep;
+pub mod stepped;
 pub mod wire;

@@ -5,27 +5,9 @@ use anyhow::ensure;
 use imp_bus::clock::monotonic_ns;
 use imp_bus::{BusError, CommandGate, ControllerParticipant, PlantParticipant};
 use imp_plant::PlantOutput;
-use imp_schemas::{
-    CommandSample, Pacing, StartParams, StateSample, StopReason, STATE_FLAG_FINAL,
-};
 
-/// A plant as the loop drives it: read the outputs of tick k, then apply command k.
-pub trait SteppedPlant {
-    /// The outputs at tick `tick` (before its command).
-    fn output(&mut self, tick: u64) -> anyhow::Result<PlantOutput>;
-    /// Applies command `tick` over one bus step.
-    fn step(&mut self, tick: u64, command: f64) -> anyhow::Result<()>;
-}
-
-impl SteppedPlant for crate::fmu::FmuPlant<'_> {
-    fn output(&mut self, _tick: u64) -> anyhow::Result<PlantOutput> {
-        Ok(crate::fmu::FmuPlant::output(self)?)
-    }
-
-    fn step(&mut self, _tick: u64, command: f64) -> anyhow::Result<()> {
-        Ok(crate::fmu::FmuPlant::step(self, command)?)
-    }
-}
+use crate::stepped::SteppedPlant;
+use imp_schemas::{CommandSample, Pacing, StartParams, StateSample, StopReason, STATE_FLAG_FINAL};
 
 /// When the previous tick's command arrived, and how long after its state.
 #[derive(Default, Clone, Copy)]

@@ -25,7 +25,7 @@ use super::processes::{
 use super::report::{BusReport, CpuSeconds};
 use super::{default_stall_timeout, BusFailure, BusOptions, BusRunError};
 use crate::latency_csv::LatencyLog;
-use crate::scenario::Scenario;
+use crate::scenario::{ControllerTable, Scenario};
 use crate::trace::TraceWriter;
 use imp_recording::Recorder;
 
@@ -61,8 +61,11 @@ pub fn run(
         .resolve(tau_s)
         .map_err(|e| before_start(e.into()))?
         .dead_time_s;
-    let external =
-        options.external_controller || matches!(scenario.controller, ControllerConfig::External(_));
+    let external = options.external_controller
+        || matches!(
+            scenario.controller.law(),
+            Some(ControllerConfig::External(_))
+        );
     let run_id = match &options.run_id {
         Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
         None => RunId::generate(),
@@ -209,12 +212,12 @@ impl<'r> Session<'r> {
         let remote = options.remote.as_ref();
         let plant = match remote.filter(|r| r.role == Role::Plant) {
             Some(link) => self.spawn_link(link, options)?,
-            None => self.spawn(Role::Plant, options, &plant_tables(scenario))?,
+            None => self.spawn(Role::Plant, options, &plant_launch(scenario, options))?,
         };
         let controller = match remote.filter(|r| r.role == Role::Controller) {
             Some(link) => self.spawn_link(link, options)?,
             None if external => Expect::Anyone,
-            None => self.spawn(Role::Controller, options, &controller_table(scenario))?,
+            None => self.spawn(Role::Controller, options, &controller_launch(scenario))?,
         };
         self.admission = Admission::new(self.run_id.as_str(), plant, controller);
         let admission_timeout = if let Some(link) = remote {
@@ -260,14 +263,15 @@ impl<'r> Session<'r> {
         &mut self,
         role: Role,
         options: &BusOptions,
-        config_json: &str,
+        launch: &Launch,
     ) -> Result<Expect, BusRunError> {
-        let binary = locate_binary(role.as_str(), options.bin_dir.as_deref())?;
+        let binary = locate_binary(launch.binary, options.bin_dir.as_deref())?;
         let process = ParticipantProcess::spawn(
             role,
             &binary,
             &[
-                participant_args(&self.run_id, &options.wait, config_json),
+                participant_args(&self.run_id, &options.wait, &launch.config_json),
+                launch.role_args.clone(),
                 match role {
                     Role::Plant => options.plant_realtime,
                     _ => options.controller_realtime,
@@ -543,17 +547,53 @@ fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> V
     ]
 }
 
-/// The scenario tables the `plant` binary reads (see plant/src/main.rs).
-fn plant_tables(scenario: &Scenario) -> String {
-    serde_json::json!({
-        "plant": scenario.plant,
-        "valve": scenario.valve,
-        "reference": scenario.reference,
-        "disturbance": scenario.disturbance,
-    })
-    .to_string()
+/// Which binary runs a participant, and its `--config` and role flags.
+struct Launch {
+    binary: &'static str,
+    config_json: String,
+    role_args: Vec<String>,
 }
 
-fn controller_table(scenario: &Scenario) -> String {
-    serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
+/// `fmu-participant --role <role>` with the FMU table (and, for the plant, the reference).
+fn fmu_launch(role: Role, config_json: serde_json::Value) -> Launch {
+    Launch {
+        binary: "fmu-participant",
+        config_json: config_json.to_string(),
+        role_args: vec!["--role".into(), role.as_str().into()],
+    }
+}
+
+/// The `plant` binary with the scenario tables it reads (participants/src/bin/plant.rs), or
+/// `fmu-participant` for an FMU plant (a replay publishes recorded states: the `plant` binary).
+fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
+    match &scenario.plant.fmu {
+        Some(fmu) if options.plant_replay.is_none() => fmu_launch(
+            Role::Plant,
+            serde_json::json!({ "fmu": fmu, "reference": scenario.reference }),
+        ),
+        _ => Launch {
+            binary: "plant",
+            config_json: serde_json::json!({
+                "plant": scenario.plant.model,
+                "valve": scenario.valve,
+                "reference": scenario.reference,
+                "disturbance": scenario.disturbance,
+            })
+            .to_string(),
+            role_args: Vec::new(),
+        },
+    }
+}
+
+fn controller_launch(scenario: &Scenario) -> Launch {
+    match &scenario.controller {
+        ControllerTable::Fmu(fmu) => {
+            fmu_launch(Role::Controller, serde_json::json!({ "fmu": fmu }))
+        }
+        ControllerTable::Law(law) => Launch {
+            binary: "controller",
+            config_json: serde_json::to_string(law).expect("controller configs serialise to JSON"),
+            role_args: Vec::new(),
+        },
+    }
 }

@@ -8,7 +8,8 @@ use anyhow::{ensure, Context};
 use clap::Parser;
 use imp_bus::PlantParticipant;
 use imp_participants::args::ParticipantArgs;
-use imp_participants::lockstep::SteppedPlant;
+use imp_participants::fmu::FmuRunError;
+use imp_participants::stepped::SteppedPlant;
 use imp_plant::{Plant, PlantConfig, PlantOutput, Signal, ValveConfig};
 use imp_schemas::StopReason;
 use serde::Deserialize;
@@ -98,14 +99,14 @@ struct Integrated {
 }
 
 impl SteppedPlant for Integrated {
-    fn output(&mut self, tick: u64) -> anyhow::Result<PlantOutput> {
+    fn output(&mut self, tick: u64) -> Result<PlantOutput, FmuRunError> {
         Ok(match &self.replayed {
             Some(outputs) => outputs[tick as usize],
             None => self.plant.output(),
         })
     }
 
-    fn step(&mut self, _tick: u64, command: f64) -> anyhow::Result<()> {
+    fn step(&mut self, _tick: u64, command: f64) -> Result<(), FmuRunError> {
         if self.replayed.is_none() {
             self.plant.step(command);
         }

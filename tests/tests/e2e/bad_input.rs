@@ -86,7 +86,7 @@ fn run_misbehaving(kind: &str, dir: &Path) -> (Result<BusReport, BusRunError>, S
         Pacing::Afap,
         Some(1.25),
     );
-    scenario.controller = ControllerConfig::External(Default::default());
+    scenario.controller = ControllerConfig::External(Default::default()).into();
     let run_id = unique_run_id(kind);
     let options = BusOptions {
         run_id: Some(run_id.clone()),

@@ -30,7 +30,7 @@ fn external_run_waiting(run_id: &str) -> std::thread::JoinHandle<()> {
         Pacing::Afap,
         None,
     );
-    scenario.controller = ControllerConfig::External(Default::default());
+    scenario.controller = ControllerConfig::External(Default::default()).into();
     let options = BusOptions {
         run_id: Some(run_id.to_string()),
         attach_timeout: Duration::from_secs(3),

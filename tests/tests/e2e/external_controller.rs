@@ -26,7 +26,7 @@ fn external_pi(pacing: Pacing) -> Scenario {
         pacing,
         Some(1.25),
     );
-    scenario.controller = ControllerConfig::External(Default::default());
+    scenario.controller = ControllerConfig::External(Default::default()).into();
     scenario
 }
 
