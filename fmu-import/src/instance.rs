@@ -39,10 +39,14 @@ impl LogSink {
         };
         let category = text(category);
         let separator = if category.is_empty() { "" } else { " " };
+        // One line per message, so that a report's last line holds all of it.
+        let message = text(message)
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ");
         let line = format!(
-            "[{}{separator}{category}] {}",
-            api::status_name(status),
-            text(message).trim_end()
+            "[{}{separator}{category}] {message}",
+            api::status_name(status)
         );
         if let Ok(mut messages) = self.messages.lock() {
             messages.push(line);

@@ -214,14 +214,14 @@ fn parameter_value(fmu: &Fmu, name: &str, start: &StartValue) -> Result<(Variabl
 
 /// An FMI call that failed during a run, with the tick it failed at (`None`: at start).
 #[derive(Debug, thiserror::Error)]
-#[error("{}{source}", tick.map_or("at start: ".to_string(), |k| format!("at tick {k}: ")))]
+#[error("{}{error}", tick.map_or("at start: ".to_string(), |k| format!("at tick {k}: ")))]
 pub struct FmuRunError {
     pub tick: Option<u64>,
-    pub source: FmuError,
+    pub error: FmuError,
 }
 
 fn at(tick: Option<u64>) -> impl Fn(FmuError) -> FmuRunError {
-    move |source| FmuRunError { tick, source }
+    move |error| FmuRunError { tick, error }
 }
 
 impl MappedFmu {

@@ -1,8 +1,10 @@
 //! The participant processes: spawning the shipped binaries, watching them, CPU time, shutdown.
 
+use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::{Child, ChildStderr, Command, Stdio};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use imp_schemas::Role;
@@ -52,6 +54,32 @@ pub struct ParticipantProcess {
     pub name: String,
     pub pid: u32,
     child: Option<Child>,
+    /// Forwards a spawned participant's stderr to ours and returns its last line, which names
+    /// why it gave up (an FMU call and its tick, a protocol error).
+    stderr: Option<JoinHandle<Option<String>>>,
+}
+
+/// The last line an exited process wrote to stderr, as ": line" (empty if none).
+fn last_words(stderr: &mut Option<JoinHandle<Option<String>>>) -> String {
+    stderr
+        .take()
+        .and_then(|reader| reader.join().ok().flatten())
+        .map_or(String::new(), |line| format!(": {line}"))
+}
+
+/// Copies `stderr` line by line to this process's stderr until it closes; returns the last
+/// non-empty line.
+fn forward_stderr(stderr: ChildStderr) -> JoinHandle<Option<String>> {
+    std::thread::spawn(move || {
+        let mut last = None;
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("{line}");
+            if !line.trim().is_empty() {
+                last = Some(line);
+            }
+        }
+        last
+    })
 }
 
 impl ParticipantProcess {
@@ -62,7 +90,7 @@ impl ParticipantProcess {
         // SAFETY: getpid has no preconditions.
         let parent = unsafe { libc::getpid() };
         let mut command = Command::new(binary);
-        command.args(args).process_group(0);
+        command.args(args).process_group(0).stderr(Stdio::piped());
         // SAFETY: the closure runs between fork and exec and only makes async-signal-safe calls.
         // The parent-death signal fires when the spawning *thread* ends; run_multi_process reaps
         // every child before it returns, so that is never before the run is over.
@@ -78,13 +106,14 @@ impl ParticipantProcess {
                 Ok(())
             })
         };
-        let child = command
+        let mut child = command
             .spawn()
             .map_err(|e| BusRunError::Spawn(format!("{}: {e}", binary.display())))?;
         Ok(ParticipantProcess {
             role,
             name: role.as_str().to_string(),
             pid: child.id(),
+            stderr: child.stderr.take().map(forward_stderr),
             child: Some(child),
         })
     }
@@ -95,6 +124,7 @@ impl ParticipantProcess {
             name,
             pid,
             child: None,
+            stderr: None,
         }
     }
 
@@ -106,9 +136,15 @@ impl ParticipantProcess {
     pub fn ended(&mut self) -> Option<String> {
         match self.child.as_mut() {
             Some(child) => match child.try_wait() {
-                Ok(Some(status)) => Some(format!(
+                Ok(Some(status)) if status.success() => Some(format!(
                     "{} (pid {}) exited ({status})",
                     self.name, self.pid
+                )),
+                Ok(Some(status)) => Some(format!(
+                    "{} (pid {}) exited ({status}){}",
+                    self.name,
+                    self.pid,
+                    last_words(&mut self.stderr)
                 )),
                 Ok(None) => None,
                 Err(e) => Some(format!(
@@ -130,7 +166,13 @@ impl ParticipantProcess {
         loop {
             match child.try_wait() {
                 Ok(Some(status)) if status.success() => return None,
-                Ok(Some(status)) => return Some(format!("{} exited ({status})", self.name)),
+                Ok(Some(status)) => {
+                    return Some(format!(
+                        "{} exited ({status}){}",
+                        self.name,
+                        last_words(&mut self.stderr)
+                    ))
+                }
                 Ok(None) if Instant::now() < give_up => {
                     std::thread::sleep(Duration::from_millis(2))
                 }

@@ -9,6 +9,7 @@ mod determinism;
 mod external_controller;
 mod fault_support;
 mod faults;
+mod fmu;
 mod layout;
 mod recording;
 mod scenario_physics;

@@ -19,8 +19,8 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// `target/<profile>/`, where cargo puts the `plant`, `controller`, `orchestrator` and
-/// `rust-external-controller` binaries. They belong to other packages, so `CARGO_BIN_EXE_*` is
+/// `target/<profile>/`, where cargo puts the `plant`, `controller`, `fmu-participant`,
+/// `orchestrator`, `plant-fmu` and `rust-external-controller` binaries. They belong to other packages, so `CARGO_BIN_EXE_*` is
 /// not available for them: the first call builds them (same profile as this test) and later
 /// calls reuse them.
 pub fn binaries_dir() -> PathBuf {
@@ -42,6 +42,8 @@ pub fn binaries_dir() -> PathBuf {
             "imp-cli",
             "-p",
             "rust-external-controller",
+            "-p",
+            "imp-fmu-export",
             "--bins",
         ]);
         if dir.file_name().is_some_and(|name| name == "release") {
