@@ -292,11 +292,14 @@ impl Scenario {
 /// go away or become "missing field `key`".
 fn table_culprit(text: &str) -> Option<String> {
     let doc: toml::Table = toml::from_str(text).ok()?;
-    let plant = |t: &toml::Table| PlantTable::deserialize(toml::Value::Table(t.clone())).err();
-    let controller =
-        |t: &toml::Table| ControllerTable::deserialize(toml::Value::Table(t.clone())).err();
-    let checks: [(&str, &dyn Fn(&toml::Table) -> Option<toml::de::Error>); 2] =
-        [("plant", &plant), ("controller", &controller)];
+    let checks: [(&str, DeserialiseError); 2] = [
+        ("plant", |t| {
+            PlantTable::deserialize(toml::Value::Table(t.clone())).err()
+        }),
+        ("controller", |t| {
+            ControllerTable::deserialize(toml::Value::Table(t.clone())).err()
+        }),
+    ];
     checks.iter().find_map(|(name, fails)| {
         let table = doc.get(*name)?.as_table()?;
         let error = fails(table)?.to_string();
@@ -309,9 +312,12 @@ fn table_culprit(text: &str) -> Option<String> {
                 return Some(format!("{name}.{path}"));
             }
         }
-        culprit_below(table, table, &[], fails).map(|path| format!("{name}.{path}"))
+        culprit_below(table, table, &[], *fails).map(|path| format!("{name}.{path}"))
     })
 }
+
+/// The error deserialising a table gives, if any.
+type DeserialiseError = fn(&toml::Table) -> Option<toml::de::Error>;
 
 /// The dotted path of the first key named `key` in `table`, depth first.
 fn key_path(table: &toml::Table, key: &str) -> Option<String> {
@@ -329,7 +335,7 @@ fn culprit_below(
     root: &toml::Table,
     table: &toml::Table,
     prefix: &[&str],
-    fails: &dyn Fn(&toml::Table) -> Option<toml::de::Error>,
+    fails: DeserialiseError,
 ) -> Option<String> {
     table
         .iter()
@@ -443,6 +449,51 @@ mod tests {
             }
             other => panic!("unexpected {other}"),
         }
+    }
+
+    #[test]
+    fn plant_errors_name_the_nested_key_and_line() {
+        let text = "[plant]\nfidelity = \"nonlinear\"\n\n[plant.nonlinear]\nbulk = 3.0\n";
+        match Scenario::parse(text, "t.toml").unwrap_err() {
+            ScenarioError::Invalid { key, line, .. } => {
+                assert_eq!((key.as_str(), line), ("plant.nonlinear.bulk", Some(5)));
+            }
+            other => panic!("unexpected {other}"),
+        }
+        let text = "[plant]\nfidelity = 3\n";
+        match Scenario::parse(text, "t.toml").unwrap_err() {
+            ScenarioError::Invalid { key, line, .. } => {
+                assert_eq!((key.as_str(), line), ("plant.fidelity", Some(2)));
+            }
+            other => panic!("unexpected {other}"),
+        }
+        let err = Scenario::parse("[plant]\nkind = \"python\"\n", "t.toml").unwrap_err();
+        assert!(
+            err.to_string().contains("the only kind is \"fmu\""),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn fmu_tables_keep_their_keys_through_serialisation() {
+        let table = "kind = \"fmu\"\npath = \"m.fmu\"\ninputs = { velocity = \"v\" }\n";
+        let controller: ControllerTable = toml::from_str(table).unwrap();
+        let ControllerTable::Fmu(fmu) = &controller else {
+            panic!("{controller:?}")
+        };
+        assert_eq!(fmu.inputs["velocity"], "v");
+        let text = toml::to_string(&controller).unwrap();
+        assert_eq!(
+            toml::from_str::<ControllerTable>(&text).unwrap(),
+            controller
+        );
+        let plant: PlantTable = toml::from_str(&format!("fidelity = \"linear\"\n{table}")).unwrap();
+        assert_eq!(plant.fmu.as_ref(), Some(fmu));
+        let again: PlantTable = toml::from_str(&toml::to_string(&plant).unwrap()).unwrap();
+        assert_eq!(again.fmu, plant.fmu);
+        let extra = format!("{table}kp = 0.1\n");
+        let err = toml::from_str::<ControllerTable>(&extra).unwrap_err();
+        assert!(err.to_string().contains("unknown field `kp`"), "{err}");
     }
 
     #[test]

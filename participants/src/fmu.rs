@@ -113,9 +113,9 @@ impl FmuConfig {
                 key: format!("{table}.{direction}.{signal}"),
                 message,
             };
-            for (signal, _) in allowed
+            if let Some((signal, _)) = allowed
                 .iter()
-                .filter(|(s, required)| *required && !mapped.contains_key(*s))
+                .find(|(s, required)| *required && !mapped.contains_key(*s))
             {
                 return Err(error(
                     signal,
