@@ -221,6 +221,7 @@ const STEPS: &str = "in-process";
 const AFAP: &str = "afap lock-step (3 processes)";
 const REALTIME: &str = "realtime";
 const RECORDING: &str = "recording (run.mcap)";
+const FMU: &str = "FMU participant (afap, default wait)";
 /// The machine floor's share of wake-ups later than one period.
 const LATE_WAKE_UPS: &str = "wake-ups later than one period";
 
@@ -299,6 +300,91 @@ fn recording_cost_afap(
         bytes as f64 / recorded.ticks as f64,
     );
     Ok(())
+}
+
+/// `scenario` with our plant exported as an FMU (`plant-fmu`, at `fmu`) as the plant: the same
+/// fidelity, valve preset and disturbance step (the other parameters are the FMU's defaults,
+/// the plant library's), every output mapped.
+fn with_fmu_plant(scenario: &Scenario, fmu: &Path) -> Result<Scenario, FloorError> {
+    use imp_participants::fmu::{FmuConfig, StartValue};
+    let tau_s = imp_plant::Plant::new(&scenario.plant_config(), scenario.dt_s())
+        .map_err(|e| e.to_string())?
+        .time_constant_s();
+    let name = |value: serde_json::Value| StartValue::Item(value.as_str().unwrap_or("").into());
+    let mut parameters = std::collections::BTreeMap::from([
+        (
+            "plant.fidelity".to_string(),
+            name(serde_json::to_value(scenario.plant.fidelity)?),
+        ),
+        (
+            "valve.preset".to_string(),
+            name(serde_json::to_value(scenario.valve.preset)?),
+        ),
+    ]);
+    if let imp_plant::Signal::Step { amplitude, start_s } = scenario.disturbance {
+        parameters.insert("disturbance.amplitude".into(), StartValue::Float(amplitude));
+        parameters.insert(
+            "disturbance.start_s".into(),
+            StartValue::Float(start_s.unwrap_or(5.0 * tau_s)),
+        );
+    }
+    let signals = |names: &[&str]| {
+        names
+            .iter()
+            .map(|n| (n.to_string(), n.to_string()))
+            .collect()
+    };
+    let mut with = scenario.clone();
+    with.plant.fmu = Some(FmuConfig {
+        path: fmu.to_path_buf(),
+        preload: Vec::new(),
+        inputs: signals(&["command"]),
+        outputs: signals(&imp_participants::fmu::PLANT_OUTPUTS),
+        parameters,
+    });
+    Ok(with)
+}
+
+/// afap tick of the default wait strategy with our plant library and with the same plant as
+/// an FMU in `fmu-participant`, back to back in the same repeat (alternating which goes first),
+/// and their ratio.
+fn fmu_cost_afap(
+    table: &mut Table,
+    args: &BenchArgs,
+    scenario: &Scenario,
+    fmu: &Path,
+    repeat: usize,
+) -> Result<(), FloorError> {
+    let options = bus_options(args, None, false);
+    let with_fmu = with_fmu_plant(scenario, fmu)?;
+    let run = |s: &Scenario| multi_process(s, &options, None);
+    let ((native, _), (imported, _)) = match repeat % 2 {
+        0 => (run(scenario)?, run(&with_fmu)?),
+        _ => {
+            let imported = run(&with_fmu)?;
+            (run(scenario)?, imported)
+        }
+    };
+    let (native_ns, fmu_ns) = (1e9 / native.ticks_per_s, 1e9 / imported.ticks_per_s);
+    table.record(FMU, "plant library (`plant`): tick", "ns", native_ns);
+    table.record(FMU, "imp_plant.fmu (`fmu-participant`): tick", "ns", fmu_ns);
+    table.record(FMU, "FMU tick / plant library tick", "ratio", fmu_ns / native_ns);
+    Ok(())
+}
+
+/// Packs our plant as an FMU with `plant-fmu` (next to the other binaries) for the FMU figures.
+fn pack_plant_fmu(bin_dir: Option<&Path>) -> Result<PathBuf, FloorError> {
+    let packer = locate_binary("plant-fmu", bin_dir)?;
+    let fmu = std::env::temp_dir().join(format!("imp-bench-{}.fmu", std::process::id()));
+    let status = std::process::Command::new(&packer)
+        .arg("--out")
+        .arg(&fmu)
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    if !status.success() {
+        return Err(format!("{} failed ({status})", packer.display()).into());
+    }
+    Ok(fmu)
 }
 
 /// `realtime`: apply `--realtime-priority`, `--lock-memory`, `--plant-cpu`, `--controller-cpu`
@@ -414,6 +500,7 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
     let repeats = args.repeats.max(1);
     let (scenario_name, base) = scenario;
     let peer_exe = locate_binary(floor::PEER_BINARY, args.launch.bin_dir.as_deref())?;
+    let plant_fmu = pack_plant_fmu(args.launch.bin_dir.as_deref())?;
     let mut table = Table::default();
 
     eprintln!("bench: in-process step costs");
@@ -509,7 +596,9 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
             record("CPU", "cores", cores);
         }
         recording_cost_afap(&mut table, &args, &afap_for(ticks), repeat)?;
+        fmu_cost_afap(&mut table, &args, &afap_for(ticks), &plant_fmu, repeat)?;
     }
+    std::fs::remove_file(&plant_fmu)?;
 
     if !args.no_realtime {
         for repeat in 0..args.realtime_repeats.max(1) {
@@ -633,7 +722,7 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
                 (REALTIME, "%" | "µs") if machine_floor_of(table, &f.name).is_some() => {
                     machine_floor_of(table, &f.name)
                 }
-                (_, "%") | (_, "cores") | (RECORDING, _) => None,
+                (_, "%") | (_, "cores") | (RECORDING, _) | (FMU, "ratio") => None,
                 (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
                     // A rate compares as (floor rate) / rate = period / floor round trip.
@@ -643,7 +732,7 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
                     Some(floor_mean(table, strategy.unwrap_or(default_afap)))
                 }
                 (FLOOR, "µs") => Some(floor_p50(table, strategy.unwrap_or(default_afap))),
-                (AFAP, "ns") => {
+                (AFAP | FMU, "ns") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
                     Some((mean * 1e3, format!("{name} mean")))
                 }

@@ -53,7 +53,7 @@ struct Signals {
 
 /// The plant's outputs, in [`PlantOutput`] field order after `t_s` and `reference` (which the
 /// bus computes: t_k = k·dt, r_k from the scenario's `[reference]`).
-const PLANT_OUTPUTS: [&str; 8] = [
+pub const PLANT_OUTPUTS: [&str; 8] = [
     "velocity",
     "pressure",
     "valve_area",
