@@ -368,7 +368,12 @@ fn fmu_cost_afap(
     let (native_ns, fmu_ns) = (1e9 / native.ticks_per_s, 1e9 / imported.ticks_per_s);
     table.record(FMU, "plant library (`plant`): tick", "ns", native_ns);
     table.record(FMU, "imp_plant.fmu (`fmu-participant`): tick", "ns", fmu_ns);
-    table.record(FMU, "FMU tick / plant library tick", "ratio", fmu_ns / native_ns);
+    table.record(
+        FMU,
+        "FMU tick / plant library tick",
+        "ratio",
+        fmu_ns / native_ns,
+    );
     Ok(())
 }
 

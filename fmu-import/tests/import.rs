@@ -46,33 +46,22 @@ fn plant_fmu(dir: &Path) -> PathBuf {
     fmu
 }
 
-fn pi_fmu(dir: &Path) -> PathBuf {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pi_controller.py");
+/// (the pythonfmu PI controller FMU built into `dir`, the libpython it needs preloaded).
+fn pi_fmu(dir: &Path) -> (PathBuf, PathBuf) {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/build_pi_fmu.py");
     let output = Command::new(python())
-        .args(["-m", "pythonfmu", "build", "-f"])
-        .arg(&script)
-        .arg("-d")
+        .arg(script)
         .arg(dir)
         .output()
         .unwrap();
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
     assert!(
-        output.status.success(),
-        "pythonfmu build: {}",
+        output.status.success() && lines.len() == 2,
+        "build_pi_fmu.py: {}",
         String::from_utf8_lossy(&output.stderr)
     );
-    dir.join("PiController.fmu")
-}
-
-/// The shared libpython of the .venv's interpreter, which a pythonfmu binary needs preloaded.
-fn libpython() -> PathBuf {
-    let output = Command::new(python())
-        .args([
-            "-c",
-            "import sysconfig, os; print(os.path.join(sysconfig.get_config_var('LIBDIR'), sysconfig.get_config_var('LDLIBRARY')))",
-        ])
-        .output()
-        .unwrap();
-    PathBuf::from(String::from_utf8(output.stdout).unwrap().trim())
+    (lines[0].into(), lines[1].into())
 }
 
 fn enumeration_value(variable: &Variable, item: &str) -> Value {
@@ -156,8 +145,12 @@ struct Pi<'f> {
 }
 
 /// Instantiates the PI FMU with its parameters set by name.
-fn pi<'f>(fmu: &'f Fmu, parameters: &[(&str, Value)]) -> Result<Pi<'f>, imp_fmu_import::FmuError> {
-    let mut instance = fmu.instantiate("controller", &[libpython()])?;
+fn pi<'f>(
+    fmu: &'f Fmu,
+    libpython: &Path,
+    parameters: &[(&str, Value)],
+) -> Result<Pi<'f>, imp_fmu_import::FmuError> {
+    let mut instance = fmu.instantiate("controller", &[libpython.to_path_buf()])?;
     instance.enter_initialization(1.0)?;
     for (name, value) in parameters {
         let variable = fmu.variable(name, &[Causality::Parameter])?;
@@ -198,7 +191,7 @@ impl Pi<'_> {
 #[test]
 fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_named() {
     let dir = tempfile::tempdir().unwrap();
-    let path = pi_fmu(dir.path());
+    let (path, libpython) = pi_fmu(dir.path());
     let fmu = Fmu::open(&path).unwrap();
     assert_eq!(fmu.model_description().fmi_version, FmiVersion::V2);
 
@@ -217,7 +210,7 @@ fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_nam
     );
 
     // u_k = I_k + Kp e, I_{k+1} = I_k + Ki dt e with r = 0.8, y = 0 (Kp 0.12, Ki 0.8, dt 0.016).
-    let mut controller = pi(&fmu, &[]).unwrap();
+    let mut controller = pi(&fmu, &libpython, &[]).unwrap();
     let commands: Vec<f64> = (0..3)
         .map(|k| controller.step(k, 0.8, 0.0).unwrap())
         .collect();
@@ -229,7 +222,7 @@ fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_nam
     }
     drop(controller);
 
-    let mut failing = pi(&fmu, &[("fail_at_tick", Value::Integer(2))]).unwrap();
+    let mut failing = pi(&fmu, &libpython, &[("fail_at_tick", Value::Integer(2))]).unwrap();
     failing.step(0, 0.8, 0.0).unwrap();
     failing.step(1, 0.8, 0.0).unwrap();
     let error = failing.step(2, 0.8, 0.0).unwrap_err().to_string();
@@ -239,7 +232,7 @@ fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_nam
     );
     drop(failing);
 
-    let error = pi(&fmu, &[("fail_at_start", Value::Integer(1))])
+    let error = pi(&fmu, &libpython, &[("fail_at_start", Value::Integer(1))])
         .err()
         .unwrap()
         .to_string();
@@ -250,6 +243,7 @@ fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_nam
     );
     let error = pi(
         &fmu,
+        &libpython,
         &[
             ("kp", Value::Integer(1)),
             ("fail_at_tick", Value::Float(0.5)),

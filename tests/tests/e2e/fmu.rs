@@ -25,33 +25,23 @@ fn plant_fmu(dir: &Path) -> PathBuf {
     fmu
 }
 
-/// The pythonfmu PI controller (FMI 2.0).
-fn pi_fmu(dir: &Path) -> PathBuf {
+/// (the pythonfmu PI controller FMU built into `dir`, the libpython it needs preloaded), by
+/// fmu-import/tests/build_pi_fmu.py.
+fn pi_fmu(dir: &Path) -> (PathBuf, String) {
+    let script = workspace_root().join("fmu-import/tests/build_pi_fmu.py");
     let output = Command::new(python())
-        .args(["-m", "pythonfmu", "build", "-f"])
-        .arg(workspace_root().join("fmu-import/tests/pi_controller.py"))
-        .arg("-d")
+        .arg(script)
         .arg(dir)
         .output()
         .unwrap();
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
     assert!(
-        output.status.success(),
-        "pythonfmu build (scripts/test.sh installs pythonfmu into .venv): {}",
+        output.status.success() && lines.len() == 2,
+        "build_pi_fmu.py (scripts/test.sh installs pythonfmu into .venv): {}",
         String::from_utf8_lossy(&output.stderr)
     );
-    dir.join("PiController.fmu")
-}
-
-/// The shared libpython a pythonfmu binary expects to be loaded.
-fn libpython() -> String {
-    let output = Command::new(python())
-        .args([
-            "-c",
-            "import sysconfig, os; print(os.path.join(sysconfig.get_config_var('LIBDIR'), sysconfig.get_config_var('LDLIBRARY')))",
-        ])
-        .output()
-        .unwrap();
-    String::from_utf8(output.stdout).unwrap().trim().to_string()
+    (lines[0].into(), lines[1].to_string())
 }
 
 /// scenarios/pi.toml, afap, with `extra` appended (its own `[plant]`/`[controller]` tables
@@ -75,18 +65,9 @@ fn pi_with(extra: &str, replace: &[&str]) -> String {
 /// The `[plant]` table that runs imp_plant.fmu as pi.toml's plant: the linear model with the
 /// slow valve and pi.toml's disturbance (step 0.75 at 5 τ = 0.3125 s), every output mapped.
 fn fmu_plant_table(fmu: &Path) -> String {
-    let outputs = [
-        "velocity",
-        "pressure",
-        "valve_area",
-        "position",
-        "disturbance",
-        "shaft_torque_nm",
-        "hydraulic_power_w",
-        "pump_efficiency",
-    ]
-    .map(|name| format!("{name} = \"{name}\""))
-    .join(", ");
+    let outputs = imp_participants::fmu::PLANT_OUTPUTS
+        .map(|name| format!("{name} = \"{name}\""))
+        .join(", ");
     format!(
         "[plant]\nfidelity = \"linear\"\nkind = \"fmu\"\npath = \"{}\"\ninputs = {{ command = \"command\" }}\n\
          outputs = {{ {outputs} }}\n\n[plant.parameters]\n\"plant.fidelity\" = \"linear\"\n\
@@ -98,7 +79,7 @@ fn fmu_plant_table(fmu: &Path) -> String {
 /// The `[controller]` table that runs the PI FMU with pi.toml's gains, the bus step in units of
 /// τ and the plant's command and anti-windup limits (docs/controllers.md), plus `extra` keys
 /// under `[controller.parameters]`.
-fn fmu_controller_table(fmu: &Path, extra: &str) -> String {
+fn fmu_controller_table((fmu, libpython): &(PathBuf, String), extra: &str) -> String {
     let pi = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
     let plant = imp_plant::Plant::new(&pi.plant_config(), pi.dt_s()).unwrap();
     let (lo, hi) = plant.command_range();
@@ -110,7 +91,7 @@ fn fmu_controller_table(fmu: &Path, extra: &str) -> String {
          [controller.parameters]\nkp = 0.12\nki = 0.8\ndt_nd = {dt_nd:?}\ncommand_min = {lo:?}\ncommand_max = {hi:?}\n\
          anti_windup_min = {:?}\nanti_windup_max = {:?}\n{extra}",
         fmu.display(),
-        libpython(),
+        libpython,
         lo.max(area_lo),
         hi.min(area_hi),
     )
