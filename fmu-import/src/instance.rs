@@ -11,6 +11,8 @@ use crate::{Fmu, FmuError, Variable, VariableType};
 
 const OK_OR_WARNING: Status = 1;
 const FATAL: Status = 4;
+/// How many of the FMU's latest log messages a failure report quotes.
+const LOG_KEPT: usize = 8;
 /// fmi2Type fmi2CoSimulation.
 const FMI2_CO_SIMULATION: i32 = 1;
 
@@ -49,6 +51,10 @@ impl LogSink {
             api::status_name(status)
         );
         if let Ok(mut messages) = self.messages.lock() {
+            // The latest ones explain a failure; an FMU that logs every step must not grow this.
+            if messages.len() == LOG_KEPT {
+                messages.remove(0);
+            }
             messages.push(line);
         }
     }
@@ -240,10 +246,6 @@ impl<'f> Instance<'f> {
         })
     }
 
-    pub fn fmu(&self) -> &'f Fmu {
-        self.fmu
-    }
-
     /// Status → result; Discard, Error and Fatal are errors naming `call`.
     fn check(&mut self, call: &str, status: Status) -> Result<(), FmuError> {
         if status <= OK_OR_WARNING {
@@ -258,11 +260,6 @@ impl<'f> Instance<'f> {
             status: api::status_name(status),
             log: self.sink.take(),
         })
-    }
-
-    /// What the FMU logged since the last failed call (warnings, information).
-    pub fn take_log(&self) -> Vec<String> {
-        self.sink.take()
     }
 
     /// Starts initialisation at time 0 (FMI 2.0: fmi2SetupExperiment and
