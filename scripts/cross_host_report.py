@@ -35,6 +35,14 @@ for scen in ("pi", "tdof"):
             f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
             f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
         )
+for scen in ("pi", "tdof"):
+    fig, ref = load(f"plant-{scen}.json"), load(f"afap-{scen}.json")["local"]
+    bus = fig["link"]
+    lines.append(
+        f"| {scen}.toml afap ({fig['ticks']} ticks), plant on host B | across the link | {latency(bus)} "
+        f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
+        f"| byte-identical to one host ({latency(ref)} µs) |"
+    )
 for name in ("rust", "python"):
     if (out / f"external-{name}.json").exists():
         fig = load(f"external-{name}.json")
@@ -55,19 +63,40 @@ for where in ("local", "link"):
     d = bus["dead_time"]
     lines.append(
         f"| {'one host' if where == 'local' else 'across the link'} | {latency(bus)} | "
-        f"{bus['deadline_misses']} / {bus['ticks']} | {d['t_eff_p50_s'] * 1e3:.3f} / {d['t_eff_p999_s'] * 1e3:.3f} | "
+        f"{bus['deadline_misses']} / {bus['ticks']} ({100 * bus['deadline_misses'] / bus['ticks']:.2f} %) | {d['t_eff_p50_s'] * 1e3:.3f} / {d['t_eff_p999_s'] * 1e3:.3f} | "
         f"{d['bandwidth_bound_p50_rad_s']:.0f} / {d['bandwidth_bound_p999_rad_s']:.0f} |"
     )
+if (out / "bench.json").exists():
+    bench = {f["name"]: f["median"] for f in load("bench.json")["figures"]}
+    floor_1khz = lambda what: bench[f"1 kHz floor: {what}"]
+    lines += [
+        "",
+        f"Machine wake-up floor in the same run (`orchestrator bench`, one thread sleeping to 1 kHz "
+        f"deadlines for 3 s as a participant waits): {floor_1khz('wake-ups later than one period'):.2f} % "
+        f"of wake-ups later than one period, lateness p99 / p99.9 = {floor_1khz('lateness p99'):.0f} / "
+        f"{floor_1khz('lateness p99.9'):.0f} µs. A tick needs two processes to wake on one host and four "
+        f"across the link (plant, both link sides, controller).",
+    ]
+else:
+    lines += ["", "Machine wake-up floor: not measured (`orchestrator bench` failed, see bench.out)."]
 lines += [
     "",
     "| fault (after 1 s of a 3 s realtime run) | run stopped after | orchestrator exited after | exit codes orchestrator / far | rows kept | left behind | orchestrator says | near side says |",
     "|---|---:|---:|---|---:|---|---|---|",
 ]
-for name in ("controller", "near-link", "far-link", "network"):
+for name in ("controller", "plant", "near-link", "far-link", "network"):
     f = load(f"fault-{name}.json")
     c = f["exit_codes"]
     lines.append(
         f"| {name} | {f['stopped_after_ms']:.0f} ms | {f['orchestrator_exit_after_ms']:.0f} ms | {c['orchestrator']} / {c['far']} "
         f"| {f['rows_kept']} | {f['left_behind']} | {f['orchestrator'][:160]} | {f['near'][:200]} |"
     )
+h = load("fault-handshake.json")
+lines += [
+    "",
+    f"Far side killed mid-handshake (the controller's hello across, no verdict back yet): the orchestrator exited "
+    f"{h['orchestrator_exit']} after {h['orchestrator_exit_after_ms']:.0f} ms with {h['rows']} rows, "
+    f"left behind {h['left_behind']} (the orphaned controller included); orchestrator: "
+    f"`{h['orchestrator']}`; near side: `{h['near']}`.",
+]
 print("\n".join(lines))

@@ -30,7 +30,7 @@ use imp_schemas::{
     HELLO_MAGIC,
 };
 
-use crate::session::{LinkSession, Side};
+use crate::session::{link_wait, LinkSession, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
@@ -224,7 +224,14 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                             .send_copy(Verdict::new(hello.nonce, false, &why))
                             .map_err(ice("send verdict"))?;
                     }
-                    _ => {
+                    Some(_) => link.send(&LinkMessage::Hello(*hello))?,
+                    None => {
+                        eprintln!(
+                            "imp-link far: hello from {} {:?} (pid {}), asking the orchestrator across the link",
+                            self.role.as_str(),
+                            hello.name(),
+                            hello.pid
+                        );
                         link.send(&LinkMessage::Hello(*hello))?;
                         pending = Some(*hello);
                     }
@@ -331,17 +338,31 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         let params = local_start.start_params().expect("a Start message");
         let mut waiter = Waiter::new(options.wait, params.pacing, params.dt_ns());
         let mut polls = 0u32;
-        // After the final state only Stop is due: poll without spinning.
+        // As on the near side: the next sample is due from the link after one went across.
+        let blocking = link_wait(waiter.strategy, params.pacing);
+        let mut awaiting_link = ToLocal::OPENS_A_TICK;
+        // After the final state only Stop is due, from the link: block whatever the pacing.
         let mut final_passed = false;
         loop {
             let mut passed = None;
-            while let Some(message) = link.try_receive()? {
+            let block_for = match (final_passed, awaiting_link) {
+                (true, _) => LINK_WAIT,
+                (false, true) => blocking,
+                (false, false) => Duration::ZERO,
+            }
+            .min(Duration::from_nanos(
+                self.next_housekeeping_ns.saturating_sub(monotonic_ns()),
+            ));
+            let mut wait = block_for;
+            while let Some(message) = link.receive_within(wait)? {
+                wait = Duration::ZERO;
                 match ToLocal::from_message(&message) {
                     Some(sample) => {
                         self.output
                             .send_copy(sample.shifted(self.clock_offset_ns))
                             .map_err(ice("send"))?;
                         self.output_ready.notify().map_err(ice("notify"))?;
+                        awaiting_link = false;
                         final_passed |= sample.is_final();
                         passed = Some(sample.next_state_tick());
                     }
@@ -358,6 +379,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             if let Some(sample) = self.input.receive().map_err(ice("receive"))? {
                 let sample = sample.shifted(-self.clock_offset_ns);
                 link.send(&sample.into_message())?;
+                awaiting_link = true;
                 final_passed |= sample.is_final();
                 passed = Some(sample.next_state_tick());
             }
@@ -372,7 +394,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                         waiter.nap_before(params.tick_start_ns(tick));
                     }
                 }
-                None if final_passed => std::thread::sleep(IDLE_POLL),
+                // This pass has waited on the link already.
+                None if !block_for.is_zero() => {}
                 None => {
                     waiter.backoff(polls);
                     polls = polls.saturating_add(1);

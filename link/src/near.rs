@@ -14,7 +14,7 @@ use imp_bus::wait::Waiter;
 use imp_bus::{BusError, ControllerParticipant, JoinOptions, Participant, PlantParticipant};
 use imp_schemas::{ControlSample, Hello, Role, StartParams, StopReason, Verdict};
 
-use crate::session::{LinkSession, Side};
+use crate::session::{link_wait, LinkSession, Side};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
@@ -192,7 +192,8 @@ fn wait_for_start<Out: LoopSample, In: LoopSample>(
 }
 
 /// Relays until the final state has passed. A Stop from the orchestrator comes back as
-/// `Err(Bus(Stopped))`.
+/// `Err(Bus(Stopped))`. Lock-step tells which input comes next: after a sample went across,
+/// the answer comes from the link ([`link_wait`] says whether to block on it).
 fn relay<Out: LoopSample, In: LoopSample>(
     link: &mut LinkSession,
     participant: &mut Participant<Out, In>,
@@ -201,17 +202,27 @@ fn relay<Out: LoopSample, In: LoopSample>(
 ) -> Result<(), LinkError> {
     let mut waiter = Waiter::new(join.wait, start.pacing, start.dt_ns());
     let mut polls = 0u32;
+    let blocking = link_wait(waiter.strategy, start.pacing);
+    let mut awaiting_link = Out::OPENS_A_TICK;
     loop {
         let mut passed = None;
         if let Some(sample) = participant.try_receive()? {
             link.send(&sample.into_message())?;
             passed = Some((sample.is_final(), sample.next_state_tick()));
+            awaiting_link = true;
         }
-        while let Some(message) = link.try_receive()? {
+        let block_for = match awaiting_link {
+            true => blocking,
+            false => Duration::ZERO,
+        };
+        let mut wait = block_for;
+        while let Some(message) = link.receive_within(wait)? {
+            wait = Duration::ZERO;
             match Out::from_message(&message) {
                 Some(sample) => {
                     participant.send(sample)?;
                     passed = Some((sample.is_final(), sample.next_state_tick()));
+                    awaiting_link = false;
                 }
                 None => match message {
                     LinkMessage::Alive { .. } => {}
@@ -229,6 +240,8 @@ fn relay<Out: LoopSample, In: LoopSample>(
                     waiter.nap_before(start.tick_start_ns(tick));
                 }
             }
+            // This pass has waited on the link already.
+            None if !block_for.is_zero() => {}
             None => {
                 waiter.backoff(polls);
                 polls = polls.saturating_add(1);

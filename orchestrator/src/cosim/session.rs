@@ -251,7 +251,7 @@ impl<'r> Session<'r> {
         let latency_log = options
             .latency_csv
             .as_deref()
-            .map(LatencyLog::create)
+            .map(|path| LatencyLog::create(path, trace.trace_every()))
             .transpose()?;
         let mut collector = Collector::new(start, latency_log);
         let outcome = self.collect(&mut collector, trace, stall_timeout);
@@ -376,7 +376,7 @@ impl<'r> Session<'r> {
             self.drain(collector, trace)?;
             // Whole rows reach the files every poll, so a reader (or a SIGKILL) finds them
             // complete up to the last millisecond.
-            trace.finish()?;
+            trace.flush()?;
             collector.flush_latency_log()?;
             if collector.complete() {
                 return Ok(());
@@ -563,8 +563,24 @@ fn fmu_launch(role: Role, config_json: serde_json::Value) -> Launch {
     }
 }
 
-/// The `plant` binary with the scenario tables it reads (participants/src/bin/plant.rs), or
-/// `fmu-participant` for an FMU plant (a replay publishes recorded states: the `plant` binary).
+/// The `plant` binary's `--config`: the scenario tables it reads (participants/src/bin/plant.rs).
+pub fn plant_tables(scenario: &Scenario) -> String {
+    serde_json::json!({
+        "plant": scenario.plant.model,
+        "valve": scenario.valve,
+        "reference": scenario.reference,
+        "disturbance": scenario.disturbance,
+    })
+    .to_string()
+}
+
+/// The `controller` binary's `--config`: the scenario's `[controller]` table.
+pub fn controller_table(scenario: &Scenario) -> String {
+    serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
+}
+
+/// The `plant` binary with [`plant_tables`], or `fmu-participant` for an FMU plant (a replay
+/// publishes recorded states: the `plant` binary).
 fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
     match &scenario.plant.fmu {
         Some(fmu) if options.plant_replay.is_none() => fmu_launch(
@@ -573,13 +589,7 @@ fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
         ),
         _ => Launch {
             binary: "plant",
-            config_json: serde_json::json!({
-                "plant": scenario.plant.model,
-                "valve": scenario.valve,
-                "reference": scenario.reference,
-                "disturbance": scenario.disturbance,
-            })
-            .to_string(),
+            config_json: plant_tables(scenario),
             role_args: Vec::new(),
         },
     }
@@ -590,9 +600,9 @@ fn controller_launch(scenario: &Scenario) -> Launch {
         ControllerTable::Fmu(fmu) => {
             fmu_launch(Role::Controller, serde_json::json!({ "fmu": fmu }))
         }
-        ControllerTable::Law(law) => Launch {
+        ControllerTable::Law(_) => Launch {
             binary: "controller",
-            config_json: serde_json::to_string(law).expect("controller configs serialise to JSON"),
+            config_json: controller_table(scenario),
             role_args: Vec::new(),
         },
     }

@@ -11,6 +11,7 @@ mod fault_support;
 mod faults;
 mod fmu;
 mod layout;
+mod output_size;
 mod recording;
 mod scenario_physics;
 mod support;
