@@ -25,7 +25,7 @@ use super::processes::{
 use super::report::{BusReport, CpuSeconds};
 use super::{default_stall_timeout, BusFailure, BusOptions, BusRunError};
 use crate::latency_csv::LatencyLog;
-use crate::scenario::Scenario;
+use crate::scenario::{ControllerTable, Scenario};
 use crate::trace::TraceWriter;
 use imp_recording::Recorder;
 
@@ -65,7 +65,10 @@ pub fn run(
     let controller_stands_in = matches!(&options.stand_in, Some(s) if s.role == Role::Controller);
     let external = !controller_stands_in
         && (options.external_controller
-            || matches!(scenario.controller, ControllerConfig::External(_)));
+            || matches!(
+                scenario.controller.law(),
+                Some(ControllerConfig::External(_))
+            ));
     let run_id = match &options.run_id {
         Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
         None => RunId::generate(),
@@ -212,12 +215,12 @@ impl<'r> Session<'r> {
         let remote = options.remote.as_ref();
         let plant = match remote.filter(|r| r.role == Role::Plant) {
             Some(link) => self.spawn_link(link, options)?,
-            None => self.spawn(Role::Plant, options, &plant_tables(scenario))?,
+            None => self.spawn(Role::Plant, options, &plant_launch(scenario, options))?,
         };
         let controller = match remote.filter(|r| r.role == Role::Controller) {
             Some(link) => self.spawn_link(link, options)?,
             None if external => Expect::Anyone,
-            None => self.spawn(Role::Controller, options, &controller_table(scenario))?,
+            None => self.spawn(Role::Controller, options, &controller_launch(scenario))?,
         };
         self.admission = Admission::new(self.run_id.as_str(), plant, controller);
         let admission_timeout = if let Some(link) = remote {
@@ -263,14 +266,15 @@ impl<'r> Session<'r> {
         &mut self,
         role: Role,
         options: &BusOptions,
-        config_json: &str,
+        launch: &Launch,
     ) -> Result<Expect, BusRunError> {
-        let binary = locate_binary(role.as_str(), options.bin_dir.as_deref())?;
+        let binary = locate_binary(launch.binary, options.bin_dir.as_deref())?;
         let process = ParticipantProcess::spawn(
             role,
             &binary,
             &[
-                participant_args(&self.run_id, &options.wait, config_json),
+                participant_args(&self.run_id, &options.wait, &launch.config_json),
+                launch.role_args.clone(),
                 match role {
                     Role::Plant => options.plant_realtime,
                     _ => options.controller_realtime,
@@ -547,10 +551,26 @@ fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> V
     ]
 }
 
+/// Which binary runs a participant, and its `--config` and role flags.
+struct Launch {
+    binary: &'static str,
+    config_json: String,
+    role_args: Vec<String>,
+}
+
+/// `fmu-participant --role <role>` with the FMU table (and, for the plant, the reference).
+fn fmu_launch(role: Role, config_json: serde_json::Value) -> Launch {
+    Launch {
+        binary: "fmu-participant",
+        config_json: config_json.to_string(),
+        role_args: vec!["--role".into(), role.as_str().into()],
+    }
+}
+
 /// The `plant` binary's `--config`: the scenario tables it reads (participants/src/bin/plant.rs).
 pub fn plant_tables(scenario: &Scenario) -> String {
     serde_json::json!({
-        "plant": scenario.plant,
+        "plant": scenario.plant.model,
         "valve": scenario.valve,
         "reference": scenario.reference,
         "disturbance": scenario.disturbance,
@@ -561,4 +581,33 @@ pub fn plant_tables(scenario: &Scenario) -> String {
 /// The `controller` binary's `--config`: the scenario's `[controller]` table.
 pub fn controller_table(scenario: &Scenario) -> String {
     serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
+}
+
+/// The `plant` binary with [`plant_tables`], or `fmu-participant` for an FMU plant (a replay
+/// publishes recorded states: the `plant` binary).
+fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
+    match &scenario.plant.fmu {
+        Some(fmu) if options.plant_replay.is_none() => fmu_launch(
+            Role::Plant,
+            serde_json::json!({ "fmu": fmu, "reference": scenario.reference }),
+        ),
+        _ => Launch {
+            binary: "plant",
+            config_json: plant_tables(scenario),
+            role_args: Vec::new(),
+        },
+    }
+}
+
+fn controller_launch(scenario: &Scenario) -> Launch {
+    match &scenario.controller {
+        ControllerTable::Fmu(fmu) => {
+            fmu_launch(Role::Controller, serde_json::json!({ "fmu": fmu }))
+        }
+        ControllerTable::Law(_) => Launch {
+            binary: "controller",
+            config_json: controller_table(scenario),
+            role_args: Vec::new(),
+        },
+    }
 }

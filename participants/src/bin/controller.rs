@@ -4,13 +4,13 @@
 
 use std::process::ExitCode;
 
-use anyhow::{ensure, Context};
+use anyhow::Context;
 use clap::Parser;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::{BusError, ControllerParticipant};
+use imp_bus::ControllerParticipant;
 use imp_controller::{ControllerConfig, Measurement};
 use imp_participants::args::ParticipantArgs;
-use imp_schemas::{CommandSample, Pacing, StopReason};
+use imp_schemas::{CommandSample, StopReason};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -67,20 +67,8 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
         Some(path) => Answers::Recorded(recorded_commands(path)?.into_iter()),
     };
 
-    for tick in 0..start.steps {
-        if start.pacing == Pacing::Realtime {
-            bus.nap_before(start.tick_start_ns(tick));
-        }
-        let state = match bus.receive() {
-            Err(BusError::Stopped(reason)) => return Ok(reason),
-            other => other?,
-        };
-        ensure!(
-            state.tick == tick && !state.is_final(),
-            "expected state {tick}, got state {} (flags {:#x})",
-            state.tick,
-            state.flags
-        );
+    imp_participants::lockstep::answer_states(&mut bus, &start, |state, bus| {
+        let tick = state.tick;
         match &mut answers {
             Answers::Live(controller) => {
                 let command = controller.step(&Measurement {
@@ -105,8 +93,8 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
                 }
             },
         }
-    }
-    Ok(bus.await_stop()?)
+        Ok(())
+    })
 }
 
 /// Every command sample of a complete recording, in recorded order.
