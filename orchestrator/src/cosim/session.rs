@@ -62,8 +62,7 @@ pub fn run(
         .map_err(|e| before_start(e.into()))?
         .dead_time_s;
     // A controller standing in for a recorded one is spawned, whatever the scenario says.
-    let controller_stands_in = matches!(&options.stand_in, Some(s) if s.role == Role::Controller);
-    let external = !controller_stands_in
+    let external = !stands_in(options, Role::Controller)
         && (options.external_controller
             || matches!(
                 scenario.controller.law(),
@@ -220,7 +219,11 @@ impl<'r> Session<'r> {
         let controller = match remote.filter(|r| r.role == Role::Controller) {
             Some(link) => self.spawn_link(link, options)?,
             None if external => Expect::Anyone,
-            None => self.spawn(Role::Controller, options, &controller_launch(scenario))?,
+            None => self.spawn(
+                Role::Controller,
+                options,
+                &controller_launch(scenario, options),
+            )?,
         };
         self.admission = Admission::new(self.run_id.as_str(), plant, controller);
         let admission_timeout = if let Some(link) = remote {
@@ -558,6 +561,11 @@ struct Launch {
     role_args: Vec<String>,
 }
 
+/// Whether the spawned `role` replays its side of a recording.
+fn stands_in(options: &BusOptions, role: Role) -> bool {
+    matches!(&options.stand_in, Some(s) if s.role == role)
+}
+
 /// `fmu-participant --role <role>` with the FMU table (and, for the plant, the reference).
 fn fmu_launch(role: Role, config_json: serde_json::Value) -> Launch {
     Launch {
@@ -587,7 +595,7 @@ pub fn controller_table(scenario: &Scenario) -> String {
 /// publishes recorded states: the `plant` binary).
 fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
     match &scenario.plant.fmu {
-        Some(fmu) if options.plant_replay.is_none() => fmu_launch(
+        Some(fmu) if !stands_in(options, Role::Plant) => fmu_launch(
             Role::Plant,
             serde_json::json!({ "fmu": fmu, "reference": scenario.reference }),
         ),
@@ -599,12 +607,14 @@ fn plant_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
     }
 }
 
-fn controller_launch(scenario: &Scenario) -> Launch {
+/// The `controller` binary with [`controller_table`], or `fmu-participant` for an FMU
+/// controller (a replay answers with recorded commands: the `controller` binary).
+fn controller_launch(scenario: &Scenario, options: &BusOptions) -> Launch {
     match &scenario.controller {
-        ControllerTable::Fmu(fmu) => {
+        ControllerTable::Fmu(fmu) if !stands_in(options, Role::Controller) => {
             fmu_launch(Role::Controller, serde_json::json!({ "fmu": fmu }))
         }
-        ControllerTable::Law(_) => Launch {
+        _ => Launch {
             binary: "controller",
             config_json: controller_table(scenario),
             role_args: Vec::new(),

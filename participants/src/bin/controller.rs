@@ -30,7 +30,13 @@ struct Cli {
     replay: Option<std::path::PathBuf>,
 }
 
-/// Where the commands come from.
+/// Where the commands come from, as read from the command line.
+enum Source {
+    Law(ControllerConfig),
+    Recording(Vec<CommandSample>),
+}
+
+/// Where the commands come from, once the run has started.
 enum Answers {
     Live(Box<dyn imp_controller::Controller>),
     /// Every recorded command sample in the order the run's orchestrator received it.
@@ -53,7 +59,12 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: &Cli) -> anyhow::Result<StopReason> {
-    let config: ControllerConfig = serde_json::from_str(&cli.config).context("parsing --config")?;
+    // Read before joining, so a bad table or recording fails before the run starts. A replay
+    // answers from the recording whatever the table says (it may name an FMU).
+    let source = match &cli.replay {
+        None => Source::Law(serde_json::from_str(&cli.config).context("parsing --config")?),
+        Some(path) => Source::Recording(recorded_commands(path)?),
+    };
     let mut bus = ControllerParticipant::join_as_controller(&cli.bus.join_options("controller")?)?;
     let start = bus.wait_for_start()?;
     // Same expression as the in-process runner, so the discretisation is bit-identical.
@@ -62,9 +73,9 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
         range: start.command_range,
         area_limit: start.area_limit_command_range,
     };
-    let mut answers = match &cli.replay {
-        None => Answers::Live(imp_controller::build(&config, dt_nd, limits)?),
-        Some(path) => Answers::Recorded(recorded_commands(path)?.into_iter()),
+    let mut answers = match source {
+        Source::Law(law) => Answers::Live(imp_controller::build(&law, dt_nd, limits)?),
+        Source::Recording(commands) => Answers::Recorded(commands.into_iter()),
     };
 
     imp_participants::lockstep::answer_states(&mut bus, &start, |state, bus| {
