@@ -39,17 +39,18 @@ impl OrchestratorWatch {
         service: &PubSub<T>,
         now_ns: u64,
     ) -> OrchestratorWatch {
-        let mut node_id = None;
-        service
-            .dynamic_config()
-            .list_publishers(|publisher: &PublisherDetails| {
-                node_id = Some(publisher.node_id);
-                CallbackProgression::Stop
-            });
         OrchestratorWatch {
-            node_id,
+            node_id: only_publisher(service),
             last_heard_ns: now_ns,
             next_liveness_check_ns: now_ns,
+        }
+    }
+
+    /// Looks for the publisher again while none was found: it may appear after the participant
+    /// opened the service, and without it a dead orchestrator would go unnoticed.
+    pub fn find_publisher<T: core::fmt::Debug + ZeroCopySend>(&mut self, service: &PubSub<T>) {
+        if self.node_id.is_none() {
+            self.node_id = only_publisher(service);
         }
     }
 
@@ -89,4 +90,16 @@ impl OrchestratorWatch {
             Ok(Some(_)) | Err(_) => Ok(()),
         }
     }
+}
+
+/// The node of `service`'s first publisher, if it has one yet.
+fn only_publisher<T: core::fmt::Debug + ZeroCopySend>(service: &PubSub<T>) -> Option<UniqueNodeId> {
+    let mut node_id = None;
+    service
+        .dynamic_config()
+        .list_publishers(|publisher: &PublisherDetails| {
+            node_id = Some(publisher.node_id);
+            CallbackProgression::Stop
+        });
+    node_id
 }

@@ -417,6 +417,7 @@ fn say_hello(
     let mut next_hello_ns = 0;
     loop {
         let now = monotonic_ns();
+        orchestrator.find_publisher(&services.verdict);
         orchestrator.check_alive(now)?;
         if now >= next_hello_ns {
             hellos

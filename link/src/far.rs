@@ -146,6 +146,20 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         input: &'a PubSub<FromLocal>,
         options: &FarOptions,
     ) -> Result<Self, LinkError> {
+        let ports = AdmissionPorts::new(handshake, services)?;
+        let output_publisher =
+            publisher_blocking_on_full_buffer(output, ORCHESTRATOR_SILENCE_LIMIT)?;
+        let output_ready = output_events
+            .notifier_builder()
+            .create()
+            .map_err(ice("notifier"))?;
+        let input_subscriber = input
+            .subscriber_builder()
+            .buffer_size(LOOP_BUFFER_SAMPLES)
+            .create()
+            .map_err(ice("subscriber"))?;
+        // Started only once every port exists: its handshake then finds the verdict's publisher,
+        // the node it watches for a dead orchestrator, and a failed port leaves no orphan.
         let local = match options.command.split_first() {
             None => Local::Unknown,
             Some((program, args)) => Local::Spawned(
@@ -160,17 +174,10 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             control_service: &services.control,
             output_service: output,
             input_service: input,
-            ports: AdmissionPorts::new(handshake, services)?,
-            output: publisher_blocking_on_full_buffer(output, ORCHESTRATOR_SILENCE_LIMIT)?,
-            output_ready: output_events
-                .notifier_builder()
-                .create()
-                .map_err(ice("notifier"))?,
-            input: input
-                .subscriber_builder()
-                .buffer_size(LOOP_BUFFER_SAMPLES)
-                .create()
-                .map_err(ice("subscriber"))?,
+            ports,
+            output: output_publisher,
+            output_ready,
+            input: input_subscriber,
             local,
             admitted: None,
             next_housekeeping_ns: 0,
