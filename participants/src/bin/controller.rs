@@ -10,6 +10,7 @@ use imp_bus::clock::monotonic_ns;
 use imp_bus::ControllerParticipant;
 use imp_controller::{ControllerConfig, Measurement};
 use imp_participants::args::ParticipantArgs;
+use imp_participants::lockstep;
 use imp_schemas::{CommandSample, StopReason};
 
 #[derive(Parser, Debug)]
@@ -30,17 +31,10 @@ struct Cli {
     replay: Option<std::path::PathBuf>,
 }
 
-/// Where the commands come from, as read from the command line.
+/// Where the commands come from.
 enum Source {
     Law(ControllerConfig),
     Recording(Vec<CommandSample>),
-}
-
-/// Where the commands come from, once the run has started.
-enum Answers {
-    Live(Box<dyn imp_controller::Controller>),
-    /// Every recorded command sample in the order the run's orchestrator received it.
-    Recorded(std::vec::IntoIter<CommandSample>),
 }
 
 fn main() -> ExitCode {
@@ -73,39 +67,35 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
         range: start.command_range,
         area_limit: start.area_limit_command_range,
     };
-    let mut answers = match source {
-        Source::Law(law) => Answers::Live(imp_controller::build(&law, dt_nd, limits)?),
-        Source::Recording(commands) => Answers::Recorded(commands.into_iter()),
-    };
-
-    imp_participants::lockstep::answer_states(&mut bus, &start, |state, bus| {
-        let tick = state.tick;
-        match &mut answers {
-            Answers::Live(controller) => {
-                let command = controller.step(&Measurement {
-                    tick,
+    match source {
+        Source::Law(law) => {
+            let mut controller = imp_controller::build(&law, dt_nd, limits)?;
+            lockstep::run_controller(&mut bus, &start, |state| {
+                Ok(controller.step(&Measurement {
+                    tick: state.tick,
                     reference: state.reference,
                     velocity: state.velocity,
-                });
-                bus.send(CommandSample::new(tick, command, monotonic_ns()))?;
-            }
-            // What the recorded controller sent after state k, duplicates and stale ticks
-            // included, up to its first command for tick k.
-            Answers::Recorded(recorded) => loop {
-                let sample = recorded
-                    .next()
-                    .with_context(|| format!("the recording has no command for tick {tick}"))?;
+                }))
+            })
+        }
+        // What the recorded controller sent after state k, duplicates and stale ticks included,
+        // up to its first command for tick k.
+        Source::Recording(commands) => {
+            let mut recorded = commands.into_iter();
+            lockstep::answer_states(&mut bus, &start, |state, bus| loop {
+                let sample = recorded.next().with_context(|| {
+                    format!("the recording has no command for tick {}", state.tick)
+                })?;
                 bus.send(CommandSample {
                     published_ns: monotonic_ns(),
                     ..sample
                 })?;
-                if sample.tick == tick {
-                    break;
+                if sample.tick == state.tick {
+                    return Ok(());
                 }
-            },
+            })
         }
-        Ok(())
-    })
+    }
 }
 
 /// Every command sample of a complete recording, in recorded order.
