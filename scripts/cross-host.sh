@@ -87,13 +87,32 @@ participant_config() { # participant_config ROLE SCENARIO: the --config the orch
   "$BIN/orchestrator" participant-config --role "$1" "$ROOT/$2"
 }
 
+# ---- placement: which CPU each process of the two "hosts" runs on ------------------------------
+# On real hosts each participant and each link side have their own cores. Here both hosts share
+# this machine's: the two participants, which poll and in lock-step never have work at the same
+# time, share PART_CPU; everything that sleeps until it has work (the orchestrator, both link
+# sides, zenoh's threads) shares LINK_CPU, so no polling participant sits on the core where
+# zenoh's threads must wake (docs/cross-host.md, "Where the link runs").
+# One floor and one run go without placement, to show what it is worth.
+if [ "$(nproc)" -ge 2 ]; then LINK_CPU=0 PART_CPU=1; else LINK_CPU= PART_CPU=; fi
+pin_link() { [ "${PLACE:-1}" = 1 ] && [ -n "$LINK_CPU" ] && echo "--cpu $LINK_CPU" || true; }
+pin_part() { [ "${PLACE:-1}" = 1 ] && [ -n "$PART_CPU" ] && echo "$1 $PART_CPU" || true; }
+pin_orchestrator() { [ "${PLACE:-1}" = 1 ] && [ -n "$LINK_CPU" ] && echo "taskset -c $LINK_CPU" || true; }
+
 # ---- 1. raw zenoh floor over the veth --------------------------------------------------------
-on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor >/dev/null &
-PIDS+=($!)
-on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
-  >"$OUT/floor.json"
-wait "${PIDS[-1]}" || fail "floor answering side"
-echo "floor: $(cat "$OUT/floor.json")"
+# floor NAME: round trips between two raw zenoh sessions, placed like the link sides.
+floor() {
+  # shellcheck disable=SC2046 # pin_link is empty or two words
+  on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor $(pin_link) >/dev/null &
+  PIDS+=($!)
+  # shellcheck disable=SC2046
+  on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
+    $(pin_link) >"$OUT/$1.json"
+  wait "${PIDS[-1]}" || fail "$1: answering side"
+  echo "$1: $(cat "$OUT/$1.json")"
+}
+floor floor
+PLACE=0 floor floor-unplaced
 
 # ---- a run across the link: orchestrator (which spawns imp-link near) on A, far + participant on B
 # link_run NAME SCENARIO [orchestrator args...] -- [participant command...]
@@ -106,13 +125,20 @@ link_run() {
   while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
   [ $# -gt 0 ] && shift
   cmd=("$@")
-  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/$role" --run-id "b-$name" --config "$(participant_config "$role" "$scenario")")
+  # shellcheck disable=SC2046 # pin_part is empty or two words
+  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/$role" --run-id "b-$name" $(pin_part --cpu) --config "$(participant_config "$role" "$scenario")")
+  local local_cpu=--plant-cpu
+  [ "$role" = plant ] && local_cpu=--controller-cpu
   RUN_BYTES_BEFORE=$(veth_bytes)
-  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" \
+  RUN_PLACED=${PLACE:-1}
+  # shellcheck disable=SC2046
+  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" $(pin_link) \
     -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
   FAR=$!
   PIDS+=($FAR)
-  on_a timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --remote "$role" --link-listen "$EP" \
+  # shellcheck disable=SC2046
+  on_a $(pin_orchestrator) timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --remote "$role" --link-listen "$EP" \
+    $(pin_link | sed 's/--cpu/--link-cpu/') $(pin_part "$local_cpu") \
     --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
     >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
   ORCH=$!
@@ -125,6 +151,13 @@ link_wait() {
   CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
   BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
   echo "$name: orchestrator $CODE_ORCH, far $CODE_FAR, veth $BYTES bytes"
+  if [ "$RUN_PLACED" = 1 ] && [ -n "$LINK_CPU" ]; then
+    local side
+    for side in far orchestrator; do
+      grep -q "imp-link: CPU affinity $LINK_CPU: applied" "$OUT/$name.$side.err" ||
+        fail "$name: the link side in $name.$side.err was not pinned to CPU $LINK_CPU"
+    done
+  fi
 }
 summary() { # the bus figures of summary.json
   "$PY" -c 'import json,sys; s=json.load(open(sys.argv[1]))
@@ -146,6 +179,13 @@ for scen in pi tdof; do
     >"$OUT/afap-$scen.json"
 done
 
+# The same tdof run without placement: where the scheduler puts the processes decides the cost.
+PLACE=0 link_run link-tdof-unplaced scenarios/tdof.toml --pacing afap
+link_wait link-tdof-unplaced
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-tdof-unplaced exit codes"
+cmp "$OUT/local-tdof/trace.csv" "$OUT/link-tdof-unplaced/trace.csv" || fail "link-tdof-unplaced trace differs"
+echo "{\"link\":$(summary "$OUT/link-tdof-unplaced")}" >"$OUT/afap-tdof-unplaced.json"
+
 # ---- 2a. the other way round: plant on host B, controller and orchestrator on host A -----------
 for scen in pi tdof; do
   ROLE=plant link_run "plant-$scen" "scenarios/$scen.toml" --pacing afap
@@ -162,6 +202,8 @@ done
 external() {
   local name=$1 local_cmd=() link_cmd=() word
   shift
+  # Unchanged, so placed from outside.
+  [ -n "$PART_CPU" ] && link_cmd=(taskset -c "$PART_CPU")
   for word in "$@"; do local_cmd+=("${word/RUN/a-local-$name}"); link_cmd+=("${word/RUN/b-link-$name}"); done
   on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/pi.toml" --pacing afap --external-controller \
     --run-id "a-local-$name" --out "$OUT/local-$name" >"$OUT/local-$name.out" 2>&1 &
@@ -246,7 +288,7 @@ json.dump({"fault": name, "stopped_after_ms": int(stop_us) / 1000,
            "orchestrator_exit_after_ms": int(exit_us) / 1000, "exit_codes":
            {"orchestrator": int(orch), "far": int(far)}, "rows_kept": int(rows),
            "left_behind": left, "orchestrator": unstamped(last(errs[0])),
-           "near": next((unstamped(l) for l in lines(errs[0]) if " imp-link: " in l), ""), "far": last(errs[1])},
+           "near": next((unstamped(l) for l in lines(errs[0]) if " imp-link: " in l and "CPU affinity" not in l), ""), "far": last(errs[1])},
           open(out, "w"), indent=1)
 EOF
 }
@@ -293,7 +335,7 @@ out, exit_us, orch, rows, left, err = sys.argv[1:]
 lines = [l.split(" ", 1)[-1].strip() for l in open(err) if l.strip()]
 json.dump({"orchestrator_exit_after_ms": int(exit_us) / 1000, "orchestrator_exit": int(orch),
            "rows": int(rows), "left_behind": left, "orchestrator": lines[-1] if lines else "",
-           "near": next((l for l in lines if l.startswith("imp-link: ")), "")}, open(out, "w"), indent=1)
+           "near": next((l for l in lines if l.startswith("imp-link: ") and "CPU affinity" not in l), "")}, open(out, "w"), indent=1)
 EOF2
 
 left=$(leftovers)

@@ -14,13 +14,23 @@ def latency(bus):
     return f"{us(lat['p50'])} / {us(lat['p99'])} / {us(lat['p999'])}"
 
 
-floor = load("floor.json")
+def floor_figures(floor):
+    return (
+        f"p50 / p99 / p99.9 = {floor['p50_us']:.1f} / {floor['p99_us']:.1f} / "
+        f"{floor['p999_us']:.1f} µs, {floor['round_trips_per_s']:.0f} round trips/s"
+    )
+
+
+floor, unplaced = load("floor.json"), load("floor-unplaced.json")
 lines = [
     "# Cross-host run over a veth pair (scripts/cross-host.sh)",
     "",
     f"Raw zenoh floor over the same veth: {floor['round_trips']} request/reply round trips "
-    f"(121 B out, 33 B back), p50 / p99 / p99.9 = {floor['p50_us']:.1f} / {floor['p99_us']:.1f} / "
-    f"{floor['p999_us']:.1f} µs, {floor['round_trips_per_s']:.0f} round trips/s.",
+    f"(121 B out, 33 B back), placed like the link sides: {floor_figures(floor)}. "
+    f"Without placement: {floor_figures(unplaced)}.",
+    "",
+    "Every run across the link is placed (link sides on one CPU, participants on the other) "
+    "unless it says otherwise.",
     "",
     "| run | where | loop latency p50 / p99 / p99.9 [µs] | ticks/s | p50 over floor | veth bytes | trace |",
     "|---|---|---|---:|---:|---:|---|",
@@ -35,6 +45,11 @@ for scen in ("pi", "tdof"):
             f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
             f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
         )
+bus = load("afap-tdof-unplaced.json")["link"]
+lines.append(
+    f"| tdof.toml afap, without placement | across the link | {latency(bus)} | {bus['ticks_per_s']:.0f} "
+    f"| {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | | byte-identical |"
+)
 for scen in ("pi", "tdof"):
     fig, ref = load(f"plant-{scen}.json"), load(f"afap-{scen}.json")["local"]
     bus = fig["link"]

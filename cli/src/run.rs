@@ -89,6 +89,10 @@ pub struct RunArgs {
     /// zenoh config file (JSON5) of the link, e.g. link/zenoh/host-a.json5 (with --remote).
     #[arg(long, requires = "remote")]
     pub link_config: Option<PathBuf>,
+    /// Pin `imp-link near`, zenoh's threads included, to this CPU (with --remote; keep it off
+    /// the local participant's CPU, docs/cross-host.md).
+    #[arg(long, requires = "remote")]
+    pub link_cpu: Option<usize>,
     #[command(flatten)]
     pub launch: LaunchArgs,
 }
@@ -117,12 +121,14 @@ impl RunArgs {
             .iter()
             .map(|path| path.display().to_string())
             .collect();
+        let cpu: Vec<String> = self.link_cpu.iter().map(usize::to_string).collect();
         Some(RemoteParticipant {
             role,
             link_args: [
                 flag("--listen", &self.link_listen),
                 flag("--connect", &self.link_connect),
                 flag("--zenoh-config", &config),
+                flag("--cpu", &cpu),
             ]
             .concat(),
         })

@@ -273,7 +273,8 @@ class Control:
 
 
 def receive_state(states, control: Control, due_ns: int) -> StateSample:
-    """Waits for the next state sample: sleeps until shortly before it is due, then polls."""
+    """Waits for the next state sample: sleeps until shortly before it is due, then polls,
+    yielding the core between polls to whoever shares it (the plant, in lock-step, or a link)."""
     wake_ns = due_ns - WAKE_MARGIN_NS
     overdue_from_ns = max(due_ns, time.monotonic_ns()) + LIVENESS_CHECK_NS
     while True:
@@ -284,7 +285,10 @@ def receive_state(states, control: Control, due_ns: int) -> StateSample:
         now = time.monotonic_ns()
         if now > overdue_from_ns:
             control.check_alive()
-        time.sleep(min((wake_ns - now) * 1e-9, 0.001) if now < wake_ns else 0)
+        if now < wake_ns:
+            time.sleep(min((wake_ns - now) * 1e-9, 0.001))
+        else:
+            os.sched_yield()
 
 
 def run(args) -> int:

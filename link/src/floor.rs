@@ -1,6 +1,10 @@
 //! The raw zenoh floor: request/reply round trips with nothing of ours in between, over the
 //! same kind of session the link uses (express, reliable, blocking, polled FIFO), with the
 //! link's message sizes (a state out, a command back). A link tick can not be faster than this.
+//!
+//! Both sides poll the FIFO and yield the core between polls: zenoh's own threads, which carry
+//! the message, may need the very core the waiting thread is on, and a pure spin keeps them off
+//! it until the scheduler preempts the spinner (docs/cross-host.md, "Where the link runs").
 
 use std::time::Duration;
 
@@ -98,14 +102,14 @@ pub fn ask(
     })
 }
 
-/// Spins for one reply of the answering side; `false` on timeout.
+/// Polls for one reply of the answering side, yielding between polls; `false` on timeout.
 fn wait_reply(link: &mut LinkSession, timeout: Duration) -> Result<bool, LinkError> {
     let deadline_ns = monotonic_ns() + timeout.as_nanos() as u64;
     while monotonic_ns() < deadline_ns {
         if link.try_receive_raw()?.is_some() {
             return Ok(true);
         }
-        core::hint::spin_loop();
+        std::thread::yield_now();
     }
     Ok(false)
 }
@@ -131,7 +135,7 @@ pub fn answer(settings: &LinkSettings, idle_limit: Duration) -> Result<usize, Li
                     link.description()
                 )))
             }
-            None => core::hint::spin_loop(),
+            None => std::thread::yield_now(),
         }
     }
     link.close();

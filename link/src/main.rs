@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use imp_bus::realtime::RealtimeSettings;
 use imp_bus::wait::SpinMargin;
 use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy};
 use imp_link::far::FarOptions;
@@ -79,6 +80,11 @@ struct LinkArgs {
     /// The other side counts as gone after this long without a message [ms].
     #[arg(long, default_value_t = imp_link::DEFAULT_SILENCE_LIMIT.as_millis() as u64)]
     silence_limit_ms: u64,
+    /// Pin this process, zenoh's threads included, to CPU number CPU: keep it off the core a
+    /// spinning participant waits on (docs/cross-host.md, "Where the link runs"); reported and
+    /// ignored when refused.
+    #[arg(long)]
+    cpu: Option<usize>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -112,8 +118,16 @@ struct RunArgs {
 type WaitChoice = Option<WaitStrategy>;
 
 impl LinkArgs {
-    /// `connect_timeout`: how long to wait for the other side to listen.
+    /// `connect_timeout`: how long to wait for the other side to listen. Applies `--cpu` first:
+    /// every thread zenoh starts when the session opens inherits it.
     fn settings(&self, connect_timeout: Duration) -> LinkSettings {
+        let pinning = RealtimeSettings {
+            cpu: self.cpu,
+            ..RealtimeSettings::default()
+        };
+        for applied in pinning.apply() {
+            eprintln!("imp-link: {applied}");
+        }
         LinkSettings {
             zenoh_config: self.zenoh_config.clone(),
             listen: self.listen.clone(),

@@ -81,7 +81,7 @@ pub struct StandIn {
 pub struct RemoteParticipant {
     pub role: Role,
     /// `imp-link near` flags that say where the link is: `--listen`, `--connect`,
-    /// `--zenoh-config`, `--link-name`, `--silence-limit-ms`.
+    /// `--zenoh-config`, `--cpu`.
     pub link_args: Vec<String>,
 }
 
