@@ -45,7 +45,7 @@ pub const LINK_WAIT: Duration = Duration::from_millis(1);
 /// poll it with the wait strategy. In afap the loop never idles and its processes have work in
 /// turn: a side spinning through a network round trip takes a core from the ones that work. In
 /// realtime the loop idles most of each period, and spinning through the short round trip saves
-/// a wake-up (docs/cross-host.md, "How the link waits"). `spin` always polls, `event` always
+/// a wake-up (docs/cross-host.md, "Where the link runs"). `spin` always polls, `event` always
 /// blocks.
 pub fn link_wait(strategy: WaitStrategy, pacing: Pacing) -> Duration {
     match (strategy, pacing) {
