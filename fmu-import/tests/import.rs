@@ -9,6 +9,9 @@ use std::process::Command;
 use imp_fmu_import::{Causality, FmiVersion, Fmu, Value, Variable, VariableType};
 use imp_plant::{Fidelity, Plant, PlantConfig, Signal, ValveConfig, ValvePreset};
 
+#[path = "support/pythonfmu.rs"]
+mod pythonfmu;
+
 fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -44,24 +47,6 @@ fn plant_fmu(dir: &Path) -> PathBuf {
         .unwrap();
     assert!(status.success());
     fmu
-}
-
-/// (the pythonfmu PI controller FMU built into `dir`, the libpython it needs preloaded).
-fn pi_fmu(dir: &Path) -> (PathBuf, PathBuf) {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/build_pi_fmu.py");
-    let output = Command::new(python())
-        .arg(script)
-        .arg(dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8(output.stdout).unwrap();
-    let lines: Vec<&str> = stdout.lines().collect();
-    assert!(
-        output.status.success() && lines.len() == 2,
-        "build_pi_fmu.py: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    (lines[0].into(), lines[1].into())
 }
 
 fn enumeration_value(variable: &Variable, item: &str) -> Value {
@@ -191,7 +176,7 @@ impl Pi<'_> {
 #[test]
 fn a_pythonfmu_controller_runs_with_libpython_preloaded_and_its_failures_are_named() {
     let dir = tempfile::tempdir().unwrap();
-    let (path, libpython) = pi_fmu(dir.path());
+    let (path, libpython) = pythonfmu::pi_fmu(&python(), dir.path());
     let fmu = Fmu::open(&path).unwrap();
     assert_eq!(fmu.model_description().fmi_version, FmiVersion::V2);
 

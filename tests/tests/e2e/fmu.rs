@@ -12,6 +12,9 @@ use crate::support::{
 };
 use imp_orchestrator::scenario::Scenario;
 
+#[path = "../../../fmu-import/tests/support/pythonfmu.rs"]
+mod pythonfmu;
+
 /// Our plant's FMU, packed by `plant-fmu` (built with the other binaries).
 fn plant_fmu(dir: &Path) -> PathBuf {
     let fmu = dir.join("imp_plant.fmu");
@@ -23,25 +26,6 @@ fn plant_fmu(dir: &Path) -> PathBuf {
         .unwrap();
     assert!(status.success());
     fmu
-}
-
-/// (the pythonfmu PI controller FMU built into `dir`, the libpython it needs preloaded), by
-/// fmu-import/tests/build_pi_fmu.py.
-fn pi_fmu(dir: &Path) -> (PathBuf, String) {
-    let script = workspace_root().join("fmu-import/tests/build_pi_fmu.py");
-    let output = Command::new(python())
-        .arg(script)
-        .arg(dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8(output.stdout).unwrap();
-    let lines: Vec<&str> = stdout.lines().collect();
-    assert!(
-        output.status.success() && lines.len() == 2,
-        "build_pi_fmu.py (scripts/test.sh installs pythonfmu into .venv): {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    (lines[0].into(), lines[1].to_string())
 }
 
 /// scenarios/pi.toml, afap, with `extra` appended (its own `[plant]`/`[controller]` tables
@@ -79,7 +63,7 @@ fn fmu_plant_table(fmu: &Path) -> String {
 /// The `[controller]` table that runs the PI FMU with pi.toml's gains, the bus step in units of
 /// τ and the plant's command and anti-windup limits (docs/controllers.md), plus `extra` keys
 /// under `[controller.parameters]`.
-fn fmu_controller_table((fmu, libpython): &(PathBuf, String), extra: &str) -> String {
+fn fmu_controller_table((fmu, libpython): &(PathBuf, PathBuf), extra: &str) -> String {
     let pi = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
     let plant = imp_plant::Plant::new(&pi.plant_config(), pi.dt_s()).unwrap();
     let (lo, hi) = plant.command_range();
@@ -91,7 +75,7 @@ fn fmu_controller_table((fmu, libpython): &(PathBuf, String), extra: &str) -> St
          [controller.parameters]\nkp = 0.12\nki = 0.8\ndt_nd = {dt_nd:?}\ncommand_min = {lo:?}\ncommand_max = {hi:?}\n\
          anti_windup_min = {:?}\nanti_windup_max = {:?}\n{extra}",
         fmu.display(),
-        libpython,
+        libpython.display(),
         lo.max(area_lo),
         hi.min(area_hi),
     )
@@ -177,7 +161,7 @@ fn a_pythonfmu_pi_controller_matches_the_built_in_pi() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
     let text = pi_with(
-        &fmu_controller_table(&pi_fmu(dir.path()), ""),
+        &fmu_controller_table(&pythonfmu::pi_fmu(&python(), dir.path()), ""),
         &["controller"],
     );
     let (header, want) = columns(&native_trace(dir.path()));
@@ -304,7 +288,7 @@ fn bad_fmus_are_refused_at_load_with_exit_2_and_nothing_started() {
 fn an_fmu_failing_at_start_or_at_tick_k_stops_the_run_naming_the_call_and_the_tick() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
-    let fmu = pi_fmu(dir.path());
+    let fmu = pythonfmu::pi_fmu(&python(), dir.path());
     let before = extracted();
     let tick = 40;
     for (extra, call, when, rows) in [
