@@ -4,9 +4,11 @@
 # in its working directory: own root path and shared-memory prefix), so samples can only cross
 # through the zenoh link. Checks and measures:
 #   1. afap pi.toml and tdof.toml across the link give traces byte-identical to local runs, with
-#      the controller on host B and the other way round (plant on host B);
-#   2. loop latency and ticks/s across the veth vs the raw zenoh floor over the same veth, and vs
-#      the same run on one host; realtime 1 kHz (default.toml) across the link;
+#      the controller on host B and the other way round (plant on host B), also with an FMU
+#      plant and with the shipped external controllers on host B;
+#   2. loop latency and ticks/s across the veth vs the raw zenoh floor over the same veth (both
+#      placed on CPUs as two hosts would be, and once without), and vs the same run on one host;
+#      realtime 1 kHz (default.toml) across the link;
 #   3. faults: remote controller or remote plant killed, near or far link killed, veth down:
 #      detection time, exit code, reason, and nothing left on either host.
 # Needs root (ip netns). Sets up and tears down everything itself; every wait is bounded.
@@ -83,8 +85,9 @@ leftovers() { # files of our iceoryx2 domains, processes of ours in the namespac
   procs=$( (ip netns pids "$NS_A"; ip netns pids "$NS_B") | wc -l)
   echo "$files files, $procs processes"
 }
+in_repo() { case $1 in /*) echo "$1" ;; *) echo "$ROOT/$1" ;; esac; } # a path, relative to the repo
 participant_config() { # participant_config ROLE SCENARIO: the --config the orchestrator would pass
-  "$BIN/orchestrator" participant-config --role "$1" "$ROOT/$2"
+  "$BIN/orchestrator" participant-config --role "$1" "$(in_repo "$2")"
 }
 
 # ---- placement: which CPU each process of the two "hosts" runs on ------------------------------
@@ -137,7 +140,7 @@ link_run() {
   FAR=$!
   PIDS+=($FAR)
   # shellcheck disable=SC2046
-  on_a $(pin_orchestrator) timeout 120 "$BIN/orchestrator" run "$ROOT/$scenario" --remote "$role" --link-listen "$EP" \
+  on_a $(pin_orchestrator) timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --remote "$role" --link-listen "$EP" \
     $(pin_link | sed 's/--cpu/--link-cpu/') $(pin_part "$local_cpu") \
     --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
     >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
@@ -196,6 +199,43 @@ for scen in pi tdof; do
   [ "$BYTES" -ge $((ticks * (121 + 33))) ] || fail "plant-$scen: only $BYTES bytes crossed the veth for $ticks ticks"
   echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"link\":$(summary "$OUT/plant-$scen")}" >"$OUT/plant-$scen.json"
 done
+
+# ---- 2a'. an FMU participant: imp_plant.fmu in fmu-participant on host B (docs/fmi.md) ---------
+# pi.toml with its [plant] table replaced by the FMU's; the FMU runs the same linear model with
+# the slow valve and pi.toml's disturbance, so the trace must also match the native pi run.
+"$BIN/plant-fmu" --out "$WORK/imp_plant.fmu" >/dev/null
+awk '/^\[/ { skip = ($0 == "[plant]") } !skip' "$ROOT/scenarios/pi.toml" >"$WORK/pi-fmu.toml"
+outputs=
+for name in velocity pressure valve_area position disturbance shaft_torque_nm hydraulic_power_w pump_efficiency; do
+  outputs+="$name = \"$name\", "
+done
+cat >>"$WORK/pi-fmu.toml" <<FMU
+
+[plant]
+fidelity = "linear"
+kind = "fmu"
+path = "$WORK/imp_plant.fmu"
+inputs = { command = "command" }
+outputs = { ${outputs%, } }
+
+[plant.parameters]
+"plant.fidelity" = "linear"
+"valve.preset" = "slow"
+"disturbance.amplitude" = 0.75
+"disturbance.start_s" = 0.3125
+FMU
+on_a timeout 120 "$BIN/orchestrator" run "$WORK/pi-fmu.toml" --pacing afap --out "$OUT/local-fmu" \
+  >"$OUT/local-fmu.out" 2>&1 || fail "local fmu"
+cmp "$OUT/local-pi/trace.csv" "$OUT/local-fmu/trace.csv" || fail "the FMU plant's trace differs from the native plant's"
+# shellcheck disable=SC2046 # pin_part is empty or two words
+ROLE=plant link_run plant-fmu "$WORK/pi-fmu.toml" --pacing afap -- "$BIN/fmu-participant" --role plant \
+  --run-id b-plant-fmu $(pin_part --cpu) --config "$(participant_config plant "$WORK/pi-fmu.toml")"
+link_wait plant-fmu
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "plant-fmu exit codes"
+cmp "$OUT/local-fmu/trace.csv" "$OUT/plant-fmu/trace.csv" || fail "plant-fmu trace differs"
+ticks=$(($(wc -l <"$OUT/plant-fmu/trace.csv") - 1))
+[ "$BYTES" -ge $((ticks * (121 + 33))) ] || fail "plant-fmu: only $BYTES bytes crossed the veth for $ticks ticks"
+echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"link\":$(summary "$OUT/plant-fmu")}" >"$OUT/plant-fmu.json"
 
 # ---- 2b. the shipped external controllers, unchanged, across the link == on one host ----------
 # external NAME COMMAND... (RUN in COMMAND is replaced by the run id)

@@ -58,6 +58,13 @@ for scen in ("pi", "tdof"):
         f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
         f"| byte-identical to one host ({latency(ref)} µs) |"
     )
+fig, ref = load("plant-fmu.json"), load("afap-pi.json")["local"]
+bus = fig["link"]
+lines.append(
+    f"| pi.toml afap ({fig['ticks']} ticks), imp_plant.fmu on host B | across the link | {latency(bus)} "
+    f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
+    f"| byte-identical to one host, FMU and native plant ({latency(ref)} µs native) |"
+)
 for name in ("rust", "python"):
     if (out / f"external-{name}.json").exists():
         fig = load(f"external-{name}.json")

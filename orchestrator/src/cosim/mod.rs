@@ -30,7 +30,7 @@ pub use imp_bus::{WaitSettings, WaitStrategy};
 pub use imp_schemas::Role;
 pub use processes::locate_binary;
 pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
-pub use session::{controller_table, plant_tables};
+pub use session::{participant_launch, Launch};
 
 use crate::scenario::Scenario;
 use crate::trace::TraceWriter;

@@ -555,10 +555,21 @@ fn participant_args(run_id: &RunId, wait: &WaitSettings, config_json: &str) -> V
 }
 
 /// Which binary runs a participant, and its `--config` and role flags.
-struct Launch {
-    binary: &'static str,
-    config_json: String,
-    role_args: Vec<String>,
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Launch {
+    pub binary: &'static str,
+    pub config_json: String,
+    pub role_args: Vec<String>,
+}
+
+/// How the orchestrator would start the scenario's `role` (`orchestrator participant-config`
+/// prints it for a participant started by hand on another host, docs/cross-host.md).
+pub fn participant_launch(scenario: &Scenario, role: Role) -> Launch {
+    let live = BusOptions::default();
+    match role {
+        Role::Plant => plant_launch(scenario, &live),
+        Role::Controller => controller_launch(scenario, &live),
+    }
 }
 
 /// Whether the spawned `role` replays its side of a recording.
@@ -576,7 +587,7 @@ fn fmu_launch(role: Role, config_json: serde_json::Value) -> Launch {
 }
 
 /// The `plant` binary's `--config`: the scenario tables it reads (participants/src/bin/plant.rs).
-pub fn plant_tables(scenario: &Scenario) -> String {
+fn plant_tables(scenario: &Scenario) -> String {
     serde_json::json!({
         "plant": scenario.plant.model,
         "valve": scenario.valve,
@@ -587,7 +598,7 @@ pub fn plant_tables(scenario: &Scenario) -> String {
 }
 
 /// The `controller` binary's `--config`: the scenario's `[controller]` table.
-pub fn controller_table(scenario: &Scenario) -> String {
+fn controller_table(scenario: &Scenario) -> String {
     serde_json::to_string(&scenario.controller).expect("controller configs serialise to JSON")
 }
 

@@ -141,6 +141,37 @@ fn our_plant_fmu_as_the_plant_of_pi_gives_the_native_trace_byte_for_byte() {
     assert_eq!(extracted(), before, "extracted FMU files left behind");
 }
 
+#[test]
+fn participant_config_of_an_fmu_plant_is_what_fmu_participant_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = plant_fmu(dir.path());
+    let file = dir.path().join("scenario.toml");
+    std::fs::write(&file, pi_with(&fmu_plant_table(&fmu), &["plant"])).unwrap();
+    let config = |role: &str| {
+        let output = Command::new(binaries_dir().join("orchestrator"))
+            .args(["participant-config", "--role", role])
+            .arg(&file)
+            .output()
+            .unwrap();
+        let stderr = succeeded(&output);
+        let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        (json, stderr)
+    };
+    let (plant, stderr) = config("plant");
+    assert_eq!(plant["fmu"]["path"], fmu.display().to_string(), "{plant}");
+    assert_eq!(plant["fmu"]["inputs"]["command"], "command", "{plant}");
+    assert!(plant["reference"].is_object(), "{plant}");
+    assert!(
+        stderr.contains("`fmu-participant --role plant`"),
+        "{stderr}"
+    );
+    // The controller of the same scenario is pi.toml's own, for the `controller` binary.
+    let (controller, stderr) = config("controller");
+    assert_eq!(controller["kind"], "pid", "{controller}");
+    assert_eq!(controller["kp"], 0.12, "{controller}");
+    assert!(stderr.is_empty(), "{stderr}");
+}
+
 /// (header, rows) of a trace.
 fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = trace.lines();
