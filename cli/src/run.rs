@@ -188,7 +188,9 @@ fn load_scenario(args: &RunArgs) -> Result<(RecordedScenario, Scenario), CliErro
 /// The scenario with the command-line overrides applied to the parsed struct (so errors name
 /// the flags), re-validated.
 fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, ScenarioError> {
-    let mut scenario = source.parse()?;
+    // A remote participant's FMU is on its own host, and checked there.
+    let remote = args.remote().map(|r| r.role);
+    let mut scenario = source.parse_without(remote)?;
     if let Some(pacing) = args.pacing {
         scenario.bus.pacing = pacing;
     }
@@ -199,7 +201,7 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
         scenario.duration_s = duration_s;
     }
     // Overrides go through the same checks as the file's own values.
-    scenario.check(&source.origin)?;
+    scenario.check_without(&source.origin, remote)?;
     Ok(scenario)
 }
 

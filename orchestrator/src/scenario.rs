@@ -145,6 +145,12 @@ impl ScenarioSource {
     pub fn parse(&self) -> Result<Scenario, ScenarioError> {
         Scenario::parse(&self.text, &self.origin)
     }
+
+    /// As [`ScenarioSource::parse`] on a host where `remote` does not run: its FMU, if it is
+    /// one, is on the other host and checked there (docs/cross-host.md).
+    pub fn parse_without(&self, remote: Option<Role>) -> Result<Scenario, ScenarioError> {
+        Scenario::parse_without(&self.text, &self.origin, remote)
+    }
 }
 
 impl Scenario {
@@ -155,6 +161,16 @@ impl Scenario {
 
     /// Parses and validates scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        Scenario::parse_without(text, origin, None)
+    }
+
+    /// As [`Scenario::parse`], without opening the FMU of a participant `remote` that runs on
+    /// another host.
+    pub fn parse_without(
+        text: &str,
+        origin: &str,
+        remote: Option<Role>,
+    ) -> Result<Self, ScenarioError> {
         let scenario: Scenario = toml::from_str(text).map_err(|e| match table_culprit(text) {
             Some(key) => ScenarioError::Invalid {
                 path: origin.to_string(),
@@ -168,7 +184,7 @@ impl Scenario {
             },
         })?;
         scenario
-            .validate()
+            .validate(remote)
             .map_err(|(key, message)| ScenarioError::Invalid {
                 path: origin.to_string(),
                 line: line_of_key(text, &key),
@@ -180,7 +196,12 @@ impl Scenario {
 
     /// Re-validates after programmatic changes (command-line overrides, sweeps).
     pub fn check(&self, origin: &str) -> Result<(), ScenarioError> {
-        self.validate()
+        self.check_without(origin, None)
+    }
+
+    /// As [`Scenario::check`], without opening the FMU of a participant on another host.
+    pub fn check_without(&self, origin: &str, remote: Option<Role>) -> Result<(), ScenarioError> {
+        self.validate(remote)
             .map_err(|(key, message)| ScenarioError::Invalid {
                 path: origin.to_string(),
                 line: None,
@@ -189,8 +210,9 @@ impl Scenario {
             })
     }
 
-    /// Physical and numerical sanity, as (dotted key, message).
-    fn validate(&self) -> Result<(), (String, String)> {
+    /// Physical and numerical sanity, as (dotted key, message); the FMU mapping of every
+    /// participant but `remote`.
+    fn validate(&self, remote: Option<Role>) -> Result<(), (String, String)> {
         let bus = &self.bus;
         if !(bus.rate_hz.is_finite() && bus.rate_hz > 0.0) {
             return Err((
@@ -239,13 +261,16 @@ impl Scenario {
                     .map_or("controller".to_string(), |k| format!("controller.{k}"));
                 (key, e.to_string())
             })?,
+            ControllerTable::Fmu(_) if remote == Some(Role::Controller) => {}
             ControllerTable::Fmu(fmu) => {
                 fmu.check(Role::Controller)
                     .map_err(|e| (e.key, e.message))?;
             }
         }
         if let Some(fmu) = &self.plant.fmu {
-            fmu.check(Role::Plant).map_err(|e| (e.key, e.message))?;
+            if remote != Some(Role::Plant) {
+                fmu.check(Role::Plant).map_err(|e| (e.key, e.message))?;
+            }
             if self.transport_delay_ticks() != 0 {
                 return Err((
                     "bus.transport_delay_ticks".into(),

@@ -172,6 +172,33 @@ fn participant_config_of_an_fmu_plant_is_what_fmu_participant_takes() {
     assert!(stderr.is_empty(), "{stderr}");
 }
 
+#[test]
+fn the_fmu_of_a_participant_on_another_host_is_not_opened_here() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("on-host-b/imp_plant.fmu");
+    let text = pi_with(&fmu_plant_table(&missing), &["plant"]);
+    let output = orchestrator_run(dir.path(), &text, &[]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`plant.path`"), "{stderr}");
+    // With the plant on another host the run starts and waits for it; nobody comes.
+    let port = 20_000 + std::process::id() % 20_000;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let remote = [
+        "--remote",
+        "plant",
+        "--link-listen",
+        &endpoint,
+        "--attach-timeout-s",
+        "0.5",
+    ];
+    let output = orchestrator_run(dir.path(), &text, &remote);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no plant joined"), "{stderr}");
+    assert!(!stderr.contains("plant.path"), "{stderr}");
+}
+
 /// (header, rows) of a trace.
 fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = trace.lines();
