@@ -117,10 +117,21 @@ struct RunArgs {
 /// An alias, so clap does not treat the flag as optional.
 type WaitChoice = Option<WaitStrategy>;
 
+impl Side {
+    fn link(&self) -> &LinkArgs {
+        match self {
+            Side::Near { link, .. }
+            | Side::Far { link, .. }
+            | Side::FloorAsk { link, .. }
+            | Side::FloorAnswer { link, .. } => link,
+        }
+    }
+}
+
 impl LinkArgs {
-    /// `connect_timeout`: how long to wait for the other side to listen. Applies `--cpu` first:
-    /// every thread zenoh starts when the session opens inherits it.
-    fn settings(&self, connect_timeout: Duration) -> LinkSettings {
+    /// Applies `--cpu` to this process, before any zenoh session opens: every thread zenoh
+    /// starts inherits it.
+    fn pin(&self) {
         let pinning = RealtimeSettings {
             cpu: self.cpu,
             ..RealtimeSettings::default()
@@ -128,6 +139,10 @@ impl LinkArgs {
         for applied in pinning.apply() {
             eprintln!("imp-link: {applied}");
         }
+    }
+
+    /// `connect_timeout`: how long to wait for the other side to listen.
+    fn settings(&self, connect_timeout: Duration) -> LinkSettings {
         LinkSettings {
             zenoh_config: self.zenoh_config.clone(),
             listen: self.listen.clone(),
@@ -202,7 +217,9 @@ fn run(cli: Cli) -> Result<String, LinkError> {
 }
 
 fn main() {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    cli.command.link().pin();
+    match run(cli) {
         Ok(report) => println!("{report}"),
         Err(e) => {
             eprintln!("imp-link: {e}");
