@@ -98,19 +98,18 @@ participant_config() { # participant_config ROLE SCENARIO: the --config the orch
 # zenoh's threads must wake (docs/cross-host.md, "Where the link runs").
 # One floor and one run go without placement, to show what it is worth.
 if [ "$(nproc)" -ge 2 ]; then LINK_CPU=0 PART_CPU=1; else LINK_CPU= PART_CPU=; fi
-pin_link() { [ "${PLACE:-1}" = 1 ] && [ -n "$LINK_CPU" ] && echo "--cpu $LINK_CPU" || true; }
-pin_part() { [ "${PLACE:-1}" = 1 ] && [ -n "$PART_CPU" ] && echo "$1 $PART_CPU" || true; }
-pin_orchestrator() { [ "${PLACE:-1}" = 1 ] && [ -n "$LINK_CPU" ] && echo "taskset -c $LINK_CPU" || true; }
+# placed FLAG CPU: "FLAG CPU" when the runs are placed (PLACE, default 1) and CPU is set.
+placed() { [ "${PLACE:-1}" = 1 ] && [ -n "$2" ] && echo "$1 $2" || true; }
 
 # ---- 1. raw zenoh floor over the veth --------------------------------------------------------
 # floor NAME: round trips between two raw zenoh sessions, placed like the link sides.
 floor() {
-  # shellcheck disable=SC2046 # pin_link is empty or two words
-  on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor $(pin_link) >/dev/null &
+  # shellcheck disable=SC2046 # placed prints nothing or two words
+  on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor $(placed --cpu "$LINK_CPU") >/dev/null &
   PIDS+=($!)
   # shellcheck disable=SC2046
   on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
-    $(pin_link) >"$OUT/$1.json"
+    $(placed --cpu "$LINK_CPU") >"$OUT/$1.json"
   wait "${PIDS[-1]}" || fail "$1: answering side"
   echo "$1: $(cat "$OUT/$1.json")"
 }
@@ -128,20 +127,20 @@ link_run() {
   while [ $# -gt 0 ] && [ "$1" != "--" ]; do orch_args+=("$1"); shift; done
   [ $# -gt 0 ] && shift
   cmd=("$@")
-  # shellcheck disable=SC2046 # pin_part is empty or two words
-  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/$role" --run-id "b-$name" $(pin_part --cpu) --config "$(participant_config "$role" "$scenario")")
+  # shellcheck disable=SC2046 # placed prints nothing or two words
+  [ ${#cmd[@]} -gt 0 ] || cmd=("$BIN/$role" --run-id "b-$name" $(placed --cpu "$PART_CPU") --config "$(participant_config "$role" "$scenario")")
   local local_cpu=--plant-cpu
   [ "$role" = plant ] && local_cpu=--controller-cpu
   RUN_BYTES_BEFORE=$(veth_bytes)
   RUN_PLACED=${PLACE:-1}
   # shellcheck disable=SC2046
-  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" $(pin_link) \
+  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" $(placed --cpu "$LINK_CPU") \
     -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
   FAR=$!
   PIDS+=($FAR)
   # shellcheck disable=SC2046
-  on_a $(pin_orchestrator) timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --remote "$role" --link-listen "$EP" \
-    $(pin_link | sed 's/--cpu/--link-cpu/') $(pin_part "$local_cpu") \
+  on_a $(placed "taskset -c" "$LINK_CPU") timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --remote "$role" --link-listen "$EP" \
+    $(placed --link-cpu "$LINK_CPU") $(placed "$local_cpu" "$PART_CPU") \
     --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
     >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
   ORCH=$!
@@ -227,9 +226,9 @@ FMU
 on_a timeout 120 "$BIN/orchestrator" run "$WORK/pi-fmu.toml" --pacing afap --out "$OUT/local-fmu" \
   >"$OUT/local-fmu.out" 2>&1 || fail "local fmu"
 cmp "$OUT/local-pi/trace.csv" "$OUT/local-fmu/trace.csv" || fail "the FMU plant's trace differs from the native plant's"
-# shellcheck disable=SC2046 # pin_part is empty or two words
+# shellcheck disable=SC2046 # placed prints nothing or two words
 ROLE=plant link_run plant-fmu "$WORK/pi-fmu.toml" --pacing afap -- "$BIN/fmu-participant" --role plant \
-  --run-id b-plant-fmu $(pin_part --cpu) --config "$(participant_config plant "$WORK/pi-fmu.toml")"
+  --run-id b-plant-fmu $(placed --cpu "$PART_CPU") --config "$(participant_config plant "$WORK/pi-fmu.toml")"
 link_wait plant-fmu
 [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "plant-fmu exit codes"
 cmp "$OUT/local-fmu/trace.csv" "$OUT/plant-fmu/trace.csv" || fail "plant-fmu trace differs"
@@ -243,7 +242,8 @@ external() {
   local name=$1 local_cmd=() link_cmd=() word
   shift
   # Unchanged, so placed from outside.
-  [ -n "$PART_CPU" ] && link_cmd=(taskset -c "$PART_CPU")
+  # shellcheck disable=SC2207 # placed prints nothing or three words
+  link_cmd=($(placed "taskset -c" "$PART_CPU"))
   for word in "$@"; do local_cmd+=("${word/RUN/a-local-$name}"); link_cmd+=("${word/RUN/b-link-$name}"); done
   on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/pi.toml" --pacing afap --external-controller \
     --run-id "a-local-$name" --out "$OUT/local-$name" >"$OUT/local-$name.out" 2>&1 &

@@ -35,45 +35,36 @@ lines = [
     "| run | where | loop latency p50 / p99 / p99.9 [µs] | ticks/s | p50 over floor | veth bytes | trace |",
     "|---|---|---|---:|---:|---:|---|",
 ]
+
+
+def row(run, where, bus, trace, veth="", over_floor=True):
+    """One run's table row; `over_floor`: with its p50 minus the placed floor's."""
+    over = f"{bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs" if over_floor else ""
+    return f"| {run} | {where} | {latency(bus)} | {bus['ticks_per_s']:.0f} | {over} | {veth} | {trace} |"
+
+
 for scen in ("pi", "tdof"):
     fig = load(f"afap-{scen}.json")
-    for where in ("local", "link"):
-        bus = fig[where]
-        over = bus["latency_ns"]["p50"] / 1e3 - floor["p50_us"] if where == "link" else None
-        lines.append(
-            f"| {scen}.toml afap ({fig['ticks']} ticks) | {'one host' if where == 'local' else 'across the link'} "
-            f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | {'' if over is None else f'{over:+.1f} µs'} "
-            f"| {fig['veth_bytes'] if where == 'link' else ''} | {'byte-identical' if where == 'link' else 'reference'} |"
-        )
-bus = load("afap-tdof-unplaced.json")["link"]
-lines.append(
-    f"| tdof.toml afap, without placement | across the link | {latency(bus)} | {bus['ticks_per_s']:.0f} "
-    f"| {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | | byte-identical |"
-)
-for scen in ("pi", "tdof"):
-    fig, ref = load(f"plant-{scen}.json"), load(f"afap-{scen}.json")["local"]
-    bus = fig["link"]
-    lines.append(
-        f"| {scen}.toml afap ({fig['ticks']} ticks), plant on host B | across the link | {latency(bus)} "
-        f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
-        f"| byte-identical to one host ({latency(ref)} µs) |"
-    )
-fig, ref = load("plant-fmu.json"), load("afap-pi.json")["local"]
-bus = fig["link"]
-lines.append(
-    f"| pi.toml afap ({fig['ticks']} ticks), imp_plant.fmu on host B | across the link | {latency(bus)} "
-    f"| {bus['ticks_per_s']:.0f} | {bus['latency_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | {fig['veth_bytes']} "
-    f"| byte-identical to one host, FMU and native plant ({latency(ref)} µs native) |"
-)
+    run = f"{scen}.toml afap ({fig['ticks']} ticks)"
+    lines.append(row(run, "one host", fig["local"], "reference", over_floor=False))
+    lines.append(row(run, "across the link", fig["link"], "byte-identical", fig["veth_bytes"]))
+unplaced_tdof = load("afap-tdof-unplaced.json")["link"]
+lines.append(row("tdof.toml afap, without placement", "across the link", unplaced_tdof, "byte-identical"))
+# The plant on host B: (figures, scenario, what runs there, trace note, what the reference is).
+one_host = "byte-identical to one host"
+plant_remote = [(f"plant-{scen}.json", scen, "plant on host B", one_host, "") for scen in ("pi", "tdof")]
+plant_remote.append(("plant-fmu.json", "pi", "imp_plant.fmu on host B", f"{one_host}, FMU and native plant", " native"))
+for name, scen, what, trace, reference in plant_remote:
+    fig, ref = load(name), load(f"afap-{scen}.json")["local"]
+    run = f"{scen}.toml afap ({fig['ticks']} ticks), {what}"
+    trace = f"{trace} ({latency(ref)} µs{reference})"
+    lines.append(row(run, "across the link", fig["link"], trace, fig["veth_bytes"]))
 for name in ("rust", "python"):
     if (out / f"external-{name}.json").exists():
         fig = load(f"external-{name}.json")
-        for where in ("local", "link"):
-            bus = fig[where]
-            lines.append(
-                f"| pi.toml afap, {name} external controller | {'one host' if where == 'local' else 'across the link'} "
-                f"| {latency(bus)} | {bus['ticks_per_s']:.0f} | | | {'byte-identical' if where == 'link' else 'reference'} |"
-            )
+        run = f"pi.toml afap, {name} external controller"
+        lines.append(row(run, "one host", fig["local"], "reference", over_floor=False))
+        lines.append(row(run, "across the link", fig["link"], "byte-identical", over_floor=False))
 rt = load("realtime.json")
 lines += [
     "",
