@@ -107,3 +107,19 @@ pub fn answer_states(
     }
     Ok(bus.await_stop()?)
 }
+
+/// A participant binary's exit status, and the line that says why on stderr: success only for
+/// a run that completed; a run the orchestrator stopped early, or an error, is a failure.
+pub fn exit_code(name: &str, outcome: anyhow::Result<StopReason>) -> std::process::ExitCode {
+    match outcome {
+        Ok(StopReason::Completed) => std::process::ExitCode::SUCCESS,
+        Ok(reason) => {
+            eprintln!("{name}: run stopped by the orchestrator ({reason:?})");
+            std::process::ExitCode::FAILURE
+        }
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

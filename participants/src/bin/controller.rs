@@ -38,18 +38,7 @@ enum Source {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(&cli) {
-        Ok(StopReason::Completed) => ExitCode::SUCCESS,
-        Ok(reason) => {
-            eprintln!("controller: run stopped by the orchestrator ({reason:?})");
-            ExitCode::FAILURE
-        }
-        Err(e) => {
-            eprintln!("controller: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    lockstep::exit_code("controller", run(&Cli::parse()))
 }
 
 fn run(cli: &Cli) -> anyhow::Result<StopReason> {

@@ -38,6 +38,15 @@ struct Cli {
     config: String,
 }
 
+impl Cli {
+    fn role(&self) -> Role {
+        match self.role {
+            RoleArg::Plant => Role::Plant,
+            RoleArg::Controller => Role::Controller,
+        }
+    }
+}
+
 /// What the orchestrator passes in `--config`.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -48,29 +57,12 @@ struct Config {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let name = match cli.role {
-        RoleArg::Plant => "plant",
-        RoleArg::Controller => "controller",
-    };
-    match run(&cli) {
-        Ok(StopReason::Completed) => ExitCode::SUCCESS,
-        Ok(reason) => {
-            eprintln!("{name}: run stopped by the orchestrator ({reason:?})");
-            ExitCode::FAILURE
-        }
-        Err(e) => {
-            eprintln!("{name}: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    lockstep::exit_code(cli.role().as_str(), run(&cli))
 }
 
 fn run(cli: &Cli) -> anyhow::Result<StopReason> {
     let config: Config = serde_json::from_str(&cli.config).context("parsing --config")?;
-    let role = match cli.role {
-        RoleArg::Plant => Role::Plant,
-        RoleArg::Controller => Role::Controller,
-    };
+    let role = cli.role();
     let fmu = config
         .fmu
         .check(role)

@@ -9,6 +9,7 @@ use clap::Parser;
 use imp_bus::PlantParticipant;
 use imp_participants::args::ParticipantArgs;
 use imp_participants::fmu::FmuRunError;
+use imp_participants::lockstep;
 use imp_participants::stepped::SteppedPlant;
 use imp_plant::{Plant, PlantConfig, PlantOutput, Signal, ValveConfig};
 use imp_schemas::StopReason;
@@ -54,18 +55,7 @@ fn plant_config(json: &str) -> anyhow::Result<PlantConfig> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(&cli) {
-        Ok(StopReason::Completed) => ExitCode::SUCCESS,
-        Ok(reason) => {
-            eprintln!("plant: run stopped by the orchestrator ({reason:?})");
-            ExitCode::FAILURE
-        }
-        Err(e) => {
-            eprintln!("plant: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    lockstep::exit_code("plant", run(&Cli::parse()))
 }
 
 fn run(cli: &Cli) -> anyhow::Result<StopReason> {
@@ -88,7 +78,7 @@ fn run(cli: &Cli) -> anyhow::Result<StopReason> {
             None => None,
         },
     };
-    imp_participants::lockstep::run_plant(&mut bus, &start, &mut stepped)
+    lockstep::run_plant(&mut bus, &start, &mut stepped)
 }
 
 /// The plant library, or the states of a recording in its place (`--replay`: commands are
