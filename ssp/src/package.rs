@@ -70,6 +70,11 @@ impl Package {
         Ok((package, text, shown))
     }
 
+    /// The path in the package of a `source` URI written in the SSD.
+    pub(crate) fn resolve(&self, uri: &str) -> Result<String, String> {
+        resolve(uri, matches!(self, Package::Folder { .. }))
+    }
+
     /// How a resource is named in messages.
     pub(crate) fn shown(&self, resource: &str) -> String {
         match self {
@@ -147,10 +152,11 @@ fn archive_entry(archive: &Path, entry: &str, source: zip::result::ZipError) -> 
     }
 }
 
-/// A relative `source` URI as a path inside the package, `./` and `..` segments resolved.
-/// Absolute paths, URIs with a scheme and paths that leave the package are refused (the reason
-/// is returned). `%XX` escapes are taken as written.
-pub(crate) fn resolve(uri: &str) -> Result<String, String> {
+/// A relative `source` URI as a path in the package, `./` and `..` segments resolved.
+/// Absolute paths and URIs with a scheme are refused (the reason is returned), and so is a
+/// path that leaves an archive; beside a bare SSD, `../` reaches the folders above it.
+/// `%XX` escapes are taken as written.
+fn resolve(uri: &str, may_leave: bool) -> Result<String, String> {
     if uri.starts_with('/') {
         return Err(format!("absolute source {uri:?}"));
     }
@@ -163,11 +169,11 @@ pub(crate) fn resolve(uri: &str) -> Result<String, String> {
     for segment in uri.split('/') {
         match segment {
             "" | "." => {}
-            ".." => {
-                segments
-                    .pop()
-                    .ok_or_else(|| format!("source {uri:?} leaves the package"))?;
+            ".." if segments.last().is_some_and(|last| *last != "..") => {
+                segments.pop();
             }
+            ".." if may_leave => segments.push(".."),
+            ".." => return Err(format!("source {uri:?} leaves the archive")),
             other => segments.push(other),
         }
     }
@@ -179,16 +185,27 @@ mod tests {
     use super::resolve;
 
     #[test]
-    fn sources_resolve_inside_the_package_only() {
-        assert_eq!(resolve("resources/a.fmu").unwrap(), "resources/a.fmu");
+    fn sources_resolve_inside_an_archive_only() {
         assert_eq!(
-            resolve("./resources/./x/../a.fmu").unwrap(),
+            resolve("resources/a.fmu", false).unwrap(),
             "resources/a.fmu"
         );
-        assert!(resolve("../a.fmu")
+        assert_eq!(
+            resolve("./resources/./x/../a.fmu", false).unwrap(),
+            "resources/a.fmu"
+        );
+        assert!(resolve("../a.fmu", false)
             .unwrap_err()
-            .contains("leaves the package"));
-        assert!(resolve("/abs/a.fmu").unwrap_err().contains("absolute"));
-        assert!(resolve("file:///a.fmu").unwrap_err().contains("scheme"));
+            .contains("leaves the archive"));
+        assert_eq!(
+            resolve("../../fmus/a.fmu", true).unwrap(),
+            "../../fmus/a.fmu"
+        );
+        assert!(resolve("/abs/a.fmu", true)
+            .unwrap_err()
+            .contains("absolute"));
+        assert!(resolve("file:///a.fmu", true)
+            .unwrap_err()
+            .contains("scheme"));
     }
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use roxmltree::Node;
 
-use crate::package::{resolve, Package};
+use crate::package::Package;
 use crate::ssv::{self, BindingScope};
 use crate::xml::{self, annotations, child, children, descendant, XmlFile, SSC, SSD};
 use crate::{
@@ -195,7 +195,9 @@ impl Reader<'_> {
                 format!("component {name:?} of type {mime_type:?} (only FMUs, {FMU_MIME_TYPE:?})"),
             ));
         }
-        let resource = resolve(&source).map_err(|reason| file.unsupported(node, reason))?;
+        let resource = package
+            .resolve(&source)
+            .map_err(|reason| file.unsupported(node, reason))?;
         let fmu_path =
             package
                 .fmu(&resource, extract_dir)?

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use roxmltree::Node;
 
-use crate::package::{resolve, Package};
+use crate::package::Package;
 use crate::xml::{self, child, children, XmlFile, SSC, SSD, SSM, SSV};
 use crate::{LinearTransformation, ParameterValue, SspError, SspSystem, SspVersion, Value};
 
@@ -171,7 +171,9 @@ fn resource(
     source: &str,
     package: &mut Package,
 ) -> Result<(String, String), SspError> {
-    let path = resolve(source).map_err(|reason| file.unsupported(node, reason))?;
+    let path = package
+        .resolve(source)
+        .map_err(|reason| file.unsupported(node, reason))?;
     let shown = package.shown(&path);
     let text = package
         .read_text(&path)?
