@@ -1,5 +1,5 @@
 //! One FMU instance in safe Rust: parameters, inputs, the plant, and its saved states. The C
-//! interface (`ffi`) only translates pointers and statuses.
+//! interfaces of both FMI versions (`ffi`) only translate pointers, types and statuses.
 
 use imp_plant::{Plant, PlantState};
 use serde::{Deserialize, Serialize};
@@ -13,7 +13,7 @@ pub const STATE_FORMAT_VERSION: u32 = 1;
 /// Relative difference below which two communication steps (or times, in steps) are equal.
 const STEP_TOLERANCE: f64 = 1e-9;
 
-/// Where the instance is in the FMI 3.0 co-simulation state machine.
+/// Where the instance is in the co-simulation state machine (the same in FMI 2.0 and 3.0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Phase {
     Instantiated,
@@ -22,8 +22,8 @@ pub enum Phase {
     Terminated,
 }
 
-/// An FMU state (fmi3GetFMUState) and what fmi3SerializeFMUState writes, after the format
-/// version: the instantiation token, the variable values and the plant's own state.
+/// An FMU state (fmi2GetFMUstate, fmi3GetFMUState) and what SerializeFMUState writes, after
+/// the format version: the instantiation token, the variable values and the plant's own state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SavedState {
     token: String,
@@ -40,7 +40,7 @@ pub struct PlantFmu {
     plant: Option<Plant>,
 }
 
-/// A failed call's message (the C layer logs it and returns fmi3Error).
+/// A failed call's message (the C layer logs it and returns Error).
 pub type CallResult<T> = Result<T, String>;
 
 impl Default for PlantFmu {
@@ -62,38 +62,44 @@ impl PlantFmu {
         *self = PlantFmu::new();
     }
 
-    /// The plant's signals, dead time and tick clock start at t = 0.
-    pub fn enter_initialization(&mut self, start_time_s: f64) -> CallResult<()> {
-        self.expect_phase(Phase::Instantiated, "fmi3EnterInitializationMode")?;
+    /// The plant's signals, dead time and tick clock start at t = 0 (FMI 2.0 gives the start
+    /// time in fmi2SetupExperiment, before initialisation).
+    pub fn check_start_time(&self, start_time_s: f64) -> CallResult<()> {
+        self.expect_phase(Phase::Instantiated)?;
         if start_time_s != 0.0 {
             return Err(format!(
                 "startTime = {start_time_s} s: this FMU starts at t = 0 (its signals and dead \
                  time are defined from t = 0)"
             ));
         }
+        Ok(())
+    }
+
+    pub fn enter_initialization(&mut self, start_time_s: f64) -> CallResult<()> {
+        self.check_start_time(start_time_s)?;
         self.phase = Phase::Initialization;
         Ok(())
     }
 
     /// Builds the plant; a parameter the plant refuses fails here, named.
     pub fn exit_initialization(&mut self) -> CallResult<()> {
-        self.expect_phase(Phase::Initialization, "fmi3ExitInitializationMode")?;
+        self.expect_phase(Phase::Initialization)?;
         self.plant = Some(self.build_plant(DEFAULT_STEP_S)?);
         self.phase = Phase::Step;
         Ok(())
     }
 
     pub fn terminate(&mut self) -> CallResult<()> {
-        self.expect_phase(Phase::Step, "fmi3Terminate")?;
+        self.expect_phase(Phase::Step)?;
         self.phase = Phase::Terminated;
         Ok(())
     }
 
-    fn expect_phase(&self, phase: Phase, call: &str) -> CallResult<()> {
+    fn expect_phase(&self, phase: Phase) -> CallResult<()> {
         if self.phase == phase {
             Ok(())
         } else {
-            Err(format!("{call} is not allowed in phase {:?}", self.phase))
+            Err(format!("not allowed in phase {:?}", self.phase))
         }
     }
 
@@ -111,7 +117,7 @@ impl PlantFmu {
         self.values[variable.value_reference as usize]
     }
 
-    /// fmi3GetFloat64.
+    /// fmi3GetFloat64, fmi2GetReal.
     pub fn get_float64(&self, value_references: &[u32], values: &mut [f64]) -> CallResult<()> {
         check_lengths(value_references.len(), values.len())?;
         let fresh;
@@ -129,14 +135,17 @@ impl PlantFmu {
                 Kind::Output(output) => output.read(&plant.output()),
                 Kind::Input(_) | Kind::Float { .. } => self.values[*reference as usize],
                 Kind::Enumeration { .. } => {
-                    return Err(format!("`{}` is an Enumeration (Int64)", variable.name))
+                    return Err(format!(
+                        "`{}` is an Enumeration (Int64/Integer)",
+                        variable.name
+                    ))
                 }
             };
         }
         Ok(())
     }
 
-    /// fmi3GetInt64 (the enumerations).
+    /// fmi3GetInt64, fmi2GetInteger (the enumerations).
     pub fn get_int64(&self, value_references: &[u32], values: &mut [i64]) -> CallResult<()> {
         check_lengths(value_references.len(), values.len())?;
         for (reference, value) in value_references.iter().zip(values) {
@@ -149,7 +158,7 @@ impl PlantFmu {
         Ok(())
     }
 
-    /// fmi3SetFloat64: inputs any time before Terminate; tunable parameters also between steps
+    /// fmi3SetFloat64, fmi2SetReal: inputs any time before Terminate; tunable parameters also between steps
     /// (the plant continues from its state with the new value). A refused value changes nothing.
     pub fn set_float64(&mut self, value_references: &[u32], values: &[f64]) -> CallResult<()> {
         check_lengths(value_references.len(), values.len())?;
@@ -160,7 +169,7 @@ impl PlantFmu {
             match variable.kind {
                 Kind::Input(_) => {}
                 Kind::Float { .. } => parameters_changed = true,
-                _ => return Err(format!("`{}` cannot be set as Float64", variable.name)),
+                _ => return Err(format!("`{}` cannot be set as Float64/Real", variable.name)),
             }
             if !value.is_finite() {
                 return Err(format!("`{}` = {value}: must be finite", variable.name));
@@ -168,12 +177,12 @@ impl PlantFmu {
             updated[*reference as usize] = *value;
         }
         if self.phase == Phase::Terminated {
-            return Err("fmi3SetFloat64 after fmi3Terminate".into());
+            return Err("not allowed after Terminate".into());
         }
         self.apply(updated, parameters_changed)
     }
 
-    /// fmi3SetInt64 (the enumerations): before ExitInitializationMode only.
+    /// fmi3SetInt64, fmi2SetInteger (the enumerations): before ExitInitializationMode only.
     pub fn set_int64(&mut self, value_references: &[u32], values: &[i64]) -> CallResult<()> {
         check_lengths(value_references.len(), values.len())?;
         let mut updated = self.values.clone();
@@ -226,11 +235,11 @@ impl PlantFmu {
         Ok(())
     }
 
-    /// fmi3DoStep: holds the inputs over [t, t + h) and integrates with the plant's RK4 and
+    /// DoStep: holds the inputs over [t, t + h) and integrates with the plant's RK4 and
     /// exact dead time. The step size is fixed by the first step (the dead time is split into
     /// whole and fractional steps of it).
     pub fn do_step(&mut self, current_time_s: f64, step_s: f64) -> CallResult<()> {
-        self.expect_phase(Phase::Step, "fmi3DoStep")?;
+        self.expect_phase(Phase::Step)?;
         if !(step_s.is_finite() && step_s > 0.0) {
             return Err(format!(
                 "communicationStepSize = {step_s}: must be positive"
@@ -268,7 +277,7 @@ impl PlantFmu {
         Ok(())
     }
 
-    /// fmi3GetFMUState.
+    /// GetFMUState.
     pub fn save(&self) -> SavedState {
         SavedState {
             token: instantiation_token().to_owned(),
@@ -278,7 +287,7 @@ impl PlantFmu {
         }
     }
 
-    /// fmi3SetFMUState: the instance continues exactly where `saved` was taken.
+    /// SetFMUState: the instance continues exactly where `saved` was taken.
     pub fn restore(&mut self, saved: &SavedState) -> CallResult<()> {
         if saved.token != instantiation_token() {
             return Err(format!(

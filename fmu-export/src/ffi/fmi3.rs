@@ -1,18 +1,15 @@
 //! The FMI 3.0 C interface (fmi3Functions.h, co-simulation): every function an importer may
-//! look up is exported. Each call runs under `catch_unwind`, so no input can abort the host:
-//! failures are logged through the importer's callback and returned as fmi3Error, a panic as
-//! fmi3Fatal (after which the instance refuses every call but fmi3FreeInstance).
+//! look up is exported, over the instance and the guards of the parent module.
 
-use std::ffi::{c_char, c_void, CStr, CString};
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::ffi::{c_char, c_void, CString};
+use std::panic::catch_unwind;
 
-use crate::instance::{CallResult, PlantFmu, SavedState};
+use super::{
+    free_state, guard, no_variables_of_type, saved, serialize_into, slice, slice_mut, store, text,
+    write, Handle, Log, Status, ERROR, OK,
+};
+use crate::instance::{PlantFmu, SavedState};
 use crate::model_description::instantiation_token;
-
-type Status = i32;
-const OK: Status = 0;
-const ERROR: Status = 3;
-const FATAL: Status = 4;
 
 /// fmi3LogMessageCallback.
 type LogMessage = Option<
@@ -23,27 +20,6 @@ type LogMessage = Option<
         message: *const c_char,
     ),
 >;
-
-/// What an fmi3Instance points to.
-struct Handle {
-    fmu: PlantFmu,
-    environment: *mut c_void,
-    log_message: LogMessage,
-    name: String,
-    /// Set by a panic: the instance state can no longer be trusted.
-    broken: bool,
-}
-
-impl Handle {
-    fn log(&self, status: Status, message: &str) {
-        log(
-            self.log_message,
-            self.environment,
-            status,
-            &format!("{}: {message}", self.name),
-        );
-    }
-}
 
 fn log(log_message: LogMessage, environment: *mut c_void, status: Status, message: &str) {
     let Some(callback) = log_message else { return };
@@ -57,98 +33,16 @@ fn log(log_message: LogMessage, environment: *mut c_void, status: Status, messag
     unsafe { callback(environment, status, category.as_ptr(), text.as_ptr()) };
 }
 
-fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
-    panic
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
-/// Runs `body` on the instance behind `instance`, turning errors and panics into statuses.
-///
-/// # Safety
-/// `instance` is null or a pointer returned by fmi3InstantiateCoSimulation and not yet freed.
-unsafe fn guard(
-    instance: *mut c_void,
-    call: &str,
-    body: impl FnOnce(&mut PlantFmu) -> CallResult<()>,
-) -> Status {
-    if instance.is_null() {
-        return ERROR;
-    }
-    // SAFETY: by the contract above.
-    let handle = unsafe { &mut *(instance as *mut Handle) };
-    if handle.broken {
-        handle.log(
-            ERROR,
-            &format!("{call}: the instance failed earlier; free it"),
-        );
-        return ERROR;
-    }
-    match catch_unwind(AssertUnwindSafe(|| body(&mut handle.fmu))) {
-        Ok(Ok(())) => OK,
-        Ok(Err(message)) => {
-            handle.log(ERROR, &format!("{call}: {message}"));
-            ERROR
-        }
-        Err(panic) => {
-            handle.broken = true;
-            handle.log(
-                FATAL,
-                &format!("{call}: internal error: {}", panic_text(&*panic)),
-            );
-            FATAL
-        }
-    }
-}
-
-/// A C array as a slice (an empty one for n = 0, whatever the pointer).
-///
-/// # Safety
-/// For n > 0, `pointer` points to n valid elements.
-unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> CallResult<&'a [T]> {
-    match (n, pointer.is_null()) {
-        (0, _) => Ok(&[]),
-        (_, true) => Err("null array".into()),
-        // SAFETY: by the contract above.
-        _ => Ok(unsafe { std::slice::from_raw_parts(pointer, n) }),
-    }
-}
-
-/// # Safety
-/// As `slice`, and the elements are writable.
-unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> CallResult<&'a mut [T]> {
-    match (n, pointer.is_null()) {
-        (0, _) => Ok(&mut []),
-        (_, true) => Err("null array".into()),
-        // SAFETY: by the contract above.
-        _ => Ok(unsafe { std::slice::from_raw_parts_mut(pointer, n) }),
-    }
-}
-
-/// # Safety
-/// `pointer` is null or a valid writable pointer.
-unsafe fn write<T>(pointer: *mut T, value: T) -> CallResult<()> {
-    if pointer.is_null() {
-        return Err("null output pointer".into());
-    }
-    // SAFETY: by the contract above.
-    unsafe { pointer.write(value) };
-    Ok(())
-}
-
-/// # Safety
-/// `text` is null or NUL-terminated.
-unsafe fn text(text: *const c_char) -> String {
-    if text.is_null() {
-        String::new()
-    } else {
-        // SAFETY: by the contract above.
-        unsafe { CStr::from_ptr(text) }
-            .to_string_lossy()
-            .into_owned()
-    }
+/// The instance's logger: every message is prefixed with the instance name.
+fn logger(log_message: LogMessage, environment: *mut c_void, name: String) -> Log {
+    Box::new(move |status, message| {
+        log(
+            log_message,
+            environment,
+            status,
+            &format!("{name}: {message}"),
+        )
+    })
 }
 
 #[no_mangle]
@@ -203,13 +97,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
             );
             return std::ptr::null_mut();
         }
-        Box::into_raw(Box::new(Handle {
-            fmu: PlantFmu::new(),
-            environment: instance_environment,
-            log_message,
-            name,
-            broken: false,
-        })) as *mut c_void
+        Handle::new_instance(logger(log_message, instance_environment, name))
     });
     result.unwrap_or(std::ptr::null_mut())
 }
@@ -270,11 +158,8 @@ pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
 /// FMI 3.0 calling convention.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeInstance(instance: *mut c_void) {
-    if !instance.is_null() {
-        // SAFETY: allocated by fmi3InstantiateCoSimulation; the importer frees it once.
-        let handle = unsafe { Box::from_raw(instance as *mut Handle) };
-        let _ = catch_unwind(AssertUnwindSafe(move || drop(handle)));
-    }
+    // SAFETY: allocated by fmi3InstantiateCoSimulation.
+    unsafe { Handle::free(instance) }
 }
 
 /// # Safety
@@ -393,14 +278,12 @@ macro_rules! no_variables_of_type {
             $(let _ = $arg;)*
             unsafe {
                 guard(instance, stringify!($name), |_| {
-                    match slice(value_references, n_value_references)?.first() {
-                        None => Ok(()),
-                        Some(reference) => Err(format!(
-                            "value reference {reference}: this FMU has no {} variables \
-                             (Float64, and Int64 for the enumerations)",
-                            $type_name
-                        )),
-                    }
+                    no_variables_of_type(
+                        value_references,
+                        n_value_references,
+                        $type_name,
+                        "Float64, and Int64 for the enumerations",
+                    )
                 })
             }
         }
@@ -561,36 +444,6 @@ pub unsafe extern "C" fn fmi3DoStep(
 }
 
 /// # Safety
-/// `state` is null or a pointer this FMU returned from fmi3GetFMUState/DeserializeFMUState.
-unsafe fn saved<'a>(state: *mut c_void) -> CallResult<&'a SavedState> {
-    if state.is_null() {
-        Err("null FMU state".into())
-    } else {
-        // SAFETY: by the contract above.
-        Ok(unsafe { &*(state as *const SavedState) })
-    }
-}
-
-/// Stores `state` at `target`, replacing (and freeing) a state already there.
-///
-/// # Safety
-/// `target` is writable; `*target` is null or an FMU state of this FMU.
-unsafe fn store(target: *mut *mut c_void, state: SavedState) -> CallResult<()> {
-    if target.is_null() {
-        return Err("null FMU state pointer".into());
-    }
-    // SAFETY: by the contract above.
-    unsafe {
-        if (*target).is_null() {
-            *target = Box::into_raw(Box::new(state)) as *mut c_void;
-        } else {
-            *(*target as *mut SavedState) = state;
-        }
-    }
-    Ok(())
-}
-
-/// # Safety
 /// FMI 3.0 calling convention.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetFMUState(instance: *mut c_void, state: *mut *mut c_void) -> Status {
@@ -615,15 +468,7 @@ pub unsafe extern "C" fn fmi3FreeFMUState(
     instance: *mut c_void,
     state: *mut *mut c_void,
 ) -> Status {
-    unsafe {
-        guard(instance, "fmi3FreeFMUState", |_| {
-            if !state.is_null() && !(*state).is_null() {
-                drop(Box::from_raw(*state as *mut SavedState));
-                *state = std::ptr::null_mut();
-            }
-            Ok(())
-        })
-    }
+    unsafe { guard(instance, "fmi3FreeFMUState", |_| free_state(state)) }
 }
 
 /// # Safety
@@ -652,15 +497,7 @@ pub unsafe extern "C" fn fmi3SerializeFMUState(
 ) -> Status {
     unsafe {
         guard(instance, "fmi3SerializeFMUState", |_| {
-            let bytes = saved(state)?.serialize();
-            if bytes.len() != size {
-                return Err(format!(
-                    "buffer of {size} bytes, the state needs {} (fmi3SerializedFMUStateSize)",
-                    bytes.len()
-                ));
-            }
-            slice_mut(serialized_state, size)?.copy_from_slice(&bytes);
-            Ok(())
+            serialize_into(state, serialized_state, size)
         })
     }
 }
@@ -685,6 +522,7 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::ffi::CStr;
     use std::sync::Mutex;
 
     static MESSAGES: Mutex<Vec<String>> = Mutex::new(Vec::new());
