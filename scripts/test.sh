@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 # (recording/js/check_recording.mjs; versions pinned by its package-lock.json).
 command -v npm > /dev/null || { apt-get update -qq && apt-get install -y -qq nodejs npm; }
 npm ci --prefix recording/js --no-audit --no-fund --silent
-# FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
+# FMPy and libcosim (libcosimpy) check the exported plant FMU (fmu-export/tests/fmpy.rs, ssp.rs).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 # pythonfmu builds the third-party FMI 2.0 FMUs the import tests run (fmu-import/tests/).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-import/tests/requirements.txt

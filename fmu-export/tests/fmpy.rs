@@ -1,43 +1,22 @@
-//! imp_plant.fmu checked by FMPy (fmu-export/tests/fmpy_check.py, FMPy from the repo's .venv,
-//! installed by scripts/test.sh): its validation passes, its simulation over a table of valve
-//! commands and loads equals our in-process plant fed the same table, and its FMU-state
-//! get/set/serialise round trip reproduces the continuation.
+//! imp_plant.fmu, as FMI 3.0 and as FMI 2.0, checked by FMPy (fmu-export/tests/fmpy_check.py,
+//! FMPy from the repo's .venv, installed by scripts/test.sh): its validation passes, its
+//! simulation over a table of valve commands and loads equals our in-process plant fed the
+//! same table, and its FMU-state get/set/serialise round trip reproduces the continuation.
 
-use std::path::{Path, PathBuf};
+mod support;
+
 use std::process::Command;
+
+use support::{build_fmu, python, read_csv, relative_difference, workspace_root};
 
 use imp_plant::{Fidelity, Plant, PlantConfig, PlantOutput, Signal, ValveConfig, ValvePreset};
 
 /// Relative agreement required of FMPy's run against the in-process plant.
 const TOLERANCE: f64 = 1e-12;
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The repo's .venv interpreter (scripts/test.sh creates it with FMPy).
-fn python() -> PathBuf {
-    let venv = workspace_root().join(".venv/bin/python");
-    assert!(
-        venv.is_file(),
-        "{} missing: run scripts/test.sh (it installs FMPy from fmu-export/tests/requirements.txt)",
-        venv.display()
-    );
-    venv
-}
-
-fn build_fmu(dir: &Path) -> PathBuf {
-    let fmu = dir.join("imp_plant.fmu");
-    let status = Command::new(env!("CARGO_BIN_EXE_plant-fmu"))
-        .arg("--out")
-        .arg(&fmu)
-        .status()
-        .unwrap();
-    assert!(status.success());
-    fmu
-}
-
 struct Case {
+    /// "2" or "3".
+    fmi_version: &'static str,
     fidelity: Fidelity,
     preset: ValvePreset,
     /// FMPy start values: FMU variable name → value (enumerations as item index).
@@ -81,18 +60,6 @@ fn in_process(case: &Case, table: &[(f64, f64, f64)]) -> Vec<PlantOutput> {
     outputs
 }
 
-/// (the output columns after `time`, the rows).
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default();
-    let columns = header.split(',').skip(1).map(str::to_owned).collect();
-    let rows = lines
-        .map(|line| line.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (columns, rows)
-}
-
 /// The FMU's outputs (CSV columns after `time`) from an in-process output, by name.
 fn fields(output: &PlantOutput, columns: &[String]) -> Vec<f64> {
     let channels = output.channels();
@@ -107,39 +74,9 @@ fn fields(output: &PlantOutput, columns: &[String]) -> Vec<f64> {
         .collect()
 }
 
-/// max over all channels of |a − b| / max(|b| over the channel) (NaN must meet NaN).
-fn relative_difference(rows: &[Vec<f64>], expected: &[Vec<f64>]) -> f64 {
-    assert_eq!(rows.len(), expected.len());
-    let mut worst: f64 = 0.0;
-    for channel in 1..expected[0].len() {
-        let scale = expected
-            .iter()
-            .map(|row| row[channel].abs())
-            .filter(|v| v.is_finite())
-            .fold(0.0, f64::max);
-        for (row, want) in rows.iter().zip(expected) {
-            let (got, want) = (row[channel], want[channel]);
-            if want.is_nan() {
-                assert!(
-                    got.is_nan(),
-                    "channel {channel}: {got} where NaN was expected"
-                );
-                continue;
-            }
-            let difference = (got - want).abs();
-            worst = worst.max(if scale > 0.0 {
-                difference / scale
-            } else {
-                difference
-            });
-        }
-    }
-    worst
-}
-
 fn check(case: Case) {
     let dir = tempfile::tempdir().unwrap();
-    let fmu = build_fmu(dir.path());
+    let fmu = build_fmu(dir.path(), case.fmi_version);
     let table = inputs(&case);
     let mut csv = String::from("time,command,load_force_hat\n");
     for (t, command, load) in &table {
@@ -176,8 +113,8 @@ fn check(case: Case) {
     }
     let difference = relative_difference(&simulated, &expected);
     println!(
-        "{:?}/{:?}: FMPy vs in-process, max relative difference {difference:e}",
-        case.fidelity, case.preset
+        "FMI {}, {:?}/{:?}: FMPy vs in-process, max relative difference {difference:e}",
+        case.fmi_version, case.fidelity, case.preset
     );
     assert!(difference <= TOLERANCE, "{difference:e}");
 
@@ -204,25 +141,49 @@ fn check(case: Case) {
     }
 }
 
-#[test]
-fn nonlinear_plant_with_the_test_rig_valve() {
-    check(Case {
+fn nonlinear_plant_with_the_test_rig_valve(fmi_version: &'static str) -> Case {
+    Case {
+        fmi_version,
         fidelity: Fidelity::Nonlinear,
         preset: ValvePreset::Slow,
         start_values: r#"{"plant.fidelity": 1, "valve.preset": 1}"#,
         bus_step_s: 0.001,
         ticks: 400,
-    });
+    }
 }
 
-#[test]
-fn linear_plant_with_the_fast_valve_and_a_fractional_dead_time() {
-    // t_d = τ/100 = 0.625 ms = 1.25 steps of 0.5 ms.
-    check(Case {
+/// t_d = τ/100 = 0.625 ms = 1.25 steps of 0.5 ms.
+fn linear_plant_with_the_fast_valve_and_a_fractional_dead_time(fmi_version: &'static str) -> Case {
+    Case {
+        fmi_version,
         fidelity: Fidelity::Linear,
         preset: ValvePreset::Fast,
         start_values: r#"{"plant.fidelity": 0, "valve.preset": 2}"#,
         bus_step_s: 0.0005,
         ticks: 600,
-    });
+    }
+}
+
+#[test]
+fn fmi3_nonlinear_plant_with_the_test_rig_valve() {
+    check(nonlinear_plant_with_the_test_rig_valve("3"));
+}
+
+#[test]
+fn fmi3_linear_plant_with_the_fast_valve_and_a_fractional_dead_time() {
+    check(linear_plant_with_the_fast_valve_and_a_fractional_dead_time(
+        "3",
+    ));
+}
+
+#[test]
+fn fmi2_nonlinear_plant_with_the_test_rig_valve() {
+    check(nonlinear_plant_with_the_test_rig_valve("2"));
+}
+
+#[test]
+fn fmi2_linear_plant_with_the_fast_valve_and_a_fractional_dead_time() {
+    check(linear_plant_with_the_fast_valve_and_a_fractional_dead_time(
+        "2",
+    ));
 }

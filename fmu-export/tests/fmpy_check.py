@@ -1,14 +1,15 @@
-"""Independent check of imp_plant.fmu with FMPy (an FMI implementation that is not ours).
+"""Independent check of imp_plant.fmu (FMI 3.0 or 2.0) with FMPy (an FMI implementation that is
+not ours).
 
 usage: fmpy_check.py FMU INPUTS_CSV START_VALUES_JSON OUT_DIR
 
 1. fmpy.validation.validate_fmu: every problem is printed, exit 1 if there is any.
 2. fmpy.simulate_fmu over the input table (columns time, command, load_force_hat; one row per
    communication point, so FMPy applies each row exactly at its step): OUT_DIR/simulation.csv.
-3. FMU state: run half the table, fmi3GetFMUState + fmi3SerializeFMUState, run the rest
-   (OUT_DIR/continuation.csv); then in a second instance fmi3DeserializeFMUState +
-   fmi3SetFMUState and run the rest again (OUT_DIR/restored.csv); and in the first instance
-   fmi3SetFMUState on the state it got, run again (OUT_DIR/rolled_back.csv).
+3. FMU state (FMPy's FMU3Slave or FMU2Slave, by the FMU's version): run half the table,
+   GetFMUState + SerializeFMUState, run the rest (OUT_DIR/continuation.csv); then in a second
+   instance DeserializeFMUState + SetFMUState and run the rest again (OUT_DIR/restored.csv); and
+   in the first instance SetFMUState on the state it got, run again (OUT_DIR/rolled_back.csv).
 Floats are written with repr (shortest text that parses back bit-exact), NaN as "NaN".
 """
 
@@ -19,6 +20,7 @@ import sys
 
 import numpy as np
 from fmpy import read_model_description, extract, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
@@ -79,20 +81,27 @@ def main():
     reference = {v.name: v.valueReference for v in description.modelVariables}
     unzipped = extract(fmu_path)
 
+    fmi2 = description.fmiVersion == "2.0"
+
     def instance(name):
-        fmu = FMU3Slave(
+        fmu = (FMU2Slave if fmi2 else FMU3Slave)(
             guid=description.guid,
             unzipDirectory=unzipped,
             modelIdentifier=description.coSimulation.modelIdentifier,
             instanceName=name,
         )
         fmu.instantiate()
+        if fmi2:
+            fmu.setupExperiment(startTime=0.0)
         for key, value in start_values.items():
             if description.modelVariables[reference[key]].type == "Enumeration":
-                fmu.setInt64([reference[key]], [int(value)])
+                (fmu.setInteger if fmi2 else fmu.setInt64)([reference[key]], [int(value)])
             else:
-                fmu.setFloat64([reference[key]], [float(value)])
-        fmu.enterInitializationMode(startTime=0.0)
+                (fmu.setReal if fmi2 else fmu.setFloat64)([reference[key]], [float(value)])
+        if fmi2:
+            fmu.enterInitializationMode()
+        else:
+            fmu.enterInitializationMode(startTime=0.0)
         fmu.exitInitializationMode()
         return fmu
 
@@ -100,9 +109,11 @@ def main():
         out = []
         for k in range(first, last):
             t, command, load = rows[k]
-            fmu.setFloat64([reference["command"], reference["load_force_hat"]], [command, load])
+            set_real = fmu.setReal if fmi2 else fmu.setFloat64
+            get_real = fmu.getReal if fmi2 else fmu.getFloat64
+            set_real([reference["command"], reference["load_force_hat"]], [command, load])
             fmu.doStep(currentCommunicationPoint=t, communicationStepSize=rows[k + 1][0] - t)
-            values = fmu.getFloat64([reference[name] for name in OUTPUTS])
+            values = get_real([reference[name] for name in OUTPUTS])
             out.append([rows[k + 1][0]] + list(values))
         return out
 
@@ -124,7 +135,7 @@ def main():
     for fmu in (first, second):
         fmu.terminate()
         fmu.freeInstance()
-    print(f"ok: {len(result)} rows, state of {len(serialized)} bytes")
+    print(f"ok: FMI {description.fmiVersion}, {len(result)} rows, state of {len(serialized)} bytes")
     return 0
 
 

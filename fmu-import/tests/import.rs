@@ -1,7 +1,7 @@
-//! The importer against two FMUs built here: our own imp_plant.fmu (FMI 3.0, `plant-fmu` from
-//! target/release, which `cargo build --workspace --release` writes) and a PI controller built
-//! by pythonfmu (FMI 2.0, from tests/pi_controller.py; pythonfmu from the repo's .venv, which
-//! scripts/test.sh installs from tests/requirements.txt).
+//! The importer against two FMUs built here: our own imp_plant.fmu (FMI 3.0 and FMI 2.0,
+//! `plant-fmu` from target/release, which `cargo build --workspace --release` writes) and a PI
+//! controller built by pythonfmu (FMI 2.0, from tests/pi_controller.py; pythonfmu from the
+//! repo's .venv, which scripts/test.sh installs from tests/requirements.txt).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -38,11 +38,17 @@ fn python() -> PathBuf {
     venv
 }
 
-fn plant_fmu(dir: &Path) -> PathBuf {
-    let fmu = dir.join("imp_plant.fmu");
+/// `plant-fmu --fmi-version <version>`.
+fn plant_fmu(dir: &Path, version: FmiVersion) -> PathBuf {
+    let number = match version {
+        FmiVersion::V2 => "2",
+        FmiVersion::V3 => "3",
+    };
+    let fmu = dir.join(format!("imp_plant_fmi{number}.fmu"));
     let status = Command::new(workspace_binary("plant-fmu"))
         .arg("--out")
         .arg(&fmu)
+        .args(["--fmi-version", number])
         .status()
         .unwrap();
     assert!(status.success());
@@ -64,9 +70,15 @@ fn enumeration_value(variable: &Variable, item: &str) -> Value {
 
 #[test]
 fn our_plant_fmu_steps_bit_for_bit_like_the_plant_library() {
+    for version in [FmiVersion::V3, FmiVersion::V2] {
+        steps_bit_for_bit_like_the_plant_library(version);
+    }
+}
+
+fn steps_bit_for_bit_like_the_plant_library(version: FmiVersion) {
     let dir = tempfile::tempdir().unwrap();
-    let fmu = Fmu::open(&plant_fmu(dir.path())).unwrap();
-    assert_eq!(fmu.model_description().fmi_version, FmiVersion::V3);
+    let fmu = Fmu::open(&plant_fmu(dir.path(), version)).unwrap();
+    assert_eq!(fmu.model_description().fmi_version, version);
     let parameter = [Causality::Parameter, Causality::StructuralParameter];
     let fidelity = fmu.variable("plant.fidelity", &parameter).unwrap().clone();
     let preset = fmu.variable("valve.preset", &parameter).unwrap().clone();
@@ -114,7 +126,7 @@ fn our_plant_fmu_steps_bit_for_bit_like_the_plant_library() {
         assert_eq!(
             (got[0].to_bits(), got[1].to_bits()),
             (want.velocity.to_bits(), want.pressure.to_bits()),
-            "tick {k}: FMU {got:?}, plant {} {}",
+            "{version}, tick {k}: FMU {got:?}, plant {} {}",
             want.velocity,
             want.pressure
         );

@@ -15,17 +15,24 @@ use imp_orchestrator::scenario::Scenario;
 #[path = "../../../fmu-import/tests/support/pythonfmu.rs"]
 mod pythonfmu;
 
-/// Our plant's FMU, packed by `plant-fmu` (built with the other binaries).
-fn plant_fmu(dir: &Path) -> PathBuf {
-    let fmu = dir.join("imp_plant.fmu");
+/// Our plant's FMU of FMI version `version` ("2" or "3"), packed by `plant-fmu` (built with
+/// the other binaries).
+fn plant_fmu_of_version(dir: &Path, version: &str) -> PathBuf {
+    let fmu = dir.join(format!("imp_plant_fmi{version}.fmu"));
     let status = Command::new(binaries_dir().join("plant-fmu"))
         .arg("--out")
         .arg(&fmu)
+        .args(["--fmi-version", version])
         .stdout(Stdio::null())
         .status()
         .unwrap();
     assert!(status.success());
     fmu
+}
+
+/// The FMI 3.0 plant FMU.
+fn plant_fmu(dir: &Path) -> PathBuf {
+    plant_fmu_of_version(dir, "3")
 }
 
 /// scenarios/pi.toml, afap, with `extra` appended (its own `[plant]`/`[controller]` tables
@@ -131,12 +138,19 @@ fn our_plant_fmu_as_the_plant_of_pi_gives_the_native_trace_byte_for_byte() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
     let before = extracted();
-    let text = pi_with(&fmu_plant_table(&plant_fmu(dir.path())), &["plant"]);
     let native = native_trace(dir.path());
-    for mode in [&[][..], &["--in-process"][..]] {
-        succeeded(&orchestrator_run(dir.path(), &text, mode));
-        let trace = std::fs::read_to_string(dir.path().join("out/trace.csv")).unwrap();
-        assert!(trace == native, "{mode:?}: the FMU plant's trace differs");
+    // FMI 3.0 and FMI 2.0 (Real and Integer accessors, enumerations by item name).
+    for version in ["3", "2"] {
+        let fmu = plant_fmu_of_version(dir.path(), version);
+        let text = pi_with(&fmu_plant_table(&fmu), &["plant"]);
+        for mode in [&[][..], &["--in-process"][..]] {
+            succeeded(&orchestrator_run(dir.path(), &text, mode));
+            let trace = std::fs::read_to_string(dir.path().join("out/trace.csv")).unwrap();
+            assert!(
+                trace == native,
+                "FMI {version}, {mode:?}: the FMU plant's trace differs"
+            );
+        }
     }
     assert_eq!(extracted(), before, "extracted FMU files left behind");
 }
