@@ -359,14 +359,7 @@ fn known(value_reference: u32) -> CallResult<&'static crate::variables::Variable
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn reference_of(name: &str) -> u32 {
-        catalogue()
-            .iter()
-            .find(|v| v.name == name)
-            .unwrap()
-            .value_reference
-    }
+    use crate::variables::reference_of;
 
     fn running() -> PlantFmu {
         let mut fmu = PlantFmu::new();

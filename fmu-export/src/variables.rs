@@ -217,6 +217,16 @@ pub fn catalogue() -> &'static [Variable] {
         .get_or_init(|| build_catalogue().expect("the plant configuration maps onto FMU variables"))
 }
 
+/// The value reference of the variable called `name` (the unit tests name variables).
+#[cfg(test)]
+pub(crate) fn reference_of(name: &str) -> u32 {
+    catalogue()
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .value_reference
+}
+
 pub fn variable(value_reference: u32) -> Option<&'static Variable> {
     catalogue().get(value_reference as usize)
 }

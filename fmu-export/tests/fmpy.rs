@@ -5,9 +5,7 @@
 
 mod support;
 
-use std::process::Command;
-
-use support::{build_fmu, python, read_csv, relative_difference, workspace_root};
+use support::{build_fmu, read_csv, relative_difference, run_check};
 
 use imp_plant::{Fidelity, Plant, PlantConfig, PlantOutput, Signal, ValveConfig, ValvePreset};
 
@@ -84,18 +82,14 @@ fn check(case: Case) {
     }
     let inputs_path = dir.path().join("inputs.csv");
     std::fs::write(&inputs_path, csv).unwrap();
-    let output = Command::new(python())
-        .arg(workspace_root().join("fmu-export/tests/fmpy_check.py"))
-        .args([&fmu, &inputs_path])
-        .arg(case.start_values)
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        output.status.success(),
-        "fmpy_check.py failed:\n{stdout}\n{stderr}"
+    run_check(
+        "fmpy_check.py",
+        [
+            fmu.as_os_str(),
+            inputs_path.as_os_str(),
+            case.start_values.as_ref(),
+            dir.path().as_os_str(),
+        ],
     );
 
     let (columns, simulated) = read_csv(&dir.path().join("simulation.csv"));

@@ -40,10 +40,11 @@ def text(value):
     return "NaN" if math.isnan(value) else repr(float(value))
 
 
-def write(path, rows):
+def write(path, rows, columns=OUTPUTS):
+    """A CSV file with the header `time` + columns, floats with repr."""
     with open(path, "w", newline="") as f:
         out = csv.writer(f)
-        out.writerow(["time"] + OUTPUTS)
+        out.writerow(["time"] + columns)
         for row in rows:
             out.writerow([text(v) for v in row])
 

@@ -8,9 +8,8 @@ mod support;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use support::{build_fmu, python, read_csv, relative_difference, workspace_root};
+use support::{build_fmu, python, read_csv, relative_difference, run_check};
 
 #[path = "../../fmu-import/tests/support/pythonfmu.rs"]
 mod pythonfmu;
@@ -118,19 +117,14 @@ fn libcosim_runs_the_fmi2_plant_in_a_loop_from_an_ssp_as_fmpy_does() {
     let plant = build_fmu(dir.path(), "2");
     let (controller, _libpython) = pythonfmu::pi_fmu(&python(), dir.path());
     let ssp = write_ssp(dir.path(), &plant, &controller);
-    let output = Command::new(python())
-        .arg(workspace_root().join("fmu-export/tests/ssp_check.py"))
-        .arg(&ssp)
-        .arg(dir.path())
-        .arg(format!("{STOP_S:?}"))
-        .arg(format!("{STEP_S:?}"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        output.status.success(),
-        "ssp_check.py failed:\n{stdout}\n{stderr}"
+    run_check(
+        "ssp_check.py",
+        [
+            ssp.into_os_string(),
+            dir.path().as_os_str().to_owned(),
+            format!("{STOP_S:?}").into(),
+            format!("{STEP_S:?}").into(),
+        ],
     );
 
     let (columns, fmpy) = read_csv(&dir.path().join("fmpy.csv"));

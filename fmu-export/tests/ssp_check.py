@@ -6,7 +6,8 @@ usage: ssp_check.py SSP OUT_DIR STOP_TIME_S STEP_S
 
 Writes OUT_DIR/fmpy.csv and OUT_DIR/libcosim.csv: columns time, then every connector the .ssd
 declares as "<component>.<connector>", one row per step, `time` being the time the values
-belong to (t + h after the step from t). Floats with repr, so they parse back bit-exact.
+belong to (t + h after the step from t). Floats with repr (fmpy_check.write), so they parse
+back bit-exact.
 
 FMPy's simulate_ssp does not apply the .ssd's parameter bindings itself; it takes a parameter
 set as argument, so this script passes the bindings FMPy's own read_ssd parsed from the .ssd.
@@ -15,24 +16,13 @@ libcosim runs in a child process (this script with --libcosim): it crashes the p
 bad input (an FMU it cannot load, an .ssd without a step size), which is reported here as such.
 """
 
-import csv
 import subprocess
 import sys
 
+from fmpy_check import write
+
 # Connectors of the loop, in the order the columns are written.
 CONNECTORS = ["plant.velocity", "controller.command"]
-
-
-def text(value):
-    return repr(float(value))
-
-
-def write(path, rows):
-    with open(path, "w", newline="") as f:
-        out = csv.writer(f)
-        out.writerow(["time"] + CONNECTORS)
-        for row in rows:
-            out.writerow([text(v) for v in row])
 
 
 def fmpy_run(ssp, stop, step):
@@ -87,11 +77,11 @@ def libcosim_run(ssp, stop, step):
 def main():
     if sys.argv[1] == "--libcosim":
         ssp, out_dir, stop, step = sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5])
-        write(f"{out_dir}/libcosim.csv", libcosim_run(ssp, stop, step))
+        write(f"{out_dir}/libcosim.csv", libcosim_run(ssp, stop, step), CONNECTORS)
         return 0
     ssp, out_dir, stop, step = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
     rows = fmpy_run(ssp, stop, step)
-    write(f"{out_dir}/fmpy.csv", rows)
+    write(f"{out_dir}/fmpy.csv", rows, CONNECTORS)
     print(f"fmpy: {len(rows)} rows")
     child = subprocess.run([sys.executable, __file__, "--libcosim"] + sys.argv[1:])
     if child.returncode < 0:

@@ -473,7 +473,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::variables::catalogue;
+    use crate::variables::reference_of;
     use std::ffi::CStr;
     use std::sync::Mutex;
 
@@ -532,14 +532,6 @@ mod tests {
                 0,
             )
         }
-    }
-
-    fn reference_of(name: &str) -> u32 {
-        catalogue()
-            .iter()
-            .find(|v| v.name == name)
-            .unwrap()
-            .value_reference
     }
 
     #[test]

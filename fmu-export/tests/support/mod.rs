@@ -1,10 +1,11 @@
-//! What the FMU tests share: the repo's Python, the FMU built by `plant-fmu`, the CSV files the
-//! Python checks write and the difference measure.
+//! What the FMU tests share: the repo's Python, the FMU built by `plant-fmu`, the Python
+//! checks, the CSV files they write and the difference measure.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-pub fn workspace_root() -> PathBuf {
+fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
@@ -17,6 +18,22 @@ pub fn python() -> PathBuf {
         venv.display()
     );
     venv
+}
+
+/// Runs fmu-export/tests/`script` with the repo's Python; fails the test with its output if
+/// the script fails.
+pub fn run_check<I: AsRef<OsStr>>(script: &str, args: impl IntoIterator<Item = I>) {
+    let output = Command::new(python())
+        .arg(workspace_root().join("fmu-export/tests").join(script))
+        .args(args)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        output.status.success(),
+        "{script} failed:\n{stdout}\n{stderr}"
+    );
 }
 
 /// `plant-fmu --fmi-version <version>`.
