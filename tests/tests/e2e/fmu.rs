@@ -122,6 +122,24 @@ fn extracted() -> BTreeSet<PathBuf> {
         .collect()
 }
 
+/// Fails if FMU extraction directories that were not there `before` stay behind. Tests that
+/// open FMUs run beside this one and remove theirs when they finish, so a new directory has a
+/// few seconds to go; a left-over one stays.
+fn assert_no_extraction_left(before: &BTreeSet<PathBuf>) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        let left: Vec<PathBuf> = extracted().difference(before).cloned().collect();
+        if left.is_empty() {
+            return;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "extracted FMU files left behind: {left:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
 /// trace.csv of pi.toml with our plant library and PI, in process.
 fn native_trace(dir: &Path) -> String {
     let native = dir.join("native");
@@ -152,7 +170,7 @@ fn our_plant_fmu_as_the_plant_of_pi_gives_the_native_trace_byte_for_byte() {
             );
         }
     }
-    assert_eq!(extracted(), before, "extracted FMU files left behind");
+    assert_no_extraction_left(&before);
 }
 
 #[test]
@@ -353,7 +371,7 @@ fn bad_fmus_are_refused_at_load_with_exit_2_and_nothing_started() {
             "{key}: output written for a refused scenario"
         );
     }
-    assert_eq!(extracted(), before, "extracted FMU files left behind");
+    assert_no_extraction_left(&before);
 }
 
 #[test]
@@ -404,5 +422,5 @@ fn an_fmu_failing_at_start_or_at_tick_k_stops_the_run_naming_the_call_and_the_ti
             assert!(our_children().is_empty(), "processes left behind");
         }
     }
-    assert_eq!(extracted(), before, "extracted FMU files left behind");
+    assert_no_extraction_left(&before);
 }
