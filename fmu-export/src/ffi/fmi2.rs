@@ -19,16 +19,15 @@ type Fmi2Integer = c_int;
 const CO_SIMULATION: c_int = 1;
 
 /// fmi2CallbackLogger: variadic, the message is a printf format.
-type Logger = Option<
-    unsafe extern "C" fn(
-        component_environment: *mut c_void,
-        instance_name: *const c_char,
-        status: Status,
-        category: *const c_char,
-        message: *const c_char,
-        ...
-    ),
->;
+type LoggerFn = unsafe extern "C" fn(
+    component_environment: *mut c_void,
+    instance_name: *const c_char,
+    status: Status,
+    category: *const c_char,
+    message: *const c_char,
+    ...
+);
+type Logger = Option<LoggerFn>;
 
 /// fmi2CallbackFunctions; this FMU uses only the logger and the environment (it allocates
 /// with Rust's allocator).
@@ -501,7 +500,7 @@ mod tests {
 
     fn collector() -> Logger {
         // SAFETY: see `collect`.
-        Some(unsafe { std::mem::transmute::<FixedLogger, _>(collect as FixedLogger) })
+        Some(unsafe { std::mem::transmute::<FixedLogger, LoggerFn>(collect as FixedLogger) })
     }
 
     fn last(messages: &Messages) -> String {
