@@ -1,0 +1,173 @@
+//! Steps a planned system in this process, tick by tick, with no allocation per tick.
+//!
+//! One tick k, both masters:
+//! 1. every participant publishes its outputs without feedthrough (the state at t_k);
+//! 2. Gauss-Seidel: in [`Plan::order`], each participant reads its inputs (the values of this
+//!    tick), writes its outputs with feedthrough and advances to t_{k+1}.
+//!    Jacobi: every participant first reads its inputs as they stand after step 1 (outputs with
+//!    feedthrough still hold the previous tick's values, their start values at tick 0), then
+//!    each writes its feedthrough outputs and advances.
+//!
+//! After the tick, [`Executor::outputs`] holds every output of tick k.
+
+use crate::model::{Master, PortKind, System};
+use crate::plan::Plan;
+use std::ops::Range;
+
+/// Why a participant could not step.
+pub type StepError = Box<dyn std::error::Error + Send + Sync>;
+
+/// One participant's behaviour. Values are flat f64 slices: every port of a kind in declared
+/// order, an array port taking as many slots as it has elements.
+pub trait Model {
+    /// Writes the outputs without feedthrough for the state at the start of `tick`. Slots of
+    /// outputs with feedthrough must be left alone.
+    fn publish(&mut self, tick: u64, outputs: &mut [f64]) -> Result<(), StepError>;
+    /// Reads this tick's `inputs`, writes the outputs with feedthrough (and only those), and
+    /// advances over one bus step.
+    fn step(&mut self, tick: u64, inputs: &[f64], outputs: &mut [f64]) -> Result<(), StepError>;
+}
+
+/// A model that failed, with the participant named.
+#[derive(Debug, thiserror::Error)]
+#[error("participant `{participant}` at tick {tick}: {source}")]
+pub struct ExecutorError {
+    pub participant: String,
+    pub tick: u64,
+    pub source: StepError,
+}
+
+/// Copy `len` values from the output buffer at `from` into a participant's inputs at `to`.
+#[derive(Debug, Clone, Copy)]
+struct Copy {
+    from: usize,
+    to: usize,
+    len: usize,
+}
+
+struct Seat {
+    name: String,
+    model: Box<dyn Model>,
+    outputs: Range<usize>,
+    inputs: Vec<f64>,
+    copies: Vec<Copy>,
+}
+
+/// The system's participants with their models and value buffers.
+pub struct Executor {
+    seats: Vec<Seat>,
+    order: Vec<usize>,
+    master: Master,
+    /// Every output of every participant, participants in declaration order.
+    outputs: Vec<f64>,
+}
+
+impl Executor {
+    /// `models[i]` runs `system.participants[i]`.
+    ///
+    /// # Panics
+    /// When the number of models differs from the number of participants.
+    pub fn new(system: &System, plan: &Plan, models: Vec<Box<dyn Model>>) -> Executor {
+        assert_eq!(models.len(), system.participants.len(), "one model each");
+        // Start offset of every output port in `outputs`.
+        let mut outputs = Vec::new();
+        let mut output_at: Vec<Vec<usize>> = Vec::new();
+        for participant in &system.participants {
+            let mut at = Vec::with_capacity(participant.ports.len());
+            for port in &participant.ports {
+                at.push(outputs.len());
+                if port.kind == PortKind::Output {
+                    outputs.extend_from_slice(&port.start);
+                }
+            }
+            output_at.push(at);
+        }
+        let mut seats = Vec::with_capacity(models.len());
+        let mut first_output = 0;
+        for ((p, participant), model) in system.participants.iter().enumerate().zip(models) {
+            let mut inputs = Vec::new();
+            let mut copies = Vec::new();
+            for (i, port) in participant.ports.iter().enumerate() {
+                if port.kind != PortKind::Input {
+                    continue;
+                }
+                if let Some(source) = plan.sources[p][i] {
+                    copies.push(Copy {
+                        from: output_at[source.participant][source.port],
+                        to: inputs.len(),
+                        len: port.ty.len(),
+                    });
+                }
+                inputs.extend_from_slice(&port.start);
+            }
+            let width: usize = participant
+                .ports_of(PortKind::Output)
+                .map(|port| port.ty.len())
+                .sum();
+            seats.push(Seat {
+                name: participant.name.clone(),
+                model,
+                outputs: first_output..first_output + width,
+                inputs,
+                copies,
+            });
+            first_output += width;
+        }
+        Executor {
+            seats,
+            order: plan.order.clone(),
+            master: plan.master,
+            outputs,
+        }
+    }
+
+    /// Runs tick `tick` (see the module documentation).
+    pub fn tick(&mut self, tick: u64) -> Result<(), ExecutorError> {
+        let Executor {
+            seats,
+            order,
+            master,
+            outputs,
+        } = self;
+        for seat in seats.iter_mut() {
+            let result = seat.model.publish(tick, &mut outputs[seat.outputs.clone()]);
+            result.map_err(|source| failed(seat, tick, source))?;
+        }
+        if *master == Master::Jacobi {
+            seats.iter_mut().for_each(|seat| seat.read(outputs));
+        }
+        for &p in order.iter() {
+            let seat = &mut seats[p];
+            if *master == Master::GaussSeidel {
+                seat.read(outputs);
+            }
+            let result = seat
+                .model
+                .step(tick, &seat.inputs, &mut outputs[seat.outputs.clone()]);
+            result.map_err(|source| failed(seat, tick, source))?;
+        }
+        Ok(())
+    }
+
+    /// Every output after the last tick, participants and ports in declaration order.
+    pub fn outputs(&self) -> &[f64] {
+        &self.outputs
+    }
+}
+
+impl Seat {
+    fn read(&mut self, outputs: &[f64]) {
+        for copy in &self.copies {
+            self.inputs[copy.to..copy.to + copy.len]
+                .copy_from_slice(&outputs[copy.from..copy.from + copy.len]);
+        }
+    }
+}
+
+fn failed(seat: &Seat, tick: u64, source: StepError) -> ExecutorError {
+    ExecutorError {
+        participant: seat.name.clone(),
+        tick,
+        source,
+    }
+}
