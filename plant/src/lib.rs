@@ -13,9 +13,11 @@ mod plant;
 pub mod pump;
 pub mod signal;
 pub mod valve;
+mod valve_unit;
 
 pub use config::{Fidelity, LinearParams, NonlinearParams, PlantConfig, PlantConfigError};
 pub use linear_model::LinearModel;
 pub use plant::{Plant, PlantOutput, PlantState, PlantStateError};
 pub use signal::Signal;
 pub use valve::{ValveConfig, ValvePreset};
+pub use valve_unit::StandaloneValve;

@@ -313,7 +313,7 @@ impl Plant {
 /// h_max = 0.1/ω_max, ω_max [rad/s] the fastest of the valve ω_n and the open-loop plant
 /// eigenvalue magnitudes: |λ h| ≤ 0.1, far inside RK4's stability region (|λ h| < 2.78) and
 /// with a per-step error of order (λh)⁵/120 ≈ 1e-7.
-fn default_internal_step_s(groups: &LinearParams, valve: &Valve) -> f64 {
+pub(crate) fn default_internal_step_s(groups: &LinearParams, valve: &Valve) -> f64 {
     let plant_rate = groups.fastest_open_loop_rate() / groups.time_constant_s;
     let valve_rate = valve.lag.map_or(0.0, |lag| lag.natural_frequency_rad_s);
     0.1 / plant_rate.max(valve_rate)
