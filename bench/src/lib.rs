@@ -101,7 +101,11 @@ impl From<FloorError> for BenchError {
 /// Entry point of `orchestrator bench`: prints the table and writes it to `--out`.
 pub fn main(args: BenchArgs) -> Result<(), BenchError> {
     let scenario = match &args.scenario {
-        Some(path) => (path.display().to_string(), Scenario::load(path)?),
+        Some(path) => {
+            let origin = path.display().to_string();
+            let scenario = Scenario::load(path)?.loop_only(&origin)?;
+            (origin, scenario)
+        }
         None => (
             "scenarios/pi.toml (built in)".to_string(),
             Scenario::parse(DEFAULT_BENCH_SCENARIO, "scenarios/pi.toml")?,

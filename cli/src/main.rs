@@ -9,6 +9,7 @@ mod rates;
 mod replay;
 mod run;
 mod sweep;
+mod system;
 
 use clap::{Parser, Subcommand};
 use error::CliError;
@@ -50,6 +51,9 @@ enum Command {
     /// Feed a recording's states to a controller (or its commands to the plant) tick by tick and
     /// compare the answers with the recorded ones; exit 0 only when identical.
     Replay(replay::ReplayArgs),
+    /// Print the system a scenario means: participants, their ports with units, the
+    /// connections, the master algorithm and the step order.
+    System(system::SystemArgs),
     /// Print the `--config` JSON the orchestrator gives a spawned plant or controller, for
     /// starting it by hand on another host (docs/cross-host.md).
     ParticipantConfig(participant_config::ParticipantConfigArgs),
@@ -72,6 +76,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(args),
         Command::Inspect(args) => replay::inspect(args),
         Command::Replay(args) => replay::replay(args),
+        Command::System(args) => system::system(args),
         Command::ParticipantConfig(args) => participant_config::participant_config(args),
     };
     match outcome {

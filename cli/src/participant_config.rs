@@ -26,7 +26,7 @@ pub enum ConfigRole {
 /// role's own (`fmu-participant --role ROLE` for an FMU).
 pub fn participant_config(args: ParticipantConfigArgs) -> Result<(), CliError> {
     let scenario = ScenarioSource::read_or_default(args.scenario.as_deref())
-        .and_then(|source| source.parse())
+        .and_then(|source| source.parse()?.loop_only(&source.origin))
         .map_err(CliError::bad_input)?;
     let role = match args.role {
         ConfigRole::Plant => Role::Plant,

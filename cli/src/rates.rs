@@ -21,7 +21,9 @@ pub struct RatesArgs {
 }
 
 pub fn rates(args: RatesArgs) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scenario).map_err(CliError::bad_input)?;
+    let scenario = Scenario::load(&args.scenario)
+        .and_then(|s| s.loop_only(&args.scenario.display().to_string()))
+        .map_err(CliError::bad_input)?;
     let points = rate_study(&scenario, args.base_hz, args.count, args.reference_octaves)
         .map_err(CliError::failed)?;
     println!(

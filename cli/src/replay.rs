@@ -184,6 +184,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     let mut against = "the recorded controller".to_string();
     if let Some(path) = &args.controller {
         scenario.controller = Scenario::load(path)
+            .and_then(|s| s.loop_only(&path.display().to_string()))
             .map_err(CliError::bad_input)?
             .controller;
         against = format!("the controller of {}", path.display());
@@ -225,7 +226,9 @@ fn replay_plant_on_the_bus(
 ) -> Result<(), CliError> {
     let mut against = "the recorded plant".to_string();
     if let Some(path) = other {
-        let other = Scenario::load(path).map_err(CliError::bad_input)?;
+        let other = Scenario::load(path)
+            .and_then(|s| s.loop_only(&path.display().to_string()))
+            .map_err(CliError::bad_input)?;
         scenario.plant = other.plant;
         scenario.valve = other.valve;
         against = format!("the plant of {}", path.display());

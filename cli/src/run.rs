@@ -12,6 +12,7 @@ use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::row_file::TraceEvery;
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::summary::Summary;
+use imp_orchestrator::system::{run_system, SystemTrace};
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{Recorder, Recording, RecordingSize, RunMetadata};
@@ -207,6 +208,9 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
     let (recorded, scenario) = load_scenario(&args)?;
+    if scenario.is_system() {
+        return run_system_scenario(&args, &recorded.source, &scenario);
+    }
     let name = recorded.source.name.clone();
     let out_dir = args
         .out
@@ -328,6 +332,68 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .for_each(|f| println!("  wrote {}", f.display()));
     }
     result
+}
+
+/// A scenario with its own participants: in this process, trace.csv with a column per signal
+/// and summary.json. What the loop's runs have beyond that is refused as bad input.
+fn run_system_scenario(
+    args: &RunArgs,
+    source: &ScenarioSource,
+    scenario: &Scenario,
+) -> Result<(), CliError> {
+    let refuse = |what: &str| {
+        CliError::bad_input(format!(
+            "{}: this scenario declares its own participants ([[participant]]): {what}",
+            source.origin
+        ))
+    };
+    if !args.in_process {
+        return Err(refuse(
+            "such a system runs in one process only; run it with --in-process",
+        ));
+    }
+    if args.plot || args.trace_every != 1 || args.external_controller || args.remote.is_some() {
+        return Err(refuse(
+            "its run writes trace.csv and summary.json, without --plot, --trace-every, \
+             --external-controller or --remote",
+        ));
+    }
+    let (system, plan) = source
+        .planned_system(scenario)
+        .map_err(CliError::bad_input)?;
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&source.name));
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| CliError::failed(format!("cannot create {}: {e}", out_dir.display())))?;
+    let trace_path = out_dir.join("trace.csv");
+    let mut trace = SystemTrace::create(&trace_path, &system)
+        .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?;
+    let outcome = run_system(scenario, &system, &plan, &mut trace);
+    let flushed = trace.finish();
+    let mut summary = Summary::of_system(&source.name, scenario, trace.last_tick());
+    let result = match (outcome, flushed) {
+        (Ok(()), Ok(())) => Ok(()),
+        (Err(e), _) => Err(e.to_string()),
+        (Ok(()), Err(e)) => Err(e.to_string()),
+    };
+    if let Err(message) = &result {
+        summary = summary.failed(message.clone());
+    }
+    summary
+        .write(&out_dir.join("summary.json"))
+        .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
+    println!(
+        "system {} (in_process, {}, {} participants), dt = {} s, {} ticks",
+        source.name,
+        plan.master,
+        system.participants.len(),
+        scenario.dt_s(),
+        trace.last_tick().map_or(0, |t| t + 1)
+    );
+    println!("  wrote {}/trace.csv and summary.json", out_dir.display());
+    result.map_err(CliError::Failed)
 }
 
 /// Refuses a run whose files cannot fit into the free space of `out_dir` (or of its nearest

@@ -57,6 +57,12 @@ pub fn sweep(args: SweepArgs) -> Result<(), CliError> {
         .map(|p| ScenarioSource::read(p))
         .collect::<Result<Vec<_>, _>>()
         .map_err(CliError::bad_input)?;
+    for source in &scenarios {
+        source
+            .parse()
+            .and_then(|s| s.loop_only(&source.origin))
+            .map_err(CliError::bad_input)?;
+    }
     let cases = plan(&scenarios, &args.params, &args.set).map_err(CliError::bad_input)?;
     let (runner, default_jobs) = if args.in_process {
         let cores = std::thread::available_parallelism().map_or(1, usize::from);

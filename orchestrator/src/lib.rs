@@ -8,6 +8,7 @@
 //!   whole rows ([`row_file`]), after [`disk`] checked that it fits;
 //! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
 //! * [`sweep`]: runs over a grid of scenario parameters;
+//! * [`system`]: a scenario as a system of participants, and its in-process run;
 //! * [`progress`]: the progress bar on a terminal.
 
 pub mod cosim;
@@ -24,4 +25,5 @@ pub mod sampling;
 pub mod scenario;
 pub mod summary;
 pub mod sweep;
+pub mod system;
 pub mod trace;

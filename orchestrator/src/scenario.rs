@@ -8,15 +8,22 @@
 //! [reference]  # kind = "step" | "ramp" | "sine" | "chirp" | "none"  (nondimensional v̂)
 //! [disturbance]# same kinds (nondimensional F̂); default step 0.75 at 5 τ
 //! [controller] # kind = "open_loop" | "p" | "pd" | "pid" | "hinf" | "tdof" | "lti" | "external" | "fmu"
-//! [bus]        # rate_hz, pacing, transport_delay_ticks, transport_delay_s
+//! [bus]        # rate_hz, pacing, transport_delay_ticks, transport_delay_s, master
+//! [[participant]]  # name, kind = "imp-plant" | "valve" | "controller" | "sensor" (a system)
+//! [[connection]]   # from = "participant.output", to = ["participant.input", ...]
 //! ```
+//!
+//! Without `[[participant]]` tables a scenario is the loop of plant and controller; with them,
+//! a system of its own (docs/systems.md, [`crate::system`]).
 //!
 //! Every table rejects unknown keys. Errors name the key and the line.
 
 pub use crate::model_tables::{ControllerTable, PlantTable};
+use crate::system::{ConnectionTable, ParticipantTable};
 use imp_plant::{PlantConfig, Signal, ValveConfig};
 pub use imp_schemas::Pacing;
 use imp_schemas::Role;
+use imp_system::Master;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -48,6 +55,12 @@ pub struct Scenario {
     pub controller: ControllerTable,
     #[serde(default)]
     pub bus: BusConfig,
+    /// `[[participant]]`: the participants of a system scenario (none: the loop).
+    #[serde(default, rename = "participant", skip_serializing_if = "Vec::is_empty")]
+    pub participants: Vec<ParticipantTable>,
+    /// `[[connection]]`: the connections of a system scenario.
+    #[serde(default, rename = "connection", skip_serializing_if = "Vec::is_empty")]
+    pub connections: Vec<ConnectionTable>,
 }
 
 fn default_duration_s() -> f64 {
@@ -66,6 +79,9 @@ pub struct BusConfig {
     /// Extra delay on the command path [s], rounded to the nearest whole tick; added to
     /// `transport_delay_ticks`.
     pub transport_delay_s: f64,
+    /// The master algorithm of a system: Gauss-Seidel (default) or Jacobi.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub master: Option<Master>,
 }
 
 impl Default for BusConfig {
@@ -75,6 +91,7 @@ impl Default for BusConfig {
             pacing: Pacing::Realtime,
             transport_delay_ticks: 0,
             transport_delay_s: 0.0,
+            master: None,
         }
     }
 }
@@ -96,6 +113,10 @@ pub enum ScenarioError {
         line: Option<usize>,
         message: String,
     },
+    /// A system whose participants or connections do not fit together (the error names the
+    /// file and line).
+    #[error("{0}")]
+    System(Box<imp_system::SystemError>),
 }
 
 /// The scenario run when `orchestrator run` gets no file: the slow (real) valve with the PI
@@ -254,6 +275,7 @@ impl Scenario {
         self.plant_config()
             .validate()
             .map_err(|e| (e.key().to_string(), e.to_string()))?;
+        self.validate_system()?;
         match &self.controller {
             ControllerTable::Law(law) => law.validate().map_err(|e| {
                 let key = e
@@ -399,11 +421,15 @@ fn remove_path(table: &mut toml::Table, path: &[&str]) {
 }
 
 /// 1-based line of a dotted key (`valve.damping_ratio`) in TOML text, if it is written there.
-fn line_of_key(text: &str, dotted_key: &str) -> Option<usize> {
+pub(crate) fn line_of_key(text: &str, dotted_key: &str) -> Option<usize> {
     let doc = toml_edit::ImDocument::parse(text).ok()?;
     let mut item = doc.as_item();
     for part in dotted_key.split('.') {
-        item = item.get(part)?;
+        // `participant.1.name`: the second `[[participant]]` table.
+        item = match part.parse::<usize>() {
+            Ok(index) => item.get(index)?,
+            Err(_) => item.get(part)?,
+        };
     }
     let span = item.span()?;
     Some(text[..span.start].matches('\n').count() + 1)

@@ -62,6 +62,26 @@ impl Summary {
         }
     }
 
+    /// Summary of a system run (docs/systems.md): its trace has a column per signal, so the
+    /// loop's response metrics are not computed.
+    pub fn of_system(name: &str, scenario: &Scenario, last_tick: Option<u64>) -> Self {
+        Self {
+            scenario: name.to_string(),
+            description: scenario.description.clone(),
+            mode: "in_process".to_string(),
+            fidelity: scenario.plant.fidelity.to_string(),
+            controller: scenario.controller.kind().to_string(),
+            dt_s: scenario.dt_s(),
+            valve_dead_time_s: valve_dead_time_s(scenario),
+            status: RunStatus::Completed,
+            reason: None,
+            last_completed_tick: last_tick,
+            metrics: None,
+            sampling: None,
+            bus: None,
+        }
+    }
+
     pub fn failed(mut self, reason: impl Into<String>) -> Self {
         self.status = RunStatus::Failed;
         self.reason = Some(reason.into());

@@ -105,7 +105,11 @@ mod tests {
             let mut valve = StandaloneValve::new(&config, 1e-3).unwrap();
             assert!(!valve.has_feedthrough());
             for tick in 0..200 {
-                let command = if tick < 100 { 0.6 } else { 0.2 + 1e-3 * tick as f64 };
+                let command = if tick < 100 {
+                    0.6
+                } else {
+                    0.2 + 1e-3 * tick as f64
+                };
                 assert_eq!(
                     valve.opening().to_bits(),
                     plant.output().valve_area.to_bits(),

@@ -15,3 +15,4 @@ mod output_size;
 mod recording;
 mod scenario_physics;
 mod support;
+mod systems;

@@ -1,0 +1,152 @@
+//! Runs a system scenario in this process: one model per participant, stepped by
+//! [`imp_system::Executor`], one trace row per tick with a column per signal.
+
+use super::models::{ControllerModel, PlantModel, SensorModel, ValveModel};
+use super::ParticipantTable;
+use crate::inprocess::command_limits;
+use crate::row_file::RowFile;
+use crate::scenario::Scenario;
+use imp_plant::{Plant, StandaloneValve};
+use imp_system::{Executor, ExecutorError, Model, Plan, System};
+use std::io::{self, Write};
+use std::path::Path;
+
+/// Why a system run could not start or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum SystemRunError {
+    #[error("participant `{participant}`: {message}")]
+    Build {
+        participant: String,
+        message: String,
+    },
+    #[error("{0}")]
+    Step(#[from] ExecutorError),
+    #[error("output file: {0}")]
+    Trace(#[from] io::Error),
+}
+
+/// trace.csv of a system run: `tick,t_s`, then one column per output value,
+/// `participant.port` (arrays `participant.port[i]`), written in whole rows.
+pub struct SystemTrace {
+    file: RowFile,
+    last_tick: Option<u64>,
+}
+
+impl SystemTrace {
+    pub fn create(path: &Path, system: &System) -> io::Result<SystemTrace> {
+        let header = ["tick".to_string(), "t_s".to_string()]
+            .into_iter()
+            .chain(system.signal_names())
+            .collect::<Vec<_>>()
+            .join(",");
+        Ok(SystemTrace {
+            file: RowFile::create(path, &header)?,
+            last_tick: None,
+        })
+    }
+
+    /// Appends tick `tick` at `t_s` with `values` (f64 printed shortest round-trip, as in the
+    /// loop's trace, so equal values give equal bytes).
+    pub fn push(&mut self, tick: u64, t_s: f64, values: &[f64]) -> io::Result<()> {
+        self.file.push(tick, |text| {
+            write!(text, "{tick},{t_s}")?;
+            for value in values {
+                write!(text, ",{value}")?;
+            }
+            writeln!(text)
+        })?;
+        self.last_tick = Some(tick);
+        Ok(())
+    }
+
+    /// The last tick whose row was pushed.
+    pub fn last_tick(&self) -> Option<u64> {
+        self.last_tick
+    }
+
+    /// Hands every whole row to the file.
+    pub fn finish(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
+}
+
+/// One model per participant of a system scenario (or of the loop, with our plant and law).
+fn models(scenario: &Scenario) -> Result<Vec<Box<dyn Model>>, SystemRunError> {
+    let dt_s = scenario.dt_s();
+    // The nominal plant (with its valve): the controller's time scale and limits, as in the loop.
+    let nominal = Plant::new(&scenario.plant_config(), dt_s);
+    scenario
+        .participant_tables()
+        .iter()
+        .map(|table| {
+            let failed = |message: String| SystemRunError::Build {
+                participant: table.name().to_string(),
+                message,
+            };
+            let model: Box<dyn Model> = match table {
+                ParticipantTable::ImpPlant { valve, .. } => {
+                    let mut plant = Plant::new(&scenario.plant_config_for(*valve), dt_s)
+                        .map_err(|e| failed(e.to_string()))?;
+                    plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
+                    Box::new(PlantModel(plant))
+                }
+                ParticipantTable::Valve { .. } => Box::new(ValveModel(
+                    StandaloneValve::new(&scenario.plant_config(), dt_s)
+                        .map_err(|e| failed(e.to_string()))?,
+                )),
+                ParticipantTable::Controller { .. } => {
+                    let plant = nominal.as_ref().map_err(|e| failed(e.to_string()))?;
+                    let law = scenario
+                        .controller
+                        .law()
+                        .ok_or_else(|| failed("the controller is not one of our laws".into()))?;
+                    let dt_nd = dt_s / plant.time_constant_s();
+                    Box::new(ControllerModel(
+                        imp_controller::build(law, dt_nd, command_limits(plant))
+                            .map_err(|e| failed(e.to_string()))?,
+                    ))
+                }
+                ParticipantTable::Sensor {
+                    time_constant_s,
+                    resolution,
+                    start,
+                    channels,
+                    ..
+                } => Box::new(SensorModel::new(
+                    *time_constant_s,
+                    *resolution,
+                    *start,
+                    channels.unwrap_or(1),
+                    dt_s,
+                )),
+            };
+            Ok(model)
+        })
+        .collect()
+}
+
+/// The executor of a planned system scenario, its models built.
+pub(crate) fn executor(
+    scenario: &Scenario,
+    system: &System,
+    plan: &Plan,
+) -> Result<Executor, SystemRunError> {
+    Ok(Executor::new(system, plan, models(scenario)?))
+}
+
+/// Runs every tick of a system scenario, one row per tick into `trace`. The rows of the ticks
+/// done stay in `trace` when a participant fails.
+pub fn run_system(
+    scenario: &Scenario,
+    system: &System,
+    plan: &Plan,
+    trace: &mut SystemTrace,
+) -> Result<(), SystemRunError> {
+    let mut executor = executor(scenario, system, plan)?;
+    let dt_s = scenario.dt_s();
+    for tick in 0..scenario.steps() {
+        executor.tick(tick)?;
+        trace.push(tick, tick as f64 * dt_s, executor.outputs())?;
+    }
+    Ok(())
+}
