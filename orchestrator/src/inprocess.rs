@@ -33,6 +33,8 @@ pub enum RunError {
     FmuMapping { key: String, message: String },
     #[error("the controller is an FMU: this needs one of our control laws")]
     NotOurController,
+    #[error("the scenario declares its own participants ([[participant]]): it runs as a system, not as the plant-controller loop")]
+    SystemScenario,
 }
 
 impl RunError {
@@ -59,6 +61,9 @@ enum LoopController<'f> {
 pub fn build_loop(
     scenario: &Scenario,
 ) -> Result<(Plant, Box<dyn imp_controller::Controller>), RunError> {
+    if scenario.is_system() {
+        return Err(RunError::SystemScenario);
+    }
     let dt_s = scenario.dt_s();
     let mut plant = Plant::new(&scenario.plant_config(), dt_s)?;
     plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
@@ -105,6 +110,9 @@ pub fn run_in_process_recording(
     trace: &mut TraceWriter,
     mut recorder: Option<&mut Recorder>,
 ) -> Result<(), RunError> {
+    if scenario.is_system() {
+        return Err(RunError::SystemScenario);
+    }
     let dt_s = scenario.dt_s();
     let steps = scenario.steps();
     let plant_fmu = scenario

@@ -45,6 +45,28 @@ pub struct Summary {
 impl Summary {
     /// Summary of a (possibly partial) run: the metrics of every tick pushed into `trace`.
     pub fn new(name: &str, scenario: &Scenario, mode: &str, trace: &TraceWriter) -> Self {
+        Self::completed(
+            name,
+            scenario,
+            mode,
+            trace.last_tick(),
+            trace.metrics(scenario.dt_s()),
+        )
+    }
+
+    /// Summary of a system run (docs/systems.md): its trace has a column per signal, so the
+    /// loop's response metrics are not computed.
+    pub fn of_system(name: &str, scenario: &Scenario, last_tick: Option<u64>) -> Self {
+        Self::completed(name, scenario, "in_process", last_tick, None)
+    }
+
+    fn completed(
+        name: &str,
+        scenario: &Scenario,
+        mode: &str,
+        last_completed_tick: Option<u64>,
+        metrics: Option<ResponseMetrics>,
+    ) -> Self {
         Self {
             scenario: name.to_string(),
             description: scenario.description.clone(),
@@ -55,28 +77,8 @@ impl Summary {
             valve_dead_time_s: valve_dead_time_s(scenario),
             status: RunStatus::Completed,
             reason: None,
-            last_completed_tick: trace.last_tick(),
-            metrics: trace.metrics(scenario.dt_s()),
-            sampling: None,
-            bus: None,
-        }
-    }
-
-    /// Summary of a system run (docs/systems.md): its trace has a column per signal, so the
-    /// loop's response metrics are not computed.
-    pub fn of_system(name: &str, scenario: &Scenario, last_tick: Option<u64>) -> Self {
-        Self {
-            scenario: name.to_string(),
-            description: scenario.description.clone(),
-            mode: "in_process".to_string(),
-            fidelity: scenario.plant.fidelity.to_string(),
-            controller: scenario.controller.kind().to_string(),
-            dt_s: scenario.dt_s(),
-            valve_dead_time_s: valve_dead_time_s(scenario),
-            status: RunStatus::Completed,
-            reason: None,
-            last_completed_tick: last_tick,
-            metrics: None,
+            last_completed_tick,
+            metrics,
             sampling: None,
             bus: None,
         }

@@ -144,6 +144,8 @@ pub enum BusRunError {
     Trace(#[from] std::io::Error),
     #[error("recording: {0}")]
     Recording(#[from] imp_recording::RecordingError),
+    #[error("the scenario declares its own participants ([[participant]]): such a system runs in one process only")]
+    SystemScenario,
 }
 
 impl BusRunError {
@@ -192,5 +194,11 @@ pub fn run_multi_process_keeping_figures(
     trace: &mut TraceWriter,
     recorder: Option<&mut Recorder>,
 ) -> Result<BusReport, BusFailure> {
+    if scenario.is_system() {
+        return Err(BusFailure {
+            error: BusRunError::SystemScenario,
+            figures: None,
+        });
+    }
     session::run(scenario, options, trace, recorder)
 }

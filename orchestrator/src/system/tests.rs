@@ -340,3 +340,16 @@ fn the_valve_split_is_within_its_hold_error() {
         "first order in dt: ratio {ratio}"
     );
 }
+
+#[test]
+fn the_loop_runners_refuse_a_system_scenario() {
+    let scenario = shipped("systems/sensor").parse().unwrap();
+    let mut trace = TraceWriter::in_memory();
+    let error = run_in_process(&scenario, &mut trace).unwrap_err();
+    assert!(
+        matches!(error, crate::inprocess::RunError::SystemScenario),
+        "{error}"
+    );
+    assert!(trace.rows().is_empty());
+    assert!(crate::inprocess::build_loop(&scenario).is_err());
+}

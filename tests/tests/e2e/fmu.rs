@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use crate::support::{
-    binaries_dir, exclusive, our_children, python, run_reference, workspace_root,
+    binaries_dir, columns, exclusive, our_children, python, run_reference, workspace_root,
 };
 use imp_orchestrator::scenario::Scenario;
 
@@ -197,21 +197,6 @@ fn the_fmu_of_a_participant_on_another_host_is_not_opened_here() {
     assert_eq!(output.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("no plant joined"), "{stderr}");
     assert!(!stderr.contains("plant.path"), "{stderr}");
-}
-
-/// (header, rows) of a trace.
-fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = trace.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|line| line.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (header, rows)
 }
 
 #[test]

@@ -161,3 +161,18 @@ pub fn python() -> PathBuf {
         "python3".into()
     }
 }
+
+/// (header, rows) of a trace.
+pub fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = trace.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|line| line.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-use crate::support::{binaries_dir, workspace_root};
+use crate::support::{binaries_dir, columns, workspace_root};
 
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(binaries_dir().join("orchestrator"))
@@ -57,13 +57,18 @@ fn bad_systems() -> Vec<(&'static str, String, String, usize)> {
     let two_sources_line = line_of(&two_sources, "[[connection]]", base.lines().count());
     let array_sensor = base.replace("unit = \"1\"\n", "unit = \"1\"\nchannels = 2\n");
     let length = format!(
-        "{array_sensor}\n[[participant]]\nname = \"logger\"\nkind = \"sensor\"\ntime_constant_s = 0.0\nchannels = 3\n\n[[connection]]\nfrom = \"sensor.output\"\nto = [\"logger.input\"]\n"
+        "{array_sensor}\n[[participant]]\nname = \"logger\"\nkind = \"sensor\"\ntime_constant_s = 0.0\nchannels = 3\n"
+    )
+    .replace(
+        "from = \"plant.velocity\"\nto = [\"sensor.input\"]",
+        "from = \"plant.velocity\"\nto = [\"controller.velocity\"]",
     )
     .replace(
         "from = \"sensor.output\"\nto = [\"controller.velocity\"]",
-        "from = \"plant.pressure\"\nto = [\"controller.velocity\"]",
+        "from = \"sensor.output\"\nto = [\"logger.input\"]",
     );
-    let length_line = line_of(&length, "[[connection]]", base.lines().count());
+    // One line more above it: `channels = 2`.
+    let length_line = connection(1) + 1;
     let looped = base
         .replace(
             "from = \"controller.command\"\nto = [\"plant.command\"]",
@@ -99,7 +104,8 @@ fn bad_systems() -> Vec<(&'static str, String, String, usize)> {
             "type mismatch",
             array_sensor,
             "type mismatch: `plant.velocity` is f64, `sensor.input` is [f64; 2]".into(),
-            connection(0),
+            // One line more above it: `channels = 2`.
+            connection(0) + 1,
         ),
         (
             "array-length mismatch",
@@ -210,18 +216,7 @@ fn a_system_scenario_on_the_bus_is_refused_before_anything_starts() {
 }
 
 fn trace(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (header, rows)
+    columns(&std::fs::read_to_string(dir.join("trace.csv")).unwrap())
 }
 
 #[test]
