@@ -16,7 +16,9 @@ pub mod model_description;
 use std::path::{Path, PathBuf};
 
 pub use instance::{Instance, Value};
-pub use model_description::{Causality, FmiVersion, ModelDescription, Variable, VariableType};
+pub use model_description::{
+    Causality, FmiVersion, ModelDescription, OutputDependencies, Variable, VariableType,
+};
 
 /// Why an FMU cannot be opened, loaded or run. Every variant names the FMU.
 #[derive(Debug, thiserror::Error)]

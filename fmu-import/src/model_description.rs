@@ -1,6 +1,7 @@
-//! modelDescription.xml, FMI 2.0 and 3.0: the co-simulation interface and the scalar variables
-//! (name, value reference, causality, type). Unknown elements and attributes are ignored, so
-//! any valid model description is read; what a run does not use is not checked here.
+//! modelDescription.xml, FMI 2.0 and 3.0: the co-simulation interface, the scalar variables
+//! (name, value reference, causality, type, unit, start value) and which outputs depend on what
+//! (ModelStructure). Unknown elements and attributes are ignored, so any valid model description
+//! is read; what a run does not use is not checked here.
 
 use std::fmt;
 
@@ -91,6 +92,22 @@ pub struct Variable {
     pub value_reference: u32,
     pub causality: Causality,
     pub variable_type: VariableType,
+    /// The `unit` attribute, or that of the variable's declared type.
+    pub unit: Option<String>,
+    /// The `start` attribute as written (FMI 3.0 arrays are not read, so one value).
+    pub start: Option<String>,
+}
+
+/// What one output depends on, from ModelStructure (FMI 2.0 `Outputs/Unknown`, FMI 3.0
+/// `Output`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputDependencies {
+    /// The output, as an index into [`ModelDescription::variables`].
+    pub output: usize,
+    /// The variables it depends on (indices into [`ModelDescription::variables`]); `None`
+    /// when the `dependencies` attribute is absent, which the standard reads as "depends on
+    /// everything".
+    pub on: Option<Vec<usize>>,
 }
 
 /// What the importer needs from modelDescription.xml.
@@ -104,6 +121,8 @@ pub struct ModelDescription {
     /// FMU has no co-simulation interface.
     pub co_simulation_identifier: Option<String>,
     pub variables: Vec<Variable>,
+    /// The outputs ModelStructure lists, in its order.
+    pub output_dependencies: Vec<OutputDependencies>,
 }
 
 impl ModelDescription {
@@ -137,26 +156,128 @@ impl ModelDescription {
             .map(|n| required(n, "modelIdentifier").map(str::to_string))
             .transpose()?;
         let enumerations = enumeration_types(root, fmi_version)?;
+        let units = declared_units(root, fmi_version);
         let variables = match root.children().find(|n| n.has_tag_name("ModelVariables")) {
             Some(list) => list
                 .children()
                 .filter(roxmltree::Node::is_element)
-                .map(|node| variable(node, fmi_version, &enumerations))
+                .map(|node| variable(node, fmi_version, &enumerations, &units))
                 .collect::<Result<Vec<_>, _>>()?,
             None => Vec::new(),
         };
+        let output_dependencies = output_dependencies(root, fmi_version, &variables)?;
         Ok(ModelDescription {
             fmi_version,
             model_name: required(root, "modelName")?.to_string(),
             instantiation_token: required(root, token_attribute)?.to_string(),
             co_simulation_identifier,
             variables,
+            output_dependencies,
         })
     }
 
     pub fn variable(&self, name: &str) -> Option<&Variable> {
         self.variables.iter().find(|v| v.name == name)
     }
+
+    /// Whether output `variables[output]` may depend on an input of the same instant (direct
+    /// feedthrough): true when it depends on an input, and also when ModelStructure does not
+    /// list it or lists it without a `dependencies` attribute (the standard's "depends on
+    /// everything", so the safe reading).
+    pub fn direct_feedthrough(&self, output: usize) -> bool {
+        match self.output_dependencies.iter().find(|d| d.output == output) {
+            Some(OutputDependencies { on: Some(on), .. }) => on
+                .iter()
+                .any(|&i| self.variables[i].causality == Causality::Input),
+            _ => true,
+        }
+    }
+}
+
+/// Unit of every declared type that names one: FMI 2.0 `<SimpleType name><Real unit>`, FMI 3.0
+/// `<Float64Type name unit>`.
+fn declared_units(root: roxmltree::Node, version: FmiVersion) -> Vec<(String, String)> {
+    let Some(definitions) = root.children().find(|n| n.has_tag_name("TypeDefinitions")) else {
+        return Vec::new();
+    };
+    definitions
+        .children()
+        .filter(roxmltree::Node::is_element)
+        .filter_map(|definition| {
+            let typed = match version {
+                FmiVersion::V2 => definition.children().find(|n| n.has_tag_name("Real"))?,
+                FmiVersion::V3 => definition,
+            };
+            Some((
+                definition.attribute("name")?.to_string(),
+                typed.attribute("unit")?.to_string(),
+            ))
+        })
+        .collect()
+}
+
+/// ModelStructure's outputs. FMI 2.0 names variables by their 1-based index in
+/// ModelVariables, FMI 3.0 by value reference.
+fn output_dependencies(
+    root: roxmltree::Node,
+    version: FmiVersion,
+    variables: &[Variable],
+) -> Result<Vec<OutputDependencies>, String> {
+    let Some(structure) = root.children().find(|n| n.has_tag_name("ModelStructure")) else {
+        return Ok(Vec::new());
+    };
+    let line = |node: roxmltree::Node| node.document().text_pos_at(node.range().start).row;
+    let resolve = |node: roxmltree::Node, text: &str| -> Result<usize, String> {
+        let number = text.parse::<u64>().ok();
+        let found = match version {
+            FmiVersion::V2 => number
+                .and_then(|n| usize::try_from(n).ok())
+                .filter(|&n| (1..=variables.len()).contains(&n))
+                .map(|n| n - 1),
+            FmiVersion::V3 => number.and_then(|vr| {
+                variables
+                    .iter()
+                    .position(|v| u64::from(v.value_reference) == vr)
+            }),
+        };
+        found.ok_or_else(|| {
+            format!(
+                "<{}> (line {}) in ModelStructure names {text:?}, which is no variable",
+                node.tag_name().name(),
+                line(node)
+            )
+        })
+    };
+    let entries: Vec<roxmltree::Node> = match version {
+        FmiVersion::V2 => structure
+            .children()
+            .filter(|n| n.has_tag_name("Outputs"))
+            .flat_map(|outputs| outputs.children().filter(|n| n.has_tag_name("Unknown")))
+            .collect(),
+        FmiVersion::V3 => structure
+            .children()
+            .filter(|n| n.has_tag_name("Output"))
+            .collect(),
+    };
+    let key = match version {
+        FmiVersion::V2 => "index",
+        FmiVersion::V3 => "valueReference",
+    };
+    entries
+        .into_iter()
+        .map(|node| {
+            let output = resolve(node, required(node, key)?)?;
+            let on = node
+                .attribute("dependencies")
+                .map(|list| {
+                    list.split_whitespace()
+                        .map(|text| resolve(node, text))
+                        .collect::<Result<Vec<_>, _>>()
+                })
+                .transpose()?;
+            Ok(OutputDependencies { output, on })
+        })
+        .collect()
 }
 
 fn required<'a>(node: roxmltree::Node<'a, '_>, attribute: &str) -> Result<&'a str, String> {
@@ -211,6 +332,7 @@ fn variable(
     node: roxmltree::Node,
     version: FmiVersion,
     enumerations: &EnumerationTypes,
+    units: &[(String, String)],
 ) -> Result<Variable, String> {
     let name = required(node, "name")?.to_string();
     let value_reference = required(node, "valueReference")?;
@@ -246,11 +368,20 @@ fn variable(
         }
         (_, other) => VariableType::Other(other.to_string()),
     };
+    let unit = type_node.attribute("unit").map(str::to_string).or_else(|| {
+        let declared = type_node.attribute("declaredType")?;
+        units
+            .iter()
+            .find(|(type_name, _)| type_name == declared)
+            .map(|(_, unit)| unit.clone())
+    });
     Ok(Variable {
         name,
         value_reference,
         causality,
         variable_type,
+        unit,
+        start: type_node.attribute("start").map(str::to_string),
     })
 }
 
@@ -307,5 +438,82 @@ mod tests {
             None
         );
         assert!(ModelDescription::parse("not xml").is_err());
+    }
+
+    const STRUCTURE2: &str = r#"<fmiModelDescription fmiVersion="2.0" modelName="P" guid="g">
+  <CoSimulation modelIdentifier="P"/>
+  <UnitDefinitions><Unit name="m/s"/></UnitDefinitions>
+  <TypeDefinitions><SimpleType name="Speed"><Real unit="m/s"/></SimpleType></TypeDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="7" causality="input"><Real start="0.5" unit="N"/></ScalarVariable>
+    <ScalarVariable name="x" valueReference="8" causality="output"><Real declaredType="Speed"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="9" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="z" valueReference="10" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="w" valueReference="11" causality="output"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs>
+    <Unknown index="2" dependencies=""/><Unknown index="3" dependencies="1 2"/><Unknown index="4"/>
+  </Outputs></ModelStructure>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn reads_units_start_values_and_fmi2_output_dependencies() {
+        let md = ModelDescription::parse(STRUCTURE2).unwrap();
+        let u = md.variable("u").unwrap();
+        assert_eq!(
+            (u.unit.as_deref(), u.start.as_deref()),
+            (Some("N"), Some("0.5"))
+        );
+        assert_eq!(md.variable("x").unwrap().unit.as_deref(), Some("m/s"));
+        assert_eq!(md.variable("y").unwrap().unit, None);
+        assert_eq!(
+            md.output_dependencies,
+            vec![
+                OutputDependencies {
+                    output: 1,
+                    on: Some(vec![])
+                },
+                OutputDependencies {
+                    output: 2,
+                    on: Some(vec![0, 1])
+                },
+                OutputDependencies {
+                    output: 3,
+                    on: None
+                },
+            ]
+        );
+        // x: no dependencies; y: on input u; z: no attribute; w: not listed.
+        let feedthrough: Vec<bool> = (1..5).map(|i| md.direct_feedthrough(i)).collect();
+        assert_eq!(feedthrough, [false, true, true, true]);
+        let bad = STRUCTURE2.replace(r#"dependencies="1 2""#, r#"dependencies="1 9""#);
+        let message = ModelDescription::parse(&bad).unwrap_err();
+        assert!(
+            message.contains("<Unknown> (line 13) in ModelStructure names \"9\""),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn reads_fmi3_output_dependencies_by_value_reference_and_declared_units() {
+        let md = ModelDescription::parse(
+            r#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="t">
+  <CoSimulation modelIdentifier="m"/>
+  <TypeDefinitions><Float64Type name="Pressure" unit="Pa"/></TypeDefinitions>
+  <ModelVariables>
+    <Float64 name="p" valueReference="4" causality="output" declaredType="Pressure"/>
+    <Float64 name="u" valueReference="2" causality="input" start="1.5"/>
+    <Float64 name="q" valueReference="3" causality="output"/>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="4" dependencies=""/><Output valueReference="3" dependencies="2"/></ModelStructure>
+</fmiModelDescription>"#,
+        )
+        .unwrap();
+        assert_eq!(md.variables[0].unit.as_deref(), Some("Pa"));
+        assert_eq!(md.variables[1].start.as_deref(), Some("1.5"));
+        assert_eq!(
+            (md.direct_feedthrough(0), md.direct_feedthrough(2)),
+            (false, true)
+        );
     }
 }
