@@ -20,6 +20,8 @@ npm ci --prefix recording/js --no-audit --no-fund --silent
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 # pythonfmu builds the third-party FMI 2.0 FMUs the import tests run (fmu-import/tests/).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-import/tests/requirements.txt
+# libcosim runs the SSP system the executor is checked against (orchestrator/tests/ssp_masters.rs).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r orchestrator/tests/ssp_masters/requirements.txt
 
 # The full-disk fault test mounts a small tmpfs in a private mount namespace (unshare, from
 # util-linux; CI runs this script as root).

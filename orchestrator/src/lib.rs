@@ -8,10 +8,12 @@
 //!   whole rows ([`row_file`]), after [`disk`] checked that it fits;
 //! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
 //! * [`sweep`]: runs over a grid of scenario parameters;
-//! * [`progress`]: the progress bar on a terminal.
+//! * [`progress`]: the progress bar on a terminal;
+//! * [`fmu_model`], [`ssp_system`]: FMUs as system participants, SSP files as systems of them.
 
 pub mod cosim;
 pub mod disk;
+pub mod fmu_model;
 pub mod inprocess;
 pub mod latency_csv;
 pub mod metrics;
@@ -22,6 +24,7 @@ pub mod record;
 pub mod row_file;
 pub mod sampling;
 pub mod scenario;
+pub mod ssp_system;
 pub mod summary;
 pub mod sweep;
 pub mod trace;

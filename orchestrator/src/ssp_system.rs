@@ -1,0 +1,271 @@
+//! An SSP file (`.ssp` archive or bare `SystemStructure.ssd`, read by `imp-ssp`) as a system of
+//! FMU participants ([`crate::fmu_model`]) that the executor runs (docs/ssp.md, "Running an SSP
+//! system").
+//!
+//! * each component is an FMU participant of the same name; each of its SSD connectors must
+//!   be a port of that FMU of the same kind;
+//! * each connection becomes an `imp-system` connection from the providing output to the
+//!   receiving input (connections from one output are merged into one with several inputs);
+//! * each parameter binding becomes the start value of that FMU variable, set before
+//!   initialisation; a binding naming no variable is refused;
+//! * the bus step is the step-size annotation (libcosim's or OMSimulator's), the stop time
+//!   DefaultExperiment's `stopTime` unless [`SspOptions::stop_time_s`] overrides it;
+//! * the master is Jacobi, as in libcosim and FMPy's SSP runner; a caller may change
+//!   `system.master`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use imp_ssp::{ConnectorKind, SspError, SspSystem, Value};
+use imp_system::{Connection, Location, Master, Model, PortKind, PortRef, System};
+
+use crate::fmu_model::{FmuModelError, FmuParticipant};
+
+/// Why an SSP file cannot run. Each message names the file and, where there is one, the line
+/// and element.
+#[derive(Debug, thiserror::Error)]
+pub enum SspSystemError {
+    #[error(transparent)]
+    Ssp(#[from] SspError),
+    #[error(transparent)]
+    Fmu(#[from] FmuModelError),
+    #[error("{file}: {reason}")]
+    Unsupported { file: String, reason: String },
+    #[error("{file}:{line}: <{element}>: {reason}")]
+    Element {
+        file: String,
+        line: u32,
+        element: &'static str,
+        reason: String,
+    },
+    #[error("{origin}: parameter `{component}.{name}`: {reason}")]
+    Parameter {
+        origin: String,
+        component: String,
+        name: String,
+        reason: String,
+    },
+    #[error("{file}: cannot create a folder to extract the FMUs into: {source}")]
+    ExtractFolder {
+        file: String,
+        source: std::io::Error,
+    },
+}
+
+/// What a run may set that the SSP file does not say.
+#[derive(Debug, Clone, Default)]
+pub struct SspOptions {
+    /// Overrides DefaultExperiment's `stopTime` [s].
+    pub stop_time_s: Option<f64>,
+    /// Libraries loaded with RTLD_GLOBAL before the FMUs (e.g. libpython for pythonfmu FMUs).
+    pub preload: Vec<PathBuf>,
+}
+
+/// An SSP file ready to run: `models[i]` steps `system.participants[i]`.
+pub struct SspRun {
+    pub system: System,
+    pub models: Vec<Box<dyn Model>>,
+    /// The bus step [s].
+    pub step_size_s: f64,
+    /// [s]
+    pub stop_time_s: f64,
+}
+
+impl std::fmt::Debug for SspRun {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SspRun")
+            .field("system", &self.system)
+            .field("step_size_s", &self.step_size_s)
+            .field("stop_time_s", &self.stop_time_s)
+            .finish_non_exhaustive()
+    }
+}
+
+impl SspRun {
+    /// How many ticks the run takes: the stop time in whole steps.
+    pub fn ticks(&self) -> u64 {
+        (self.stop_time_s / self.step_size_s).round() as u64
+    }
+}
+
+/// Reads the SSP file at `path`, opens and checks every FMU against it, and instantiates and
+/// initialises them with the bound parameter values (see the module documentation).
+pub fn system_from_ssp(path: &Path, options: &SspOptions) -> Result<SspRun, SspSystemError> {
+    let shown = path.display().to_string();
+    let extract = tempfile::Builder::new()
+        .prefix("imp-ssp-")
+        .tempdir()
+        .map_err(|source| SspSystemError::ExtractFolder {
+            file: shown.clone(),
+            source,
+        })?;
+    let ssp = imp_ssp::read(path, extract.path())?;
+    let (step_size_s, stop_time_s) = timing(&ssp, options)?;
+    let mut participants = Vec::with_capacity(ssp.components.len());
+    for component in &ssp.components {
+        let location = Location::new(&ssp.ssd_file, Some(component.line as usize));
+        let mut fmu = FmuParticipant::open(&component.name, &component.fmu_path, location)?;
+        check_connectors(&ssp, component, &fmu)?;
+        ssp.check_parameter_names(&component.name, fmu.variable_names())?;
+        for binding in ssp.parameters_of(&component.name) {
+            let refuse = |reason: String| SspSystemError::Parameter {
+                origin: binding.origin.clone(),
+                component: component.name.clone(),
+                name: binding.name.clone(),
+                reason,
+            };
+            let value = match &binding.value {
+                Value::Real(x) => *x,
+                Value::Integer(i) => *i as f64,
+                other => return Err(refuse(format!("{other:?} values cannot be set"))),
+            };
+            fmu.set_start(&binding.name, value).map_err(refuse)?;
+        }
+        participants.push(fmu);
+    }
+    let connections = connections(&ssp)?;
+    let system = System {
+        participants: participants
+            .iter()
+            .map(|p| p.participant().clone())
+            .collect(),
+        connections,
+        master: Master::Jacobi,
+    };
+    let models = participants
+        .into_iter()
+        .map(|p| {
+            let model = p.instantiate(step_size_s, stop_time_s, &options.preload)?;
+            Ok(Box::new(model) as Box<dyn Model>)
+        })
+        .collect::<Result<Vec<_>, FmuModelError>>()?;
+    Ok(SspRun {
+        system,
+        models,
+        step_size_s,
+        stop_time_s,
+    })
+}
+
+/// (bus step, stop time) [s].
+fn timing(ssp: &SspSystem, options: &SspOptions) -> Result<(f64, f64), SspSystemError> {
+    let unsupported = |reason: String| SspSystemError::Unsupported {
+        file: ssp.ssd_file.clone(),
+        reason,
+    };
+    let experiment = &ssp.experiment;
+    if let Some(start) = experiment.start_time_s.filter(|&t| t != 0.0) {
+        return Err(unsupported(format!(
+            "DefaultExperiment startTime is {start} s; runs here start at 0"
+        )));
+    }
+    let Some(step) = &experiment.step_size else {
+        return Err(unsupported(
+            "no step size: give DefaultExperiment an annotation of type \
+             com.opensimulationplatform with osp:FixedStepAlgorithm baseStepSize, or the \
+             system an org.openmodelica annotation with oms:FixedStepMaster stepSize"
+                .into(),
+        ));
+    };
+    let Some(stop_time_s) = options.stop_time_s.or(experiment.stop_time_s) else {
+        return Err(unsupported(
+            "no stop time: DefaultExperiment has no stopTime and none was given".into(),
+        ));
+    };
+    Ok((step.step_size_s, stop_time_s))
+}
+
+/// The kind of port an SSD connector of that kind must be.
+fn port_kind(kind: ConnectorKind) -> Option<PortKind> {
+    match kind {
+        ConnectorKind::Input => Some(PortKind::Input),
+        ConnectorKind::Output => Some(PortKind::Output),
+        ConnectorKind::Parameter | ConnectorKind::CalculatedParameter => Some(PortKind::Parameter),
+        _ => None,
+    }
+}
+
+/// Every connector of `component` is a port of its FMU, of the same kind and a number type.
+fn check_connectors(
+    ssp: &SspSystem,
+    component: &imp_ssp::Component,
+    fmu: &FmuParticipant,
+) -> Result<(), SspSystemError> {
+    let participant = fmu.participant();
+    for connector in &component.connectors {
+        let refuse = |reason: String| SspSystemError::Element {
+            file: ssp.ssd_file.clone(),
+            line: connector.line,
+            element: "Connector",
+            reason: format!(
+                "component {:?}, connector {:?}: {reason}",
+                component.name, connector.name
+            ),
+        };
+        let Some(port) = participant.port(&connector.name) else {
+            let known: Vec<&str> = participant.ports.iter().map(|p| p.name.as_str()).collect();
+            return Err(refuse(format!(
+                "the FMU has no such port (its ports: {})",
+                known.join(", ")
+            )));
+        };
+        if port_kind(connector.kind) != Some(port.kind) {
+            return Err(refuse(format!(
+                "declared {}, but the FMU's variable is an {}",
+                connector.kind.as_str(),
+                port.kind.as_str()
+            )));
+        }
+        if let Some(ty) = &connector.value_type {
+            let name = ty.element_name();
+            let number = matches!(name, "Real" | "Float64")
+                || (port.kind == PortKind::Parameter && matches!(name, "Integer" | "Int64"))
+                || (port.kind == PortKind::Parameter && name == "Enumeration");
+            if !number {
+                return Err(refuse(format!(
+                    "declared {name}; the bus carries Real/Float64 values (and integer parameters)"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The SSP connections as `imp-system` connections, one per providing output.
+fn connections(ssp: &SspSystem) -> Result<Vec<Connection>, SspSystemError> {
+    let mut merged: Vec<Connection> = Vec::new();
+    let mut by_source: HashMap<PortRef, usize> = HashMap::new();
+    for connection in &ssp.connections {
+        let refuse = |reason: String| SspSystemError::Element {
+            file: ssp.ssd_file.clone(),
+            line: connection.line,
+            element: "Connection",
+            reason,
+        };
+        if connection.linear_transformation.is_some() {
+            return Err(refuse(
+                "a linear transformation on a connection is not supported by the runner".into(),
+            ));
+        }
+        let port = |endpoint: &imp_ssp::Endpoint| match &endpoint.element {
+            Some(element) => Ok(PortRef::new(element, &endpoint.connector)),
+            None => Err(refuse(format!(
+                "{endpoint}: connections to the system's own connectors are not supported by \
+                 the runner"
+            ))),
+        };
+        let (from, to) = (port(&connection.from)?, port(&connection.to)?);
+        match by_source.get(&from) {
+            Some(&at) => merged[at].to.push(to),
+            None => {
+                by_source.insert(from.clone(), merged.len());
+                merged.push(Connection {
+                    from,
+                    to: vec![to],
+                    location: Location::new(&ssp.ssd_file, Some(connection.line as usize)),
+                });
+            }
+        }
+    }
+    Ok(merged)
+}
