@@ -9,10 +9,12 @@
 //! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
 //! * [`sweep`]: runs over a grid of scenario parameters;
 //! * [`system`]: a scenario as a system of participants, and its in-process run;
+//! * [`fmu_model`], [`ssp_system`]: FMUs as system participants, SSP files as systems of them;
 //! * [`progress`]: the progress bar on a terminal.
 
 pub mod cosim;
 pub mod disk;
+pub mod fmu_model;
 pub mod inprocess;
 pub mod latency_csv;
 pub mod metrics;
@@ -23,6 +25,7 @@ pub mod record;
 pub mod row_file;
 pub mod sampling;
 pub mod scenario;
+pub mod ssp_system;
 pub mod summary;
 pub mod sweep;
 pub mod system;
