@@ -54,16 +54,34 @@ impl Cylinder {
         }))
     }
 
-    /// d/dt of [P, v, y] [per second] for valve area Â_v ∈ [0, 1] and disturbance F̂.
+    /// d/dt of [P, v, y] [per second] for valve area Â_v and disturbance F̂, with the ideal
+    /// pump flow on the branch `full_flow` of the eq 3.7 cap (the displacement flow when true,
+    /// the orifice flow otherwise, whichever is smaller or not: the caller picks the branch of
+    /// the piece it integrates on; the linear model has no cap).
     pub fn derivative(
         &self,
         state: [f64; 3],
         valve_area_hat: f64,
+        full_flow: bool,
         disturbance_hat: f64,
     ) -> [f64; 3] {
         match self {
             Cylinder::Linear(model) => model.derivative(state, valve_area_hat, disturbance_hat),
-            Cylinder::Nonlinear(model) => model.derivative(state, valve_area_hat, disturbance_hat),
+            Cylinder::Nonlinear(model) => {
+                model.derivative(state, valve_area_hat, full_flow, disturbance_hat)
+            }
+        }
+    }
+
+    /// Â_v (chapter-5 scale, area/A_max) at which the orifice flow reaches the displacement
+    /// flow V_d ω (eq 3.7); infinite for the linear model, which has no cap.
+    pub fn full_flow_area_hat(&self) -> f64 {
+        match self {
+            Cylinder::Linear(_) => f64::INFINITY,
+            Cylinder::Nonlinear(model) => {
+                let unit_area = model.pump_point(0.0, 1.0);
+                unit_area.speed_hat / unit_area.orifice_flow_hat()
+            }
         }
     }
 
@@ -138,10 +156,21 @@ impl NonlinearCylinder {
         &self,
         [pressure, velocity, position]: [f64; 3],
         area: f64,
+        full_flow: bool,
         force_hat: f64,
     ) -> [f64; 3] {
         let p = &self.params;
-        let flow = self.discharge_flow_m3_s(pressure, area);
+        let point = self.pump_point(pressure, area);
+        let ideal_flow_hat = if full_flow {
+            point.speed_hat
+        } else {
+            point.orifice_flow_hat()
+        };
+        let flow = pump::discharge_flow_from_ideal_hat(
+            point.discharge_pressure_hat,
+            ideal_flow_hat,
+            &self.flow_coefficients,
+        ) * self.pump_reference.flow_scale_m3_s();
         let volume = p.initial_volume_m3 + p.piston_area_m2 * position;
         [
             p.bulk_modulus_pa / volume * (flow - p.piston_area_m2 * velocity),

@@ -6,7 +6,7 @@ use thiserror::Error;
 use crate::config::{check, Fidelity, LinearParams, PlantConfig, PlantConfigError};
 use crate::cylinder::Cylinder;
 use crate::delay::{DeadTime, DelayLine};
-use crate::integrator::rk4;
+use crate::integrator::{rk4, Kinks};
 use crate::linear_model::LinearModel;
 use crate::signal::Signal;
 use crate::valve::Valve;
@@ -109,6 +109,11 @@ pub struct Plant {
     disturbance: Signal,
     /// External load F̂, held over each step and added to `disturbance`.
     load_force_hat: f64,
+    /// Spool positions where the right-hand side has a kink, ascending: the area clamp at 0
+    /// and 1 and, for the nonlinear plant, the displacement flow cap if it lies between.
+    kinks: Vec<f64>,
+    /// Â_v from which on the displacement flow caps the ideal flow (infinite for linear).
+    full_flow_area_hat: f64,
 }
 
 impl Plant {
@@ -123,7 +128,14 @@ impl Plant {
             Fidelity::Linear => Cylinder::linear(groups),
             Fidelity::Nonlinear => Cylinder::nonlinear(config.nonlinear),
         };
+        let full_flow_area_hat = cylinder.full_flow_area_hat();
+        let kinks = std::iter::once(0.0)
+            .chain(Some(full_flow_area_hat).filter(|&x| x > 0.0 && x < 1.0))
+            .chain(std::iter::once(1.0))
+            .collect();
         Ok(Plant {
+            kinks,
+            full_flow_area_hat,
             cylinder,
             groups,
             valve,
@@ -225,22 +237,37 @@ impl Plant {
             disturbance,
             load_force_hat,
             internal_step_s,
+            kinks,
+            full_flow_area_hat,
             ..
         } = self;
         if valve.lag.is_none() {
             state[SPOOL] = valve.static_gain * command;
             state[SPOOL_RATE] = 0.0;
         }
-        rk4(state, t0_s, duration_s, *internal_step_s, |t, x| {
-            let [dp, dv, dy] = cylinder.derivative(
-                [x[PRESSURE], x[VELOCITY], x[POSITION]],
-                Valve::area(x[SPOOL]),
-                disturbance.value_at(if t < end_s { t } else { end_s.next_down() })
-                    + *load_force_hat,
-            );
-            let (dx, dx_rate) = valve.derivative(x[SPOOL], x[SPOOL_RATE], command);
-            [dp, dv, dy, dx, dx_rate]
-        });
+        let kinks = Kinks {
+            coordinate: SPOOL,
+            breakpoints: kinks,
+        };
+        rk4(
+            state,
+            t0_s,
+            duration_s,
+            *internal_step_s,
+            kinks,
+            |t, x, piece| {
+                let piece = SmoothPiece::of(kinks.breakpoints, piece, *full_flow_area_hat);
+                let [dp, dv, dy] = cylinder.derivative(
+                    [x[PRESSURE], x[VELOCITY], x[POSITION]],
+                    piece.area(x[SPOOL]),
+                    piece.full_flow,
+                    disturbance.value_at(if t < end_s { t } else { end_s.next_down() })
+                        + *load_force_hat,
+                );
+                let (dx, dx_rate) = valve.derivative(x[SPOOL], x[SPOOL_RATE], command);
+                [dp, dv, dy, dx, dx_rate]
+            },
+        );
     }
 
     /// External load F̂ = F/(P_dr A_A) added to the configured disturbance from now on, held
@@ -307,6 +334,55 @@ impl Plant {
     /// from command to velocity.
     pub fn linear_model(&self) -> LinearModel {
         LinearModel::new(&self.groups, &self.valve)
+    }
+}
+
+/// The formulas of one piece between consecutive kinks of the spool position x: each piece
+/// evaluates its own branch of Â_v = clamp(x, 0, 1) and of q = min(orifice flow, V_d ω), also
+/// slightly beyond the piece, so that every RK4 step sees a smooth right-hand side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SmoothPiece {
+    /// Â_v on this piece: 0 (closed), x (metering) or 1 (fully open).
+    area: AreaBranch,
+    /// The displacement flow V_d ω, not the orifice, sets the ideal flow (eq 3.7).
+    full_flow: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum AreaBranch {
+    Closed,
+    Metering,
+    Open,
+}
+
+impl SmoothPiece {
+    /// Piece `index` of `breakpoints` = [0, (flow cap,) 1]: the states with x between
+    /// breakpoints[index − 1] and breakpoints[index]; the flow is capped from
+    /// `full_flow_area_hat` on.
+    fn of(breakpoints: &[f64], index: usize, full_flow_area_hat: f64) -> SmoothPiece {
+        let lower = index
+            .checked_sub(1)
+            .map_or(f64::NEG_INFINITY, |i| breakpoints[i]);
+        let upper = breakpoints.get(index).copied().unwrap_or(f64::INFINITY);
+        let area = if upper <= 0.0 {
+            AreaBranch::Closed
+        } else if lower >= 1.0 {
+            AreaBranch::Open
+        } else {
+            AreaBranch::Metering
+        };
+        SmoothPiece {
+            area,
+            full_flow: lower >= full_flow_area_hat,
+        }
+    }
+
+    fn area(&self, spool: f64) -> f64 {
+        match self.area {
+            AreaBranch::Closed => 0.0,
+            AreaBranch::Metering => spool,
+            AreaBranch::Open => 1.0,
+        }
     }
 }
 

@@ -128,7 +128,12 @@ impl OperatingPoint {
     /// Ideal flow: the orifice flow Â_v √P̂_i (eq 3.6) capped at the displacement flow ω̂
     /// (eq 3.7: beyond that area the pump runs full and the flow no longer rises).
     pub fn ideal_flow_hat(&self) -> f64 {
-        (self.valve_area_hat * self.inlet_pressure_hat.sqrt()).min(self.speed_hat)
+        self.orifice_flow_hat().min(self.speed_hat)
+    }
+
+    /// The orifice flow Â_v √P̂_i of eq 3.6 alone, the ideal flow below the cap.
+    pub fn orifice_flow_hat(&self) -> f64 {
+        self.valve_area_hat * self.inlet_pressure_hat.sqrt()
     }
 
     /// True while the valve, not the displacement, limits the flow (inlet-metering mode, §6.4.1).
@@ -166,8 +171,22 @@ pub fn signed_sqrt(x: f64) -> f64 {
 /// Discharge flow Q̂_d, eq 3.29 with the eq 3.7 cap on the ideal flow:
 /// Q̂_d = (1 − k̂0 P̂_d) q̂ − k̂1 P̂_d − k̂2 √P̂_d.
 pub fn discharge_flow_hat(point: &OperatingPoint, coefficients: &FlowCoefficients) -> f64 {
-    let p = point.discharge_pressure_hat;
-    (1.0 - coefficients.k0_hat * p) * point.ideal_flow_hat()
+    discharge_flow_from_ideal_hat(
+        point.discharge_pressure_hat,
+        point.ideal_flow_hat(),
+        coefficients,
+    )
+}
+
+/// Eq 3.29 for a given ideal flow q̂ (either branch of the eq 3.7 cap): the plant's integrator
+/// evaluates one branch across a whole step (docs/physics.md, "Integrator").
+pub fn discharge_flow_from_ideal_hat(
+    discharge_pressure_hat: f64,
+    ideal_flow_hat: f64,
+    coefficients: &FlowCoefficients,
+) -> f64 {
+    let p = discharge_pressure_hat;
+    (1.0 - coefficients.k0_hat * p) * ideal_flow_hat
         - coefficients.k1_hat * p
         - coefficients.k2_hat * signed_sqrt(p)
 }

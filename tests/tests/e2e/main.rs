@@ -10,6 +10,7 @@ mod external_controller;
 mod fault_support;
 mod faults;
 mod fmu;
+mod integration_step;
 mod layout;
 mod output_size;
 mod recording;
