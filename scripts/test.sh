@@ -15,6 +15,9 @@ cd "$(dirname "$0")/.."
 # (recording/js/check_recording.mjs; versions pinned by its package-lock.json).
 command -v npm > /dev/null || { apt-get update -qq && apt-get install -y -qq nodejs npm; }
 npm ci --prefix recording/js --no-audit --no-fund --silent
+# numpy + scipy integrate the independent continuous-time TDOF reference (scripts/tdof_reference.py,
+# tests/tests/e2e/scenario_physics.rs).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 # FMPy checks the exported plant FMU (fmu-export/tests/fmpy.rs).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r fmu-export/tests/requirements.txt
 # pythonfmu builds the third-party FMI 2.0 FMUs the import tests run (fmu-import/tests/).

@@ -159,7 +159,7 @@ impl Floor {
                         .cloned()
                         .ok_or(imp_orchestrator::inprocess::RunError::NotOurController)?,
                     dt_nd: scenario.dt_s() / plant.time_constant_s(),
-                    limits: command_limits(&plant),
+                    limits: command_limits(scenario, &plant),
                 };
                 (Some(plant), Some(controller))
             }

@@ -4,7 +4,7 @@
 /// Why a controller could not be built from its configuration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerConfigError {
-    /// A gain, coefficient or step is NaN or infinite.
+    /// A gain, coefficient or step is NaN or infinite (a limit NaN).
     #[error("controller key `{key}` must be finite, got {value}")]
     NonFinite { key: String, value: f64 },
     /// A value is finite but outside its admissible range, or a transfer function is malformed.
@@ -44,5 +44,17 @@ pub(crate) fn finite(key: &str, value: f64) -> Result<f64, ControllerConfigError
             key: key.to_owned(),
             value,
         })
+    }
+}
+
+/// Rejects NaN, naming `key`; an infinite limit is no limit.
+pub(crate) fn not_nan(key: &str, value: f64) -> Result<f64, ControllerConfigError> {
+    if value.is_nan() {
+        Err(ControllerConfigError::NonFinite {
+            key: key.to_owned(),
+            value,
+        })
+    } else {
+        Ok(value)
     }
 }

@@ -31,7 +31,7 @@ pub use transfer_function::TransferFunction;
 
 use config::Law;
 use discrete_controller::{DiscreteController, OpenLoop};
-use error::finite;
+use error::{finite, not_nan};
 
 /// One sample of the loop signals at tick k (nondimensional).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,13 +56,14 @@ pub trait Controller: Send {
     }
 }
 
-/// The two command limits of the valve (docs/controllers.md, "Saturation and anti-windup").
+/// The two command limits of the valve (docs/controllers.md, "Saturation and anti-windup");
+/// an infinite end is no limit.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CommandLimits {
     /// What the valve driver accepts: every output is clamped to it.
     pub range: (f64, f64),
-    /// Commands whose static valve output spans the area range [0, A_max] ([0, 1/g]): beyond
-    /// them the area saturates, so integrators stop winding up there.
+    /// Where integrators stop winding up: the commands whose static valve output spans the
+    /// area range [0, A_max] ([0, 1/g]) when the scenario asks for anti-windup, (−∞, ∞) else.
     pub area_limit: (f64, f64),
 }
 
@@ -80,7 +81,7 @@ impl CommandLimits {
             ("command_range", self.range),
             ("area_limit_command_range", self.area_limit),
         ] {
-            if finite(key, low)? >= finite(key, high)? {
+            if not_nan(key, low)? >= not_nan(key, high)? {
                 return Err(ControllerConfigError::invalid(
                     key,
                     format!("lower limit {low} must be below upper limit {high}"),

@@ -119,7 +119,7 @@ fn build_arguments_name_their_key() {
         Some("command_range")
     );
     assert_eq!(
-        key(0.01, (0.0, f64::INFINITY), unit).as_deref(),
+        key(0.01, (0.0, f64::NAN), unit).as_deref(),
         Some("command_range")
     );
     assert_eq!(
@@ -131,6 +131,24 @@ fn build_arguments_name_their_key() {
         Some("command_range"),
         "a command range that misses the area range entirely"
     );
+}
+
+#[test]
+fn an_infinite_limit_is_no_limit() {
+    // The dissertation's loops have no command clamp and no anti-windup: both limits open.
+    let config = parse("kind = 'pid'\nkp = 1.0\nki = 1.0");
+    let open = (f64::NEG_INFINITY, f64::INFINITY);
+    let limits = CommandLimits {
+        range: open,
+        area_limit: open,
+    };
+    let mut controller = build(&config, 0.01, limits).unwrap();
+    let command = controller.step(&imp_controller::Measurement {
+        tick: 0,
+        reference: 1e6,
+        velocity: 0.0,
+    });
+    assert_eq!(command, 1e6);
 }
 
 #[test]

@@ -67,15 +67,21 @@ pub fn build_loop(
         .controller
         .law()
         .ok_or(RunError::NotOurController)?;
-    let controller = imp_controller::build(law, dt_nd, command_limits(&plant))?;
+    let controller = imp_controller::build(law, dt_nd, command_limits(scenario, &plant))?;
     Ok((plant, controller))
 }
 
-/// The controller's two command limits, from the plant's valve.
-pub fn command_limits(plant: &Plant) -> imp_controller::CommandLimits {
+/// The controller's two command limits (and the Start message's): the plant valve's command
+/// range, and its area-limit range as the anti-windup limits when `scenario` asks for
+/// anti-windup, no limit otherwise.
+pub fn command_limits(scenario: &Scenario, plant: &Plant) -> imp_controller::CommandLimits {
     imp_controller::CommandLimits {
         range: plant.command_range(),
-        area_limit: plant.area_limit_command_range(),
+        area_limit: if scenario.anti_windup {
+            plant.area_limit_command_range()
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        },
     }
 }
 
@@ -136,7 +142,11 @@ pub fn run_in_process_recording(
                 .law()
                 .ok_or(RunError::NotOurController)?;
             let dt_nd = dt_s / native.time_constant_s();
-            LoopController::Law(imp_controller::build(law, dt_nd, command_limits(&native))?)
+            LoopController::Law(imp_controller::build(
+                law,
+                dt_nd,
+                command_limits(scenario, &native),
+            )?)
         }
     };
     let mut fmu_plant = match &plant_fmu {

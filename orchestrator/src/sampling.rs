@@ -164,9 +164,12 @@ mod tests {
     fn report_for(config: &ControllerConfig, dt_s: f64) -> SamplingReport {
         let plant = no_valve_plant();
         let tau = plant.time_constant_s();
-        let controller =
-            imp_controller::build(config, dt_s / tau, crate::inprocess::command_limits(&plant))
-                .unwrap();
+        // The sampling check reads the unsaturated discrete model: no anti-windup needed.
+        let limits = imp_controller::CommandLimits {
+            range: plant.command_range(),
+            area_limit: (f64::NEG_INFINITY, f64::INFINITY),
+        };
+        let controller = imp_controller::build(config, dt_s / tau, limits).unwrap();
         check_sampling(&plant.linear_model(), config, controller.as_ref(), dt_s)
     }
 

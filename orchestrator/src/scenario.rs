@@ -2,6 +2,7 @@
 //!
 //! ```toml
 //! duration_s = 0.625            # run length [s]
+//! anti_windup = false           # hold integrators while the command is outside [0, 1/g]
 //! [plant]      # fidelity and model parameters (imp_plant), defaults = dissertation tables;
 //!              # kind = "fmu": an FMU runs as the plant (docs/fmi.md)
 //! [valve]      # preset = "none" | "slow" | "fast" | "custom"
@@ -33,6 +34,10 @@ pub struct Scenario {
     /// Run length [s].
     #[serde(default = "default_duration_s")]
     pub duration_s: f64,
+    /// Conditional-integration anti-windup where the valve area saturates (docs/controllers.md).
+    /// Off unless asked for: the dissertation's controllers have none.
+    #[serde(default)]
+    pub anti_windup: bool,
     /// `[plant]`: fidelity, model parameters, integrator step, and an FMU to run in the
     /// plant's place. Its valve and signals are the scenario's own tables, merged in by
     /// [`Scenario::plant_config`].

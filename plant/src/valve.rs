@@ -17,10 +17,6 @@ pub const DISSERTATION_VALVE_GAIN: f64 = 3.75e-6 * 0.72 * 3.7 / (6.5e-6 / 0.8);
 /// V_r of eq 5.27 and Table 5.1: the valve command is V̂_in = V_in/V_r.
 pub const REFERENCE_INPUT_VOLTAGE_V: f64 = 3.7;
 
-/// The driver input range of the Ch. 4 rig [V]: every test stepped the valve voltage from 0 to
-/// 5 V (§4.2, §4.3).
-pub const DISSERTATION_DRIVER_RANGE_V: [f64; 2] = [0.0, 5.0];
-
 /// Named valve set-ups.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -47,7 +43,8 @@ pub struct ValveConfig {
     /// g: area per unit command.
     pub static_gain: Option<f64>,
     /// [V_min, V_max] [V] the valve driver accepts; commands are clamped to it divided by V_r.
-    /// Only for valves with a driver (not `none`, whose command is the area).
+    /// Absent: no clamp (the dissertation's simulations have none). Only for valves with a
+    /// driver (not `none`, whose command is the area).
     pub driver_range_v: Option<[f64; 2]>,
 }
 
@@ -65,7 +62,8 @@ pub struct Valve {
     pub lag: Option<ValveLag>,
     pub dead_time_s: f64,
     pub static_gain: f64,
-    /// Nondimensional command range [V̂_min, V̂_max] the driver accepts (`none`: [0, 1/g]).
+    /// Nondimensional command range [V̂_min, V̂_max] the driver accepts: (−∞, ∞) without a
+    /// `driver_range_v`; `none`: [0, 1/g], the area saturation itself.
     pub command_range: (f64, f64),
 }
 
@@ -113,8 +111,8 @@ impl ValveConfig {
         let static_gain = self.static_gain.unwrap_or(static_gain);
         let command_range = match (lag, self.driver_range_v) {
             (None, _) => (0.0, 1.0 / static_gain),
-            (Some(_), range) => {
-                let [low, high] = range.unwrap_or(DISSERTATION_DRIVER_RANGE_V);
+            (Some(_), None) => (f64::NEG_INFINITY, f64::INFINITY),
+            (Some(_), Some([low, high])) => {
                 check::finite("valve.driver_range_v", low)?;
                 check::finite("valve.driver_range_v", high)?;
                 if low >= high {

@@ -94,7 +94,17 @@ fn command_limits_are_the_driver_range_and_the_static_inverse() {
     let (low, high) = plant.area_limit_command_range();
     assert_eq!(low, 0.0);
     assert!((high * DISSERTATION_VALVE_GAIN - 1.0).abs() < 1e-15);
-    // The §4.2 driver range 0-5 V in units of V_r = 3.7 V.
+    // No driver range given: the command is not clamped (the dissertation's simulations).
+    assert_eq!(plant.command_range(), (f64::NEG_INFINITY, f64::INFINITY));
+    // The §4.2 rig's 0-5 V, in units of V_r = 3.7 V.
+    let rig = PlantConfig {
+        valve: ValveConfig {
+            driver_range_v: Some([0.0, 5.0]),
+            ..slow.valve
+        },
+        ..slow.clone()
+    };
+    let plant = Plant::new(&rig, BUS_STEP_S).unwrap();
     assert_eq!(plant.command_range(), (0.0, 5.0 / 3.7));
     let narrow = PlantConfig {
         valve: ValveConfig {

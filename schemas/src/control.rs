@@ -106,8 +106,9 @@ pub struct ControlSample {
     pub reserved: u32,
     /// CLOCK_MONOTONIC [ns] when the orchestrator sent this message.
     pub sent_ns: u64,
-    /// Commands whose static valve output spans the area range [0, A_max] ([0, 1/g]): beyond
-    /// them the area saturates (the anti-windup limits).
+    /// The anti-windup limits: the commands whose static valve output spans the area range
+    /// [0, A_max] ([0, 1/g], beyond which the area saturates) when the scenario asks for
+    /// anti-windup, (−∞, ∞) when it does not.
     pub area_limit_command_min: f64,
     pub area_limit_command_max: f64,
 }

@@ -72,13 +72,14 @@ pub fn run(
         Some(id) => RunId::new(id).map_err(|e| before_start(e.into()))?,
         None => RunId::generate(),
     };
+    let limits = crate::inprocess::command_limits(scenario, &plant);
     let start = StartParams {
         steps: scenario.steps(),
         dt_s,
         tau_s,
         epoch_ns: 0,
-        command_range: plant.command_range(),
-        area_limit_command_range: plant.area_limit_command_range(),
+        command_range: limits.range,
+        area_limit_command_range: limits.area_limit,
         pacing: scenario.bus.pacing,
         transport_delay_ticks: scenario.transport_delay_ticks() as u32,
     };

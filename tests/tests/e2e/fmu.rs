@@ -61,13 +61,15 @@ fn fmu_plant_table(fmu: &Path) -> String {
 }
 
 /// The `[controller]` table that runs the PI FMU with pi.toml's gains, the bus step in units of
-/// τ and the plant's command and anti-windup limits (docs/controllers.md), plus `extra` keys
+/// τ and the scenario's command and anti-windup limits (docs/controllers.md; both open for
+/// pi.toml, written as TOML's ±inf), plus `extra` keys
 /// under `[controller.parameters]`.
 fn fmu_controller_table((fmu, libpython): &(PathBuf, PathBuf), extra: &str) -> String {
     let pi = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
     let plant = imp_plant::Plant::new(&pi.plant_config(), pi.dt_s()).unwrap();
-    let (lo, hi) = plant.command_range();
-    let (area_lo, area_hi) = plant.area_limit_command_range();
+    let limits = imp_orchestrator::inprocess::command_limits(&pi, &plant);
+    let (lo, hi) = limits.range;
+    let (aw_lo, aw_hi) = limits.anti_windup();
     let dt_nd = pi.dt_s() / plant.time_constant_s();
     format!(
         "[controller]\nkind = \"fmu\"\npath = \"{}\"\npreload = [\"{}\"]\n\
@@ -76,8 +78,8 @@ fn fmu_controller_table((fmu, libpython): &(PathBuf, PathBuf), extra: &str) -> S
          anti_windup_min = {:?}\nanti_windup_max = {:?}\n{extra}",
         fmu.display(),
         libpython.display(),
-        lo.max(area_lo),
-        hi.min(area_hi),
+        aw_lo,
+        aw_hi,
     )
 }
 

@@ -13,7 +13,7 @@ use imp_plant::valve::DISSERTATION_VALVE_GAIN;
 use imp_plant::{LinearParams, NonlinearParams};
 
 /// The scenarios this file checks; `every_shipped_scenario_is_checked` keeps it complete.
-const CHECKED: [&str; 15] = [
+const CHECKED: [&str; 16] = [
     "default",
     "fast-valve-pd",
     "hinf",
@@ -28,6 +28,7 @@ const CHECKED: [&str; 15] = [
     "pi",
     "pi-fast",
     "tdof",
+    "tdof-limits",
     "valve-open-loop",
 ];
 
@@ -258,6 +259,75 @@ fn tdof_removes_the_steady_error_and_overshoots_less_than_hinf() {
     assert!(tdof.metrics.steady_state_error.abs() < 1e-3);
     assert!(tdof.metrics.overshoot_pct < hinf.metrics.overshoot_pct);
     assert!(close(tdof.metrics.final_velocity, 0.8, 2e-3));
+}
+
+/// Overshoot [%] and settling time [s] of the continuous-time TDOF loop, integrated
+/// independently by scipy (scripts/tdof_reference.py) on the ticks of `rate_hz`.
+fn tdof_reference(rate_hz: f64) -> (f64, f64) {
+    let script = crate::support::workspace_root().join("scripts/tdof_reference.py");
+    let output = std::process::Command::new(crate::support::python())
+        .arg(&script)
+        .args(["--rate-hz", &rate_hz.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let metrics: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    (
+        metrics["overshoot_pct"].as_f64().unwrap(),
+        metrics["settling_time_s"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn tdof_without_the_projects_limits_reproduces_the_continuous_loop_and_keeps_hinf_speed() {
+    // The dissertation's loop (§6.5.1: one saturation, the area; K_y of eq. 5.39 linear), as
+    // an independent continuous-time integration gives it: the sampled 8 kHz loop agrees to a
+    // tenth of a percentage point and a millisecond, the difference of sampling the
+    // controller at dt = 2e-3 τ (docs/validation.md).
+    let tdof = run("tdof");
+    let (overshoot_pct, settling_s) = tdof_reference(1.0 / tdof.scenario.dt_s());
+    assert!(
+        (tdof.metrics.overshoot_pct - overshoot_pct).abs() < 0.15,
+        "{} vs {overshoot_pct}",
+        tdof.metrics.overshoot_pct
+    );
+    let settled = tdof.metrics.settling_time_s.unwrap();
+    assert!(
+        (settled - settling_s).abs() < 1e-3,
+        "{settled} vs {settling_s}"
+    );
+    // Conclusion 18: the speed of H∞ is kept, and the overshoot is below H∞'s.
+    let hinf = run("hinf");
+    assert!(settled <= hinf.metrics.settling_time_s.unwrap());
+    assert!(tdof.metrics.overshoot_pct < 0.5 * hinf.metrics.overshoot_pct);
+}
+
+#[test]
+fn the_projects_anti_windup_and_command_clamp_slow_tdof_down() {
+    // Holding K_y's integrator while the pre-filter's kick is outside [0, 1/g], and clamping
+    // that kick to 0-5 V, cost the loop its speed: it settles in more than twice the time.
+    let seed = run("tdof");
+    let limited = run("tdof-limits");
+    assert!(limited.scenario.anti_windup && !seed.scenario.anti_windup);
+    let settled = |r: &Run| r.metrics.settling_time_s.unwrap();
+    assert!(settled(&limited) > 2.0 * settled(&seed));
+    assert!(limited.metrics.overshoot_pct > seed.metrics.overshoot_pct + 0.5);
+    // The project's limits act: commands beyond 1/g and clamped at 5 V/3.7 V.
+    let area_limit = 1.0 / DISSERTATION_VALVE_GAIN;
+    assert!(limited.rows.iter().any(|r| r.command == 5.0 / 3.7));
+    assert!(seed.rows.iter().any(|r| r.command > 5.0 / 3.7));
+    assert!(limited
+        .rows
+        .iter()
+        .all(|r| (0.0..=5.0 / 3.7).contains(&r.command)));
+    // Held, K_y's integrator lags, and the command swings down to the clamp at 0.
+    assert!(limited.rows.iter().any(|r| r.command == 0.0));
+    assert!(seed.rows.iter().all(|r| r.command > 0.0));
+    assert!(seed.rows.iter().any(|r| r.command > area_limit));
 }
 
 #[test]
