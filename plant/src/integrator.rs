@@ -148,7 +148,7 @@ fn rk4_step<const N: usize>(
     let k1 = derivative(t, state, piece);
     let k2 = derivative(t + 0.5 * h, &offset(state, &k1, 0.5 * h), piece);
     let k3 = derivative(t + 0.5 * h, &offset(state, &k2, 0.5 * h), piece);
-    let k4 = derivative(t + h, &offset(&*state, &k3, h), piece);
+    let k4 = derivative(t + h, &offset(state, &k3, h), piece);
     std::array::from_fn(|i| state[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
 }
 
