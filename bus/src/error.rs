@@ -6,6 +6,17 @@ use imp_schemas::StopReason;
 pub enum BusError {
     #[error("invalid run id {0:?}: use 1-64 characters from [A-Za-z0-9_-]")]
     InvalidRunId(String),
+    /// The run's services exist already: another run uses this id (`pids`: the live processes
+    /// attached to its first service, its orchestrator among them).
+    #[error(
+        "run id {run_id:?} is in use by {}; choose another --run-id or let that run end",
+        match pids.as_slice() {
+            [] => "another run".to_string(),
+            [pid] => format!("pid {pid}"),
+            pids => format!("pids {}", pids.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")),
+        }
+    )]
+    RunIdInUse { run_id: String, pids: Vec<u32> },
     /// An iceoryx2 call failed; `what` says which one and on which service.
     #[error("iceoryx2: {what}")]
     Iceoryx { what: String },

@@ -11,6 +11,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
 
@@ -90,7 +91,10 @@ fn pubsub<T: Debug + ZeroCopySend>(
             .history_size(0)
             .enable_safe_overflow(qos.safe_overflow)
             .create()
-            .map_err(|e| BusError::iceoryx(context(), e)),
+            .map_err(|e| match e {
+                PublishSubscribeCreateError::AlreadyExists => run_id_in_use(run, &name),
+                e => BusError::iceoryx(context(), e),
+            }),
     }
 }
 
@@ -115,6 +119,32 @@ fn events(
             .max_listeners(2)
             .create()
             .map_err(|e| BusError::iceoryx(context(), e)),
+    }
+}
+
+/// Another run created `name` (the first service of a run): names the processes attached to it.
+fn run_id_in_use(run: &RunId, name: &ServiceName) -> BusError {
+    let details = ipc::Service::details(
+        name,
+        Config::global_config(),
+        MessagingPattern::PublishSubscribe,
+    );
+    let pids = details
+        .ok()
+        .flatten()
+        .and_then(|details| details.dynamic_details)
+        .map_or_else(Vec::new, |dynamic| {
+            dynamic
+                .nodes
+                .iter()
+                .filter(|node| matches!(node, NodeState::Alive(_)))
+                .filter_map(|node| node.node_id().pid::<ipc::Service>().ok())
+                .map(|pid| pid.value() as u32)
+                .collect()
+        });
+    BusError::RunIdInUse {
+        run_id: run.to_string(),
+        pids,
     }
 }
 

@@ -89,7 +89,11 @@ pub fn pump_maps(args: PumpMapsArgs) -> Result<(), CliError> {
 }
 
 fn report(written: Result<Vec<PathBuf>, PlotError>) -> Result<(), CliError> {
-    for file in written.map_err(CliError::failed)? {
+    let written = written.map_err(|e| match e.is_bad_input() {
+        true => CliError::bad_input(e),
+        false => CliError::failed(e),
+    })?;
+    for file in written {
         println!("wrote {}", file.display());
     }
     Ok(())

@@ -27,7 +27,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run a scenario and write trace.csv and summary.json.
+    /// Run a scenario and write its trace, summary, recording and latency into one directory (--out).
     Run(run::RunArgs),
     /// Fit the §6.2 flow and torque coefficients to Appendix B and print them beside Table 6.1.
     Identify,

@@ -10,6 +10,7 @@ use imp_orchestrator::inprocess::{run_in_process_recording, sampling_report};
 use imp_orchestrator::progress::Progress;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::row_file::TraceEvery;
+use imp_orchestrator::run_dir::{Claim, RunDir, RunDirError, LOCK_FILE};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::trace::TraceWriter;
@@ -27,7 +28,11 @@ pub struct RunArgs {
     /// instead of a scenario file.
     #[arg(long, value_name = "RUN.mcap", conflicts_with_all = ["scenario", "pacing", "rate_hz", "duration_s"])]
     pub rerun: Option<PathBuf>,
-    /// Output directory for trace.csv and summary.json [default: runs/<scenario name>].
+    /// Output directory [default: runs/<scenario name>]. It holds this run's files only:
+    /// trace.csv, summary.json, run.mcap (unless --no-record), latency.csv (multi-process runs),
+    /// plot.png/.svg and latency.png/.svg (with --plot), and run.lock while the run goes (a
+    /// second run into it is refused). Files an earlier run wrote there and this one does not
+    /// are removed, and named; other files are left alone.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run plant and controller in this process instead of as separate processes.
@@ -37,17 +42,17 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub pacing: Option<Pacing>,
     /// Override the scenario's bus rate [Hz].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
     pub rate_hz: Option<f64>,
     /// Override the scenario's duration [s].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
     pub duration_s: Option<f64>,
     /// Spawn no controller: wait for an external process that speaks docs/protocol.md
     /// (same as `[controller] kind = "external"`).
     #[arg(long)]
     pub external_controller: bool,
     /// How long to wait for an external controller to attach [s].
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = positive_number)]
     pub attach_timeout_s: f64,
     /// Services live under imp/<RUN_ID>/ [default: a fresh id, printed].
     #[arg(long)]
@@ -63,7 +68,7 @@ pub struct RunArgs {
     pub spin_margin_us: imp_bus::SpinMargin,
     /// Abort a multi-process run when no tick completes for this long [s]
     /// [default: max(0.1, 100·dt); docs/reliability.md].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
     pub stall_timeout_s: Option<f64>,
     /// Keep every N-th tick in trace.csv and latency.csv (tick 0, N, 2N, … and the last
     /// completed tick); summary.json and the latency figures still cover every tick.
@@ -95,6 +100,16 @@ pub struct RunArgs {
     pub link_cpu: Option<usize>,
     #[command(flatten)]
     pub launch: LaunchArgs,
+}
+
+/// A finite number > 0 (clap names the flag in its error). Negative numbers reach this check
+/// instead of clap's advice to write `-- -1`.
+pub fn positive_number(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 => Ok(value),
+        Ok(value) => Err(format!("must be a positive number, got {value}")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// The participant that runs on another host.
@@ -200,9 +215,30 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
     if let Some(duration_s) = args.duration_s {
         scenario.duration_s = duration_s;
     }
-    // Overrides go through the same checks as the file's own values.
-    scenario.check_without(&source.origin, remote)?;
+    // Overrides go through the same checks as the file's own values; an error about a value
+    // a flag set names the flag, not the file.
+    scenario
+        .check_without(&source.origin, remote)
+        .map_err(|error| match &error {
+            ScenarioError::Invalid { key, message, .. } => match flag_setting(args, key) {
+                Some(flag) => ScenarioError::Flag {
+                    flag: flag.to_string(),
+                    message: message.clone(),
+                },
+                None => error,
+            },
+            _ => error,
+        })?;
     Ok(scenario)
+}
+
+/// The command-line flag that set the scenario key `key`, if one did.
+fn flag_setting(args: &RunArgs, key: &str) -> Option<&'static str> {
+    match key {
+        "duration_s" if args.duration_s.is_some() => Some("--duration-s"),
+        "bus.rate_hz" if args.rate_hz.is_some() => Some("--rate-hz"),
+        _ => None,
+    }
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
@@ -222,8 +258,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let metadata = (!args.no_record).then(|| run_metadata(&recorded, &scenario, bus_settings));
     check_output_fits(&scenario, &args, metadata.as_ref(), &out_dir)
         .map_err(CliError::bad_input)?;
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| CliError::failed(format!("cannot create {}: {e}", out_dir.display())))?;
+    let mut run_dir = claim_run_dir(&out_dir)?;
     let progress = Progress::new(format!("run {name}"), scenario.steps());
     let trace_path = out_dir.join("trace.csv");
     let mut trace = TraceWriter::create(&trace_path)
@@ -258,6 +293,21 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         match run_multi_process_keeping_figures(&scenario, &options, &mut trace, recorder.as_mut())
         {
             Ok(report) => (scenario.bus.pacing.to_string(), Ok(()), Some(report)),
+            Err(failure) if !failure.started => {
+                // Refused before the first tick: the directory is left as it was.
+                drop((trace, recorder));
+                if let Err(e) = run_dir.restore_earlier_run() {
+                    eprintln!("error: {e}");
+                }
+                return Err(match failure.error.termination_signal() {
+                    Some(signal) => CliError::Signal {
+                        signal,
+                        message: failure.error.to_string(),
+                    },
+                    None if failure.error.is_bad_input() => CliError::bad_input(failure.error),
+                    None => CliError::failed(failure.error),
+                });
+            }
             Err(failure) => {
                 signal = failure.error.termination_signal();
                 let figures = failure.figures.map(|report| *report);
@@ -273,6 +323,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     progress.finish();
     let mut summary = Summary::new(&name, &scenario, &mode, &trace);
     summary.sampling = sampling;
+    if let Some(joined) = bus_report
+        .as_ref()
+        .and_then(|r| r.external_controller.as_ref())
+    {
+        summary.controller = format!("external {joined}");
+    }
     summary.bus = bus_report.as_ref().map(|r| {
         let mut value = serde_json::to_value(r).expect("bus report serialises");
         // `mode` is already a summary field.
@@ -327,7 +383,33 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .iter()
             .for_each(|f| println!("  wrote {}", f.display()));
     }
+    let removed = run_dir.remove_earlier_run().map_err(CliError::failed)?;
+    if !removed.is_empty() {
+        println!(
+            "  removed {} of an earlier run in {} (this run does not write them)",
+            removed.join(", "),
+            out_dir.display()
+        );
+    }
     result
+}
+
+/// Locks `out_dir` for this run (exit 2 naming the run that holds it) and sets the files of an
+/// earlier run aside.
+fn claim_run_dir(out_dir: &Path) -> Result<RunDir, CliError> {
+    let (mut run_dir, claim) = RunDir::claim(out_dir).map_err(|e| match e {
+        RunDirError::Busy { .. } => CliError::bad_input(e),
+        RunDirError::Io { .. } => CliError::failed(e),
+    })?;
+    if let Claim::TakenOver { holder } = claim {
+        eprintln!(
+            "note: {} was left by {}, which is no longer running; this run takes the directory over",
+            out_dir.join(LOCK_FILE).display(),
+            holder.map_or("a run".to_string(), |h| format!("pid {}", h.pid))
+        );
+    }
+    run_dir.set_earlier_run_aside().map_err(CliError::failed)?;
+    Ok(run_dir)
 }
 
 /// Refuses a run whose files cannot fit into the free space of `out_dir` (or of its nearest
@@ -385,7 +467,7 @@ fn check_output_fits(
 fn print_bus_report(report: &BusReport) {
     let us = |ns: u64| ns as f64 / 1e3;
     println!(
-        "  bus: {} ticks, {:.0} ticks/s, wait {}, deadline misses {}",
+        "  bus: {} ticks, {:.0} ticks/s from the first tick to the last, wait {}, deadline misses {}",
         report.ticks, report.ticks_per_s, report.wait_strategy, report.deadline_misses
     );
     println!(
@@ -423,6 +505,9 @@ fn print_summary(summary: &Summary, out_dir: &Path) {
         "scenario {} ({}, {}, {}), dt = {} s",
         summary.scenario, summary.mode, summary.fidelity, summary.controller, summary.dt_s
     );
+    if let Some(interruption) = &summary.interruption {
+        println!("  {interruption}: the figures below cover the ticks before it");
+    }
     if let Some(m) = &summary.metrics {
         println!(
             "  overshoot {:.2} %  settling {}  steady-state error {:.4}  final velocity {:.5}  IAE {:.5}  steps {}",

@@ -5,7 +5,8 @@
 //! * [`scenario`]: scenario files (TOML), the one loader with command-line overrides;
 //! * [`inprocess`], [`cosim`]: the two runners, tick for tick the same loop;
 //! * [`trace`], [`latency_csv`], [`summary`], [`metrics`]: what a run writes and reports, in
-//!   whole rows ([`row_file`]), after [`disk`] checked that it fits;
+//!   whole rows ([`row_file`]), after [`disk`] checked that it fits, into a directory one run
+//!   owns at a time ([`run_dir`]);
 //! * [`sampling`], [`rate_study`]: whether the bus rate is fine enough for the loop;
 //! * [`sweep`]: runs over a grid of scenario parameters;
 //! * [`progress`]: the progress bar on a terminal.
@@ -20,6 +21,7 @@ pub mod progress;
 pub mod rate_study;
 pub mod record;
 pub mod row_file;
+pub mod run_dir;
 pub mod sampling;
 pub mod scenario;
 pub mod summary;

@@ -7,10 +7,10 @@
 //! so short runs, tests and pipes stay quiet; [`Progress::finish`] prints one summary line
 //! either way.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
 /// Work that finishes sooner than this never draws a bar.
@@ -22,19 +22,53 @@ pub struct Progress {
     bar: ProgressBar,
     label: Arc<str>,
     started: Instant,
+    /// When the first tick came in. The bar's rate and ETA count from here: before it the
+    /// participants start and attach, and a realtime run's rate is then its bus rate.
+    first_tick: Arc<OnceLock<Instant>>,
     shown: Arc<AtomicBool>,
+}
+
+/// Ticks per second since the first tick, and the time left at that rate.
+fn rate_and_eta(ticks: u64, planned: u64, since_first_tick: Duration) -> (f64, Option<Duration>) {
+    let elapsed_s = since_first_tick.as_secs_f64();
+    if elapsed_s <= 0.0 || ticks == 0 {
+        return (0.0, None);
+    }
+    let rate = ticks as f64 / elapsed_s;
+    let left = planned.saturating_sub(ticks) as f64 / rate;
+    (rate, Some(Duration::from_secs_f64(left)))
+}
+
+/// The `{rate}` and `{eta}` of the bar.
+fn write_rate_and_eta(
+    state: &ProgressState,
+    first_tick: &OnceLock<Instant>,
+    w: &mut dyn std::fmt::Write,
+) {
+    let since = first_tick.get().map_or(Duration::ZERO, Instant::elapsed);
+    let (rate, eta) = rate_and_eta(state.pos(), state.len().unwrap_or(0), since);
+    let _ = match eta {
+        Some(eta) => write!(w, "{rate:.0} ticks/s  ETA {:.0} s", eta.as_secs_f64()),
+        None => write!(w, "starting"),
+    };
 }
 
 impl Progress {
     /// Progress of `total_ticks` ticks, named `label` in the bar and the summary line.
     pub fn new(label: impl Into<String>, total_ticks: u64) -> Self {
         let bar = ProgressBar::with_draw_target(Some(total_ticks), ProgressDrawTarget::hidden());
+        let first_tick: Arc<OnceLock<Instant>> = Arc::default();
+        let since_first = first_tick.clone();
         bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix} [{bar:30}] {pos}/{len} ticks  {per_sec}  ETA {eta}  {msg}",
-            )
-            .expect("valid progress template")
-            .progress_chars("=> "),
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} ticks  {rate}  {msg}")
+                .expect("valid progress template")
+                .with_key(
+                    "rate",
+                    move |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                        write_rate_and_eta(state, &since_first, w)
+                    },
+                )
+                .progress_chars("=> "),
         );
         let label: Arc<str> = label.into().into();
         bar.set_prefix(label.to_string());
@@ -42,6 +76,7 @@ impl Progress {
             bar,
             label,
             started: Instant::now(),
+            first_tick,
             // A bar that can never be drawn counts as shown, so `advance` stops checking.
             shown: Arc::new(AtomicBool::new(!std::io::stderr().is_terminal())),
         }
@@ -49,6 +84,7 @@ impl Progress {
 
     /// `ticks` more ticks are done.
     pub fn advance(&self, ticks: u64) {
+        self.first_tick.get_or_init(Instant::now);
         self.bar.inc(ticks);
         if !self.shown.load(Ordering::Relaxed)
             && self.started.elapsed() > SHOW_AFTER
@@ -68,8 +104,9 @@ impl Progress {
         self.bar.suspend(|| eprintln!("{}", line.as_ref()));
     }
 
-    /// Removes the bar and prints `<label>: <ticks> ticks in <s> s (<rate> ticks/s)` to stderr;
-    /// `<done> of <planned> ticks` when the work ended early.
+    /// Removes the bar and prints `<label>: <ticks> ticks in <s> s of wall clock, start-up
+    /// included (<rate> ticks/s)` to stderr; `<done> of <planned> ticks` when the work ended
+    /// early. (A bus run's own rate, first tick to last, is in its `bus:` line.)
     pub fn finish(&self) {
         eprintln!("{}", self.finish_line());
     }
@@ -91,7 +128,7 @@ impl Progress {
             false => ticks.to_string(),
         };
         format!(
-            "{}: {done} ticks in {elapsed_s:.2} s ({:.0} ticks/s)",
+            "{}: {done} ticks in {elapsed_s:.2} s of wall clock, start-up included ({:.0} ticks/s)",
             self.label,
             ticks as f64 / elapsed_s.max(1e-9)
         )
@@ -118,5 +155,16 @@ mod tests {
         other.advance(3);
         let line = progress.summary_line();
         assert!(line.starts_with("sweep: 10 ticks in "), "{line}");
+    }
+
+    #[test]
+    fn rate_and_eta_count_from_the_first_tick() {
+        // A 1 kHz realtime run, 1 s after its first tick, 4 s to go.
+        let (rate, eta) = rate_and_eta(1000, 5000, Duration::from_secs(1));
+        assert_eq!(rate, 1000.0);
+        assert_eq!(eta, Some(Duration::from_secs(4)));
+        assert_eq!(rate_and_eta(0, 5000, Duration::ZERO), (0.0, None));
+        let (_, eta) = rate_and_eta(5000, 5000, Duration::from_secs(5));
+        assert_eq!(eta, Some(Duration::ZERO));
     }
 }

@@ -89,6 +89,9 @@ pub enum ScenarioError {
     },
     #[error("{path}: {message}")]
     Parse { path: String, message: String },
+    /// A value a command-line flag gave (`--duration-s`), checked as the scenario's own.
+    #[error("invalid value for {flag}: {message}")]
+    Flag { flag: String, message: String },
     #[error("{path}:{line}: invalid `{key}`: {message}", line = line.map_or("?".into(), |l| l.to_string()))]
     Invalid {
         path: String,

@@ -32,6 +32,11 @@ pub struct Summary {
     pub reason: Option<String>,
     /// Last tick whose row is in the trace.
     pub last_completed_tick: Option<u64>,
+    /// Ticks the scenario asked for (`duration_s` · `bus.rate_hz`).
+    pub planned_ticks: u64,
+    /// `interrupted at tick k of n` when the run ended early (k = the first tick not
+    /// completed); the metrics cover ticks 0 to k − 1 only. The plot's title repeats it.
+    pub interruption: Option<String>,
     #[serde(flatten)]
     pub metrics: Option<ResponseMetrics>,
     /// Sampled-loop check done before the run; its `warnings` say when the bus step is too
@@ -56,6 +61,8 @@ impl Summary {
             status: RunStatus::Completed,
             reason: None,
             last_completed_tick: trace.last_tick(),
+            planned_ticks: scenario.steps(),
+            interruption: None,
             metrics: trace.metrics(scenario.dt_s()),
             sampling: None,
             bus: None,
@@ -65,6 +72,11 @@ impl Summary {
     pub fn failed(mut self, reason: impl Into<String>) -> Self {
         self.status = RunStatus::Failed;
         self.reason = Some(reason.into());
+        let stopped_at = self.last_completed_tick.map_or(0, |tick| tick + 1);
+        self.interruption = Some(format!(
+            "interrupted at tick {stopped_at} of {}",
+            self.planned_ticks
+        ));
         self
     }
 

@@ -27,6 +27,13 @@ use time_panels::TimePanels;
 /// Why a figure could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// An input (trace.csv, summary.json) that cannot be read: a run directory that is empty
+    /// or is none.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -46,6 +53,21 @@ pub enum PlotError {
     MixedFidelity(&'static str, &'static str),
     #[error("drawing failed: {0}")]
     Draw(String),
+}
+
+impl PlotError {
+    /// The inputs or the requested output were wrong (exit code 2), as opposed to a figure that
+    /// failed while it was drawn or written.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            PlotError::Read { .. }
+                | PlotError::Parse { .. }
+                | PlotError::UnsupportedFormat(_)
+                | PlotError::Empty(_)
+                | PlotError::MixedFidelity(..)
+        )
+    }
 }
 
 impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
@@ -94,6 +116,24 @@ mod tests {
                 "disturbance onset",
                 "time t [s]",
             ],
+        );
+    }
+
+    #[test]
+    fn an_interrupted_run_says_so_in_its_title() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = write_run(dir.path(), "pi", "pid", 1.0);
+        let summary = serde_json::json!({
+            "scenario": "pi",
+            "controller": "pid",
+            "status": "failed",
+            "interruption": "interrupted at tick 600 of 3000",
+        });
+        std::fs::write(run.join("summary.json"), summary.to_string()).unwrap();
+        run_plot(&run).unwrap();
+        assert_svg_shows(
+            &run.join("plot.svg"),
+            &["pi (pid) — interrupted at tick 600 of 3000"],
         );
     }
 

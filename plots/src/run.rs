@@ -32,6 +32,8 @@ pub(crate) struct Run {
     pub fidelity: Fidelity,
     /// First instant with a non-zero disturbance (the metrics' definition).
     pub disturbance_onset_s: Option<f64>,
+    /// `interrupted at tick k of n`, as `summary.json` says it, for a run that ended early.
+    pub interruption: Option<String>,
     pub t_s: Vec<f64>,
     pub reference: Vec<f64>,
     pub velocity: Vec<f64>,
@@ -47,6 +49,7 @@ struct SummaryInfo {
     controller: Option<String>,
     fidelity: Option<Fidelity>,
     disturbance_onset_s: Option<f64>,
+    interruption: Option<String>,
 }
 
 impl Run {
@@ -87,6 +90,7 @@ impl Run {
             controller: summary.controller,
             fidelity: summary.fidelity.unwrap_or(trace_fidelity),
             disturbance_onset_s: summary.disturbance_onset_s.or(trace_onset),
+            interruption: summary.interruption,
             t_s,
             reference,
             velocity,
@@ -122,12 +126,13 @@ fn read_summary(path: &Path) -> Result<SummaryInfo, PlotError> {
             _ => None,
         },
         disturbance_onset_s: value.get("disturbance_onset_s").and_then(|v| v.as_f64()),
+        interruption: text_field("interruption"),
     })
 }
 
 /// Parses a JSON file (`summary.json`).
 pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value, PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io {
+    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Read {
         path: path.to_path_buf(),
         source,
     })?;
@@ -144,7 +149,7 @@ pub(crate) fn read_columns<const N: usize>(
     path: &Path,
     names: &[&str; N],
 ) -> Result<[Vec<f64>; N], PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io {
+    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Read {
         path: path.to_path_buf(),
         source,
     })?;

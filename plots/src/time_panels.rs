@@ -84,6 +84,15 @@ impl Channel {
     }
 }
 
+/// `text` followed by how the run was cut short, if it was: a partial run must not pass for a
+/// complete one.
+fn with_interruption(text: String, run: &Run) -> String {
+    match &run.interruption {
+        Some(interruption) => format!("{text} — {interruption}"),
+        None => text,
+    }
+}
+
 /// Runs to draw, each with its legend label, under one title.
 pub(crate) struct TimePanels<'a> {
     title: String,
@@ -98,7 +107,7 @@ impl<'a> TimePanels<'a> {
             None => run.label.clone(),
         };
         TimePanels {
-            title,
+            title: with_interruption(title, run),
             runs: vec![(run, "velocity".to_string())],
         }
     }
@@ -117,7 +126,10 @@ impl<'a> TimePanels<'a> {
         let labels: Vec<&str> = runs.iter().map(|r| r.label.as_str()).collect();
         Ok(TimePanels {
             title: labels.join(" vs "),
-            runs: runs.iter().map(|r| (r, r.label.clone())).collect(),
+            runs: runs
+                .iter()
+                .map(|r| (r, with_interruption(r.label.clone(), r)))
+                .collect(),
         })
     }
 

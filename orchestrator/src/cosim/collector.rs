@@ -39,6 +39,8 @@ pub struct Collector {
 /// What the session knows of a run that the collector does not.
 pub struct RunFacts {
     pub mode: String,
+    /// The external controller's name, as it introduced itself in its hello.
+    pub external_controller: Option<String>,
     pub run_id: String,
     pub wait_strategy: String,
     pub cpu_s: CpuSeconds,
@@ -198,6 +200,7 @@ impl Collector {
             mode: run.mode,
             run_id: run.run_id,
             wait_strategy: run.wait_strategy,
+            external_controller: run.external_controller,
             ticks: self.rows_written,
             ticks_per_s: self.rows_written as f64 / (span_ns.max(1) as f64 * 1e-9),
             dead_time: DeadTime::new(run.valve_dead_time_s, run.bus_step_s, &latency_ns),

@@ -157,6 +157,17 @@ impl BusRunError {
         }
     }
 
+    /// The run was refused for its own settings (a run id that is malformed or in use):
+    /// nothing started.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            BusRunError::Bus(
+                imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
+            )
+        )
+    }
+
     /// The signal that interrupted the run (SIGINT, SIGTERM), if that is what ended it.
     pub fn termination_signal(&self) -> Option<i32> {
         match self {
@@ -172,6 +183,8 @@ impl BusRunError {
 pub struct BusFailure {
     pub error: BusRunError,
     pub figures: Option<Box<BusReport>>,
+    /// Start went out: the run was not refused at admission (run id in use, nobody attached).
+    pub started: bool,
 }
 
 /// Runs `scenario` with plant and controller as separate processes; see the module docs.

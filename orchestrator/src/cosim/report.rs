@@ -73,6 +73,8 @@ pub struct BusReport {
     pub run_id: String,
     /// Wait strategy of the spawned participants (`external` for an attached controller).
     pub wait_strategy: String,
+    /// The external controller's name as it joined (`None` when the run spawned its own).
+    pub external_controller: Option<String>,
     pub ticks: u64,
     pub ticks_per_s: f64,
     /// Loop latency per tick: state k published -> command k received by the plant.

@@ -46,6 +46,7 @@ pub fn run(
     let before_start = |error: BusRunError| BusFailure {
         error,
         figures: None,
+        started: false,
     };
     imp_bus::init_iceoryx_logging();
     report_cleanup(
@@ -95,8 +96,13 @@ pub fn run(
         Some(strategy) => strategy.to_string(),
         None => imp_bus::WaitStrategy::default_for(start.pacing).to_string(),
     };
+    let external_controller = external
+        .then(|| session.admission.admitted(Role::Controller))
+        .flatten()
+        .map(|admitted| admitted.name.clone());
     let run = RunFacts {
         mode: scenario.bus.pacing.to_string(),
+        external_controller,
         run_id: run_id.to_string(),
         wait_strategy: match (&options.remote, external) {
             (Some(link), _) => format!(
@@ -110,6 +116,7 @@ pub fn run(
         valve_dead_time_s,
         bus_step_s: dt_s,
     };
+    let started = session.collector.is_some();
     let (figures, latency_log_error) = match session.collector.take().map(|c| c.finish(run)) {
         Some(Ok(figures)) => (Some(figures), None),
         Some(Err(e)) => (None, Some(e)),
@@ -135,6 +142,7 @@ pub fn run(
         Some(error) => Err(BusFailure {
             error,
             figures: figures.map(Box::new),
+            started,
         }),
     }
 }
