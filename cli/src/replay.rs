@@ -49,7 +49,8 @@ pub struct ReplayArgs {
     /// Exit 0 when every value is within this absolute tolerance (default: only when identical).
     #[arg(long)]
     pub tolerance: Option<f64>,
-    /// Directory for diff.csv [default: `replay/` beside the recording].
+    /// Directory for diff.csv, and for the trace.csv and run.mcap of a replay over the bus
+    /// (--plant, --external-controller) [default: `replay/` beside the recording].
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -191,8 +192,11 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     let (_, mut controller) = build_loop(&scenario).map_err(CliError::bad_input)?;
     let comparison = replay_controller(&recording, controller.as_mut())
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.recording.display())))?;
-    report(&args, &against, &comparison)
+    report(&args, &against, &comparison, &[])
 }
+
+/// The files a replay over the bus writes into its output directory besides diff.csv.
+const BUS_REPLAY_FILES: [&str; 2] = ["trace.csv", "run.mcap"];
 
 /// The recorded states published by a replaying plant on the bus, answered by an external
 /// controller; its commands (from the replay's own recording) compared with the recorded ones.
@@ -210,7 +214,12 @@ fn replay_controller_on_the_bus(
     let replayed = run_on_the_bus(args, source, scenario, &options)?;
     let commands: Vec<CommandSample> = replayed.commands.iter().map(|c| c.sample).collect();
     let comparison = compare_commands(recording, &commands).map_err(CliError::failed)?;
-    report(args, "the external controller", &comparison)
+    report(
+        args,
+        "the external controller",
+        &comparison,
+        &BUS_REPLAY_FILES,
+    )
 }
 
 /// The recorded commands sent by a replaying controller on the bus to a plant process (the
@@ -235,7 +244,7 @@ fn replay_plant_on_the_bus(
     let replayed = run_on_the_bus(args, source, &scenario, &options)?;
     let states: Vec<StateSample> = replayed.states.iter().map(|s| s.sample).collect();
     let comparison = compare_states(recording, &states).map_err(CliError::failed)?;
-    report(args, &against, &comparison)
+    report(args, &against, &comparison, &BUS_REPLAY_FILES)
 }
 
 /// A bus run in which the spawned `stand_in` replays its side of the recording.
@@ -296,8 +305,13 @@ fn out_dir(args: &ReplayArgs) -> PathBuf {
 }
 
 /// Prints the verdict and writes diff.csv; an error (exit code 1) unless identical (or within
-/// `--tolerance`).
-fn report(args: &ReplayArgs, against: &str, comparison: &Comparison) -> Result<(), CliError> {
+/// `--tolerance`). `also_written`: the other files the replay wrote into its directory.
+fn report(
+    args: &ReplayArgs,
+    against: &str,
+    comparison: &Comparison,
+    also_written: &[&str],
+) -> Result<(), CliError> {
     let out = out_dir(args);
     let csv = out.join("diff.csv");
     std::fs::create_dir_all(&out)
@@ -309,6 +323,9 @@ fn report(args: &ReplayArgs, against: &str, comparison: &Comparison) -> Result<(
         comparison.verdict()
     );
     println!("  wrote {}", csv.display());
+    for name in also_written {
+        println!("  wrote {}", out.join(name).display());
+    }
     let pass = match args.tolerance {
         None => comparison.identical(),
         Some(tolerance) => {

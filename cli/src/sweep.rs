@@ -110,6 +110,7 @@ pub fn plot_points(rows: &[SweepRow]) -> Vec<SweepPoint> {
                 // An unstable run's "settling" is no settling: break the line there.
                 settling_time_s: m.settling_time_s.filter(|_| row.stable),
                 iae: m.iae,
+                stable: row.stable,
             })
         })
         .collect()

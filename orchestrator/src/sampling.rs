@@ -40,20 +40,24 @@ pub fn check_sampling(
     let tau = plant.time_constant_s;
     let dt_nd = dt_s / tau;
     let mut report = SamplingReport::default();
+    // When the continuous design itself is unstable, no bus rate helps: the other warnings
+    // then state their figures without advising a faster bus.
+    let mut continuous_unstable = false;
     if let Ok(Some(model)) = continuous_model(config) {
         let a_cl = continuous_closed_loop(plant, &model);
         let fastest = spectral_radius(&a_cl);
         let max_real = max_real_part(&a_cl);
         report.fastest_pole_per_tau = Some(fastest);
         report.continuous_max_real_part_per_tau = Some(max_real);
-        if max_real >= 0.0 {
+        continuous_unstable = max_real >= 0.0;
+        if continuous_unstable {
             report.warnings.push(format!(
                 "the CONTINUOUS closed loop is unstable on this plant (a pole at Re p = {max_real:.3}/τ, linearised, \
                  valve dead time as Padé): no bus rate will make this loop settle"
             ));
         }
         report.pole_step_product = Some(fastest * dt_nd);
-        if fastest * dt_nd > POLE_STEP_BOUND {
+        if fastest * dt_nd > POLE_STEP_BOUND && !continuous_unstable {
             report.warnings.push(format!(
                 "bus step {dt_s:e} s is coarse for this controller: the continuous closed loop's fastest pole is \
                  {fastest:.1}/τ ({:.0} rad/s), so |p|·dt = {:.3} > {POLE_STEP_BOUND}; a bus rate of at least {:.0} Hz keeps it within the bound",
@@ -67,9 +71,13 @@ pub fn check_sampling(
         let radius = spectral_radius(&sampled_closed_loop(plant, discrete, dt_nd));
         report.sampled_spectral_radius = Some(radius);
         if radius >= 1.0 {
+            let remedy = match continuous_unstable {
+                true => "the continuous loop is unstable too, so a faster bus cannot fix it: change the controller",
+                false => "raise bus.rate_hz",
+            };
             report.warnings.push(format!(
                 "the sampled closed loop is UNSTABLE at bus step {dt_s:e} s: spectral radius {radius:.4} ≥ 1 \
-                 (linearised loop, valve dead time as Padé); raise bus.rate_hz"
+                 (linearised loop, valve dead time as Padé); {remedy}"
             ));
         }
     }
@@ -193,6 +201,28 @@ mod tests {
         let fine = report_for(&config, 1e-6);
         assert!(fine.sampled_spectral_radius.unwrap() < 1.0);
         assert!(fine.warnings.is_empty(), "{:?}", fine.warnings);
+    }
+
+    #[test]
+    fn a_continuously_unstable_loop_is_never_told_to_raise_the_bus_rate() {
+        let scenario =
+            crate::scenario::Scenario::load(std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../scenarios/fast-valve-pd.toml"
+            )))
+            .unwrap();
+        let report = crate::inprocess::sampling_report(&scenario).unwrap();
+        assert!(report.continuous_max_real_part_per_tau.unwrap() >= 0.0);
+        assert!(report.sampled_spectral_radius.unwrap() >= 1.0);
+        assert!(
+            report.warnings[0].contains("no bus rate will make this loop settle"),
+            "{:?}",
+            report.warnings
+        );
+        for warning in &report.warnings {
+            assert!(!warning.contains("raise bus.rate_hz"), "{warning}");
+            assert!(!warning.contains("a bus rate of at least"), "{warning}");
+        }
     }
 
     #[test]

@@ -20,9 +20,15 @@ pub struct SweepPoint {
     /// `None` when the response never settled (the line breaks there).
     pub settling_time_s: Option<f64>,
     pub iae: f64,
+    /// The run settled (the sweep's stability criterion); unstable points are drawn as crosses,
+    /// so their overshoot and IAE do not pass for those of a settled response.
+    pub stable: bool,
 }
 
 type Metric = (&'static str, fn(&SweepPoint) -> Option<f64>);
+
+/// Half-size of the cross that marks an unstable point [px].
+const UNSTABLE_MARK: i32 = 6;
 
 const METRICS: [Metric; 3] = [
     ("overshoot [%]", |p| Some(p.overshoot_pct)),
@@ -80,14 +86,30 @@ impl SweepFigure<'_> {
                 let xy = segment.iter().filter_map(|p| Some((p.value, metric(p)?)));
                 chart.draw_series(LineSeries::new(xy, colour.stroke_width(2)))?;
             }
-            let markers = points.iter().filter_map(|p| Some((p.value, metric(p)?)));
+            let markers = |stable: bool| {
+                points
+                    .iter()
+                    .filter(move |p| p.stable == stable)
+                    .filter_map(|p| Some((p.value, metric(p)?)))
+            };
             let series =
-                chart.draw_series(markers.map(|xy| Circle::new(xy, 4, colour.filled())))?;
+                chart.draw_series(markers(true).map(|xy| Circle::new(xy, 4, colour.filled())))?;
             if is_top {
                 series
                     .label(*label)
                     .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
             }
+            chart.draw_series(
+                markers(false).map(|xy| Cross::new(xy, UNSTABLE_MARK, colour.stroke_width(3))),
+            )?;
+        }
+        let any_unstable = self.series.iter().flat_map(|(_, p)| p).any(|p| !p.stable);
+        if is_top && any_unstable {
+            // An empty series whose only job is the legend entry of the mark.
+            chart
+                .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())?
+                .label("× unstable (not settled)")
+                .legend(|(x, y)| Cross::new((x + 10, y), UNSTABLE_MARK, BLACK.stroke_width(3)));
         }
         if is_top {
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
@@ -129,6 +151,7 @@ mod tests {
                     overshoot_pct: 5.0 * k as f64 + i as f64,
                     settling_time_s: (k != 3).then_some(0.1 * k as f64),
                     iae: 0.02 / k as f64,
+                    stable: k != 5,
                 })
             })
             .collect();
@@ -142,6 +165,7 @@ mod tests {
                 "hinf",
                 "transport delay [ticks]",
                 "settling time [s]",
+                "× unstable (not settled)",
             ],
         );
         let png_path = dir.path().join("sweep.png");
