@@ -39,7 +39,8 @@ enum Command {
     Bench(imp_bench::BenchArgs),
     /// Plot runs: one run's time panels (and latency histogram), or several runs overlaid.
     Plot(figures::PlotArgs),
-    /// Draw the steady-state pump maps (Figs. 6.7-6.16): model with Table 6.1 and with our fit,
+    /// Draw the 8 steady-state pump maps (Figs. 6.7 and 6.9-6.16, 6.11-6.12 in one; not 6.8,
+    /// for which Appendix B has two speeds only): model with Table 6.1 and with our fit,
     /// Appendix B measurements as markers.
     PumpMaps(figures::PumpMapsArgs),
     /// Run scenarios over a grid of one or two parameters; writes sweep.csv and the plot of

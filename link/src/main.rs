@@ -105,7 +105,9 @@ struct RunArgs {
     #[arg(long, default_value_t = 60.0)]
     attach_timeout_s: f64,
     /// Wait strategy: auto (sleep-spin in realtime, spin-yield in afap), spin, spin-yield,
-    /// sleep-spin or event (event waits like sleep-spin here: the link is polled).
+    /// sleep-spin or event. While the answer is due from the link, event (like any strategy in
+    /// afap) blocks on zenoh's receive FIFO; while it is due from the local participant, event
+    /// sleeps until just before the tick and polls, as sleep-spin does (docs/cross-host.md).
     #[arg(long, default_value = "auto", value_parser = imp_bus::wait::parse_wait_choice)]
     wait: WaitChoice,
     /// How long before a known deadline a sleeping strategy wakes up to spin: whole µs, or
