@@ -205,12 +205,11 @@ mod tests {
 
     #[test]
     fn a_continuously_unstable_loop_is_never_told_to_raise_the_bus_rate() {
-        let scenario =
-            crate::scenario::Scenario::load(std::path::Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../scenarios/fast-valve-pd.toml"
-            )))
-            .unwrap();
+        let scenario = crate::scenario::Scenario::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/fast-valve-pd.toml"
+        )))
+        .unwrap();
         let report = crate::inprocess::sampling_report(&scenario).unwrap();
         assert!(report.continuous_max_real_part_per_tau.unwrap() >= 0.0);
         assert!(report.sampled_spectral_radius.unwrap() >= 1.0);

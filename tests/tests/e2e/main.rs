@@ -13,5 +13,6 @@ mod fmu;
 mod layout;
 mod output_size;
 mod recording;
+mod run_dir;
 mod scenario_physics;
 mod support;
