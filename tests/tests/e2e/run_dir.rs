@@ -77,6 +77,15 @@ fn wait_for_plant(parent: u32) -> u32 {
     }
 }
 
+/// Waits until `dir/trace.csv` holds `rows` rows (the run ticks).
+fn wait_for_rows(dir: &Path, rows: usize) {
+    let give_up = Instant::now() + PATIENCE;
+    while std::fs::read_to_string(dir.join("trace.csv")).map_or(0, |t| t.lines().count()) <= rows {
+        assert!(Instant::now() < give_up, "the run does not tick");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// A realtime run of pi.toml long enough to be busy while the test acts on it.
 fn busy_run(out: &Path, extra: &[&str]) -> Child {
     let mut args = vec!["run", "scenarios/pi.toml", "--out", path(out)];
@@ -125,12 +134,13 @@ fn a_lock_left_by_a_sigkilled_run_is_taken_over() {
     let mut killed = busy_run(&out, &[]);
     wait_for_lock(&out, killed.id());
     let plant = wait_for_plant(killed.id());
+    wait_for_rows(&out, 100);
     let killed_at = send("KILL", killed.id());
     killed.wait().unwrap();
     wait_gone(plant, killed_at);
     assert!(
-        out.join("run.lock").exists(),
-        "a SIGKILLed run leaves its lock file"
+        out.join("run.lock").exists() && out.join("latency.csv").exists(),
+        "a SIGKILLed run leaves its lock file and its files"
     );
     let next = run(&[
         "run",
@@ -344,11 +354,7 @@ fn an_interrupted_run_says_at_which_tick_in_its_output_summary_and_plot() {
     let child = busy_run(&out, &["--plot"]);
     let plant = wait_for_plant(child.id());
     // Well into the run: ticks are in the trace.
-    let give_up = Instant::now() + PATIENCE;
-    while std::fs::read_to_string(out.join("trace.csv")).map_or(0, |t| t.lines().count()) < 200 {
-        assert!(Instant::now() < give_up, "the run does not tick");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_rows(&out, 200);
     let sent_at = send("INT", child.id());
     let output = child.wait_with_output().unwrap();
     wait_gone(plant, sent_at);
