@@ -14,6 +14,7 @@ mod integration_step;
 mod layout;
 mod output_size;
 mod recording;
+mod run_dir;
 mod scenario_physics;
 mod support;
 mod systems;
