@@ -432,6 +432,7 @@ fn bus_options(args: &BenchArgs, strategy: Option<WaitStrategy>, realtime: bool)
         bin_dir: launch.bin_dir.clone(),
         plant_realtime: launch.plant(),
         controller_realtime: launch.controller(),
+        default_priority: realtime && launch.default_priority(),
         ..BusOptions::default()
     }
 }

@@ -1,6 +1,8 @@
-//! Optional realtime settings of a participant process: `SCHED_FIFO` priority, `mlockall` and
-//! CPU affinity. Each is off unless asked for, and a refusal (EPERM in a container, a CPU that
-//! does not exist, ...) is reported, never fatal: the run goes on without that setting.
+//! Realtime settings of a participant process: `SCHED_FIFO` priority, `mlockall` and CPU
+//! affinity. A participant applies what its flags ask for, and a refusal (EPERM in a container,
+//! a CPU that does not exist, ...) is reported, never fatal: the run goes on without that
+//! setting. The orchestrator asks for [`DEFAULT_REALTIME_PRIORITY`] in realtime runs where
+//! [`permitted_fifo_priority`] says the machine allows it; the rest is off unless asked for.
 //!
 //! Participants take them as `--realtime-priority N`, `--lock-memory`, `--cpu CPU`
 //! ([`RealtimeSettings::to_args`]); the orchestrator passes them through (`orchestrator run
@@ -40,6 +42,73 @@ fn os_result(code: libc::c_int) -> Result<(), String> {
         0 => Ok(()),
         _ => Err(std::io::Error::last_os_error().to_string()),
     }
+}
+
+/// The `SCHED_FIFO` priority realtime runs get where the machine permits it: above every
+/// ordinary process, below the kernel's threaded interrupt handlers (50), so disk and network
+/// interrupts still preempt the loop.
+pub const DEFAULT_REALTIME_PRIORITY: i32 = 40;
+
+/// Whether this process may run threads under `SCHED_FIFO` at `priority`: tried on a short-lived
+/// thread (root, `CAP_SYS_NICE` and a cgroup's realtime budget all decide, only the kernel
+/// knows). Refused at `priority` but allowed by a lower `RLIMIT_RTPRIO`: that limit. `Err` says
+/// why not.
+pub fn permitted_fifo_priority(priority: i32) -> Result<i32, String> {
+    let try_on_a_thread = |priority: i32| {
+        std::thread::spawn(move || {
+            let param = libc::sched_param {
+                sched_priority: priority,
+            };
+            // SAFETY: valid sched_param; pid 0 = this short-lived thread only.
+            os_result(unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) })
+        })
+        .join()
+        .unwrap_or_else(|_| Err("the probe thread panicked".into()))
+    };
+    let refused = match try_on_a_thread(priority) {
+        Ok(()) => return Ok(priority),
+        Err(why) => why,
+    };
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes into a valid rlimit.
+    unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut limit) };
+    let rtprio = limit.rlim_cur.min(99) as i32;
+    if (1..priority).contains(&rtprio) && try_on_a_thread(rtprio).is_ok() {
+        return Ok(rtprio);
+    }
+    Err(format!(
+        "{refused}: SCHED_FIFO needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO (`ulimit -r`, now \
+         {rtprio}) and a cgroup with a realtime budget"
+    ))
+}
+
+/// The scheduling policy of process `pid` as `SCHED_FIFO 40`, `SCHED_RR 10` or `SCHED_OTHER`
+/// (`None` if it cannot be read).
+pub fn policy_of(pid: u32) -> Option<String> {
+    // SAFETY: sched_getscheduler / sched_getparam only read the target's settings.
+    let policy = unsafe { libc::sched_getscheduler(pid as libc::pid_t) };
+    let mut param = libc::sched_param { sched_priority: 0 };
+    if policy < 0 || unsafe { libc::sched_getparam(pid as libc::pid_t, &mut param) } != 0 {
+        return None;
+    }
+    Some(match policy {
+        libc::SCHED_FIFO => format!("SCHED_FIFO {}", param.sched_priority),
+        libc::SCHED_RR => format!("SCHED_RR {}", param.sched_priority),
+        libc::SCHED_BATCH => "SCHED_BATCH".into(),
+        libc::SCHED_IDLE => "SCHED_IDLE".into(),
+        _ => "SCHED_OTHER".into(),
+    })
+}
+
+/// Whether the calling thread runs under a realtime policy (`SCHED_FIFO`, `SCHED_RR`): then
+/// `sched_yield` hands the core only to other realtime threads, never to ordinary processes.
+pub fn runs_realtime() -> bool {
+    // SAFETY: sched_getscheduler has no preconditions; 0 = the calling thread.
+    let policy = unsafe { libc::sched_getscheduler(0) };
+    policy == libc::SCHED_FIFO || policy == libc::SCHED_RR
 }
 
 impl RealtimeSettings {
@@ -130,6 +199,34 @@ mod tests {
         let applied = settings.apply();
         assert_eq!(applied.len(), 1);
         assert!(applied[0].result.is_err(), "{}", applied[0]);
+    }
+
+    #[test]
+    fn a_permitted_priority_shows_in_the_policy_and_stays_on_its_thread() {
+        // This machine and CI run as root, where SCHED_FIFO is permitted; elsewhere the
+        // refusal must say why.
+        match permitted_fifo_priority(DEFAULT_REALTIME_PRIORITY) {
+            Ok(priority) => {
+                assert!((1..=DEFAULT_REALTIME_PRIORITY).contains(&priority));
+                let (pid, policy) = std::thread::spawn(move || {
+                    RealtimeSettings {
+                        priority: Some(priority),
+                        ..RealtimeSettings::default()
+                    }
+                    .apply();
+                    // SAFETY: gettid has no preconditions.
+                    let tid = unsafe { libc::gettid() } as u32;
+                    (tid, (runs_realtime(), policy_of(tid)))
+                })
+                .join()
+                .unwrap();
+                assert_eq!(policy, (true, Some(format!("SCHED_FIFO {priority}"))), "{pid}");
+            }
+            Err(why) => assert!(why.contains("CAP_SYS_NICE"), "{why}"),
+        }
+        // The probe ran on threads of its own: this one is untouched.
+        assert!(!runs_realtime());
+        assert_eq!(policy_of(std::process::id()).as_deref(), Some("SCHED_OTHER"));
     }
 
     #[test]

@@ -27,6 +27,12 @@ pub enum WaitStrategy {
 /// Polls before a spin-yield wait starts yielding the core (~10-20 µs of spinning).
 pub const SPIN_POLLS: u32 = 200;
 
+/// Under a realtime policy an input wait sleeps this long between polls once its
+/// [`SPIN_POLLS`] are spent: `sched_yield` would give the core to realtime threads only, and a
+/// `SCHED_FIFO` poller whose input is late (a stopped or starved peer) would keep every
+/// ordinary process off its core until the kernel's realtime throttling steps in.
+pub const REALTIME_POLL_SLEEP: std::time::Duration = std::time::Duration::from_micros(20);
+
 impl WaitStrategy {
     pub const ALL: [WaitStrategy; 4] = [
         WaitStrategy::Spin,
@@ -137,6 +143,12 @@ impl core::str::FromStr for SpinMargin {
     }
 }
 
+/// The most a sleeping strategy spins before a deadline: [`AUTO_MARGIN_MAX_PERIOD_FRACTION`] of
+/// the bus step `period_ns` [µs].
+fn max_margin_us(period_ns: u64) -> u64 {
+    (period_ns as f64 * AUTO_MARGIN_MAX_PERIOD_FRACTION / 1000.0).floor() as u64
+}
+
 /// A participant's waiting setting, before the run's pacing is known.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct WaitSettings {
@@ -219,6 +231,8 @@ impl core::fmt::Display for AutoMarginReport {
 #[derive(Debug, Clone)]
 pub struct Waiter {
     pub strategy: WaitStrategy,
+    /// The thread that waits runs under `SCHED_FIFO` or `SCHED_RR` (see [`Waiter::backoff`]).
+    realtime_policy: bool,
     spin_margin_ns: u64,
     /// Present for [`SpinMargin::Auto`].
     auto: Option<OvershootHistogram>,
@@ -226,13 +240,17 @@ pub struct Waiter {
 }
 
 impl Waiter {
-    /// `period_ns`: the bus step, which bounds an auto margin.
+    /// `period_ns`: the bus step, which bounds an auto margin (and, for a thread under a
+    /// realtime policy, every margin: such a spin keeps ordinary processes off the core).
     pub fn new(settings: WaitSettings, pacing: Pacing, period_ns: u64) -> Waiter {
+        let realtime_policy = crate::realtime::runs_realtime();
         let (spin_margin_us, auto) = match settings.spin_margin {
+            SpinMargin::Fixed { us } if realtime_policy && period_ns > 0 => {
+                (us.min(max_margin_us(period_ns)), None)
+            }
             SpinMargin::Fixed { us } => (us, None),
             SpinMargin::Auto => {
-                let bound_us =
-                    (period_ns as f64 * AUTO_MARGIN_MAX_PERIOD_FRACTION / 1000.0).floor() as u64;
+                let bound_us = max_margin_us(period_ns);
                 (
                     DEFAULT_SPIN_MARGIN_US.min(bound_us),
                     Some(OvershootHistogram::new(bound_us)),
@@ -243,6 +261,7 @@ impl Waiter {
             strategy: settings
                 .strategy
                 .unwrap_or_else(|| WaitStrategy::default_for(pacing)),
+            realtime_policy,
             spin_margin_ns: spin_margin_us * 1000,
             auto,
             cpu_at_start_s: process_cpu_s(),
@@ -253,6 +272,14 @@ impl Waiter {
     pub fn until(&mut self, deadline_ns: u64) {
         match self.strategy {
             WaitStrategy::Event => sleep_until_ns(deadline_ns),
+            // The nap leaves at most the margin, which a realtime thread spins through: a
+            // sleep between polls would overshoot the deadline.
+            WaitStrategy::SleepSpin if self.realtime_policy => {
+                self.nap_before(deadline_ns);
+                while monotonic_ns() < deadline_ns {
+                    core::hint::spin_loop();
+                }
+            }
             WaitStrategy::Spin | WaitStrategy::SpinYield | WaitStrategy::SleepSpin => {
                 self.nap_before(deadline_ns);
                 let mut polls = 0;
@@ -286,11 +313,15 @@ impl Waiter {
     }
 
     /// One pause between two unsuccessful polls; `polls` counts them in the current wait.
+    /// After [`SPIN_POLLS`] polls: `sched_yield`, or under a realtime policy a
+    /// [`REALTIME_POLL_SLEEP`], so that the spin of a realtime thread stays bounded. `spin`
+    /// spins on, as asked (a realtime priority is never its default).
     pub fn backoff(&self, polls: u32) {
-        if self.strategy == WaitStrategy::Spin || polls < SPIN_POLLS {
-            core::hint::spin_loop();
-        } else {
-            std::thread::yield_now();
+        match self.strategy {
+            WaitStrategy::Spin => core::hint::spin_loop(),
+            _ if polls < SPIN_POLLS => core::hint::spin_loop(),
+            _ if self.realtime_policy => std::thread::sleep(REALTIME_POLL_SLEEP),
+            _ => std::thread::yield_now(),
         }
     }
 
@@ -336,6 +367,56 @@ mod tests {
             waiter.until(deadline);
             assert!(monotonic_ns() >= deadline, "{strategy}");
         }
+    }
+
+    #[test]
+    fn under_sched_fifo_a_margin_is_capped_and_a_late_input_is_waited_for_asleep() {
+        let permitted = crate::realtime::permitted_fifo_priority(1);
+        let Ok(priority) = permitted else {
+            eprintln!("SCHED_FIFO not permitted here, nothing to check: {permitted:?}");
+            return;
+        };
+        std::thread::spawn(move || {
+            let applied = crate::realtime::RealtimeSettings {
+                priority: Some(priority),
+                ..Default::default()
+            }
+            .apply();
+            assert!(applied[0].result.is_ok(), "{}", applied[0]);
+            let settings = WaitSettings {
+                strategy: Some(WaitStrategy::SleepSpin),
+                spin_margin: SpinMargin::Fixed { us: 60 },
+            };
+            // 10 kHz: a quarter of the 100 µs step.
+            let mut waiter = Waiter::new(settings, Pacing::Realtime, 100_000);
+            assert_eq!(waiter.spin_margin_us(), 25);
+            let deadline = monotonic_ns() + 1_000_000;
+            waiter.until(deadline);
+            assert!(monotonic_ns() >= deadline);
+            // An input that never comes: 50 ms of polls cost a small part of that on a core
+            // (the spin alone would cost all of it).
+            let (cpu_before, began) = (process_thread_cpu_ns(), monotonic_ns());
+            let mut polls = 0;
+            while monotonic_ns() < began + 50_000_000 {
+                waiter.backoff(polls);
+                polls += 1;
+            }
+            let on_core = process_thread_cpu_ns() - cpu_before;
+            assert!(on_core < 25_000_000, "{on_core} ns on a core in 50 ms");
+        })
+        .join()
+        .unwrap();
+    }
+
+    /// CPU time of the calling thread [ns].
+    fn process_thread_cpu_ns() -> u64 {
+        let mut now = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: valid timespec; CLOCK_THREAD_CPUTIME_ID always exists on Linux.
+        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+        now.tv_sec as u64 * 1_000_000_000 + now.tv_nsec as u64
     }
 
     #[test]

@@ -153,6 +153,7 @@ impl RunArgs {
             stall_timeout: self.stall_timeout_s.map(Duration::from_secs_f64),
             plant_realtime: self.launch.plant(),
             controller_realtime: self.launch.controller(),
+            default_priority: self.launch.default_priority(),
             latency_csv: None,
             stand_in: None,
             remote: self.remote(),

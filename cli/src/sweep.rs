@@ -66,6 +66,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), CliError> {
             bin_dir: args.launch.bin_dir.clone(),
             plant_realtime: args.launch.plant(),
             controller_realtime: args.launch.controller(),
+            default_priority: args.launch.default_priority(),
             ..BusOptions::default()
         };
         (Runner::MultiProcess(Box::new(options)), 1)

@@ -84,8 +84,9 @@ pub struct LaunchArgs {
     /// Directory with the `plant` and `controller` binaries [default: next to this executable].
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
-    /// Run plant and controller under SCHED_FIFO with this priority (1-99).
-    #[arg(long)]
+    /// Run plant and controller under SCHED_FIFO with this priority (1-99); 0 = never
+    /// [default: 40 in realtime runs with a sleeping wait, where the machine permits it].
+    #[arg(long, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub realtime_priority: Option<i32>,
     /// mlockall in plant and controller (no page faults during the loop).
     #[arg(long)]
@@ -101,7 +102,7 @@ pub struct LaunchArgs {
 impl LaunchArgs {
     pub fn plant(&self) -> RealtimeSettings {
         RealtimeSettings {
-            priority: self.realtime_priority,
+            priority: self.realtime_priority.filter(|&priority| priority > 0),
             lock_memory: self.lock_memory,
             cpu: self.plant_cpu,
         }
@@ -112,5 +113,10 @@ impl LaunchArgs {
             cpu: self.controller_cpu,
             ..self.plant()
         }
+    }
+
+    /// No `--realtime-priority`: the orchestrator's default applies.
+    pub fn default_priority(&self) -> bool {
+        self.realtime_priority.is_none()
     }
 }

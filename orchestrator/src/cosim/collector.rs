@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use hdrhistogram::Histogram;
 use imp_bus::CommandGate;
-use imp_schemas::{CommandSample, Pacing, StartParams, StateSample};
+use imp_schemas::{CommandSample, Pacing, Role, StartParams, StateSample};
 
 use super::report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 use super::BusRunError;
@@ -83,14 +83,22 @@ impl Collector {
         self.rows_written == self.start.steps && self.final_seen
     }
 
+    /// Who the loop waits for.
+    pub fn awaited_role(&self) -> Role {
+        match self.next_state_tick > self.next_command_tick {
+            true => Role::Controller,
+            false => Role::Plant,
+        }
+    }
+
     /// Who the loop waits for, and for what (for the stall watchdog's message).
     pub fn awaited(&self) -> String {
-        match self.next_state_tick > self.next_command_tick {
-            true => format!(
+        match self.awaited_role() {
+            Role::Controller => format!(
                 "the controller has not answered state {}",
                 self.next_command_tick
             ),
-            false => format!("the plant has not published state {}", self.next_state_tick),
+            Role::Plant => format!("the plant has not published state {}", self.next_state_tick),
         }
     }
 

@@ -18,6 +18,7 @@
 
 mod admission;
 mod collector;
+mod liveness;
 mod processes;
 mod report;
 mod session;
@@ -57,6 +58,10 @@ pub struct BusOptions {
     /// (passed as participant flags; each participant reports a refusal on stderr).
     pub plant_realtime: RealtimeSettings,
     pub controller_realtime: RealtimeSettings,
+    /// A realtime run whose settings name no priority runs its spawned participants under
+    /// SCHED_FIFO [`imp_bus::realtime::DEFAULT_REALTIME_PRIORITY`] where the machine permits it
+    /// (`false`: `--realtime-priority 0`).
+    pub default_priority: bool,
     /// Stream per-tick loop latency and jitter to this file (`latency.csv`) while the run goes.
     pub latency_csv: Option<PathBuf>,
     /// One spawned participant replays its side of this recording instead of computing it
@@ -104,6 +109,7 @@ impl Default for BusOptions {
             stall_timeout: None,
             plant_realtime: RealtimeSettings::default(),
             controller_realtime: RealtimeSettings::default(),
+            default_priority: true,
             latency_csv: None,
             stand_in: None,
             remote: None,
@@ -124,14 +130,19 @@ pub enum BusRunError {
     Timeout(String),
     #[error("participant lost: {0}")]
     ParticipantLost(String),
-    /// A participant is alive but silent: `awaited` names it and what it owes.
+    /// A participant completed no tick: `awaited` names it and what it owes, `verdict` what
+    /// `/proc` says about it (docs/reliability.md).
     #[error(
-        "no tick completed for {timeout:?}: {awaited} (last completed tick: {})",
+        "no tick completed for {waited:.1?}: {awaited} (last completed tick: {}); {verdict}; \
+         if it only needs more time, raise --stall-timeout-s (now {timeout:?})",
         last_completed_tick.map_or("none".into(), |tick| tick.to_string())
     )]
     Stalled {
+        /// How long the run went without a tick.
+        waited: Duration,
         timeout: Duration,
         awaited: String,
+        verdict: String,
         last_completed_tick: Option<u64>,
     },
     #[error("interrupted by {}", imp_bus::signals::signal_name(*signal))]

@@ -202,7 +202,7 @@ impl Drop for ParticipantProcess {
 }
 
 /// `/proc/<pid>/stat` split after the command name (which may contain spaces).
-fn proc_stat_fields(pid: u32) -> Option<Vec<String>> {
+pub(super) fn proc_stat_fields(pid: u32) -> Option<Vec<String>> {
     let text = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     let after_name = &text[text.rfind(')')? + 1..];
     Some(after_name.split_whitespace().map(str::to_string).collect())

@@ -9,7 +9,8 @@ use imp_bus::services::{
     Access, AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
 };
 use imp_bus::signals::termination_signal;
-use imp_bus::{RunId, WaitSettings};
+use imp_bus::realtime::{permitted_fifo_priority, RealtimeSettings, DEFAULT_REALTIME_PRIORITY};
+use imp_bus::{RunId, WaitSettings, WaitStrategy};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
 use imp_schemas::{
@@ -18,6 +19,7 @@ use imp_schemas::{
 
 use super::admission::{Admission, Expect};
 use super::collector::{Collector, RunFacts};
+use super::liveness::Watchdog;
 use super::processes::{
     cpu_s, locate_binary, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
     EXIT_GRACE_AFTER_STALL,
@@ -212,9 +214,15 @@ impl<'r> Session<'r> {
         trace: &mut TraceWriter,
     ) -> Result<(), BusRunError> {
         let remote = options.remote.as_ref();
+        let scheduling = Scheduling::resolve(start.pacing, options);
         let plant = match remote.filter(|r| r.role == Role::Plant) {
             Some(link) => self.spawn_link(link, options)?,
-            None => self.spawn(Role::Plant, options, &plant_launch(scenario, options))?,
+            None => self.spawn(
+                Role::Plant,
+                options,
+                scheduling.plant,
+                &plant_launch(scenario, options),
+            )?,
         };
         let controller = match remote.filter(|r| r.role == Role::Controller) {
             Some(link) => self.spawn_link(link, options)?,
@@ -222,6 +230,7 @@ impl<'r> Session<'r> {
             None => self.spawn(
                 Role::Controller,
                 options,
+                scheduling.controller,
                 &controller_launch(scenario, options),
             )?,
         };
@@ -244,6 +253,9 @@ impl<'r> Session<'r> {
             SPAWN_ADMISSION_TIMEOUT
         };
         self.admit(admission_timeout)?;
+        if let Some(note) = &scheduling.note {
+            eprintln!("orchestrator: scheduling: {}; {note}", self.policies());
+        }
 
         let now = monotonic_ns();
         start.epoch_ns = match start.pacing {
@@ -269,6 +281,7 @@ impl<'r> Session<'r> {
         &mut self,
         role: Role,
         options: &BusOptions,
+        realtime: RealtimeSettings,
         launch: &Launch,
     ) -> Result<Expect, BusRunError> {
         let binary = locate_binary(launch.binary, options.bin_dir.as_deref())?;
@@ -278,11 +291,7 @@ impl<'r> Session<'r> {
             &[
                 participant_args(&self.run_id, &options.wait, &launch.config_json),
                 launch.role_args.clone(),
-                match role {
-                    Role::Plant => options.plant_realtime,
-                    _ => options.controller_realtime,
-                }
-                .to_args(),
+                realtime.to_args(),
                 match &options.stand_in {
                     Some(stand_in) if stand_in.role == role => {
                         vec!["--replay".into(), stand_in.recording.display().to_string()]
@@ -354,6 +363,19 @@ impl<'r> Session<'r> {
         Ok(())
     }
 
+    /// The scheduling policy of every participant process, as the kernel reports it.
+    fn policies(&self) -> String {
+        let policies: Vec<String> = self
+            .processes
+            .iter()
+            .map(|p| {
+                let policy = imp_bus::realtime::policy_of(p.pid);
+                format!("{} {}", p.name, policy.as_deref().unwrap_or("(unknown policy)"))
+            })
+            .collect();
+        policies.join(", ")
+    }
+
     fn topology_complete(&self) -> bool {
         let state = self.services.state.dynamic_config();
         let command = self.services.command.dynamic_config();
@@ -370,14 +392,15 @@ impl<'r> Session<'r> {
     }
 
     /// Drains the trace buffers until every tick is in, supervising in between: the per-tick
-    /// watchdog (`stall_timeout` without a new row), participant deaths, signals.
+    /// watchdog (`stall_timeout` without a new row and the awaited participant hung, see
+    /// [`super::liveness`]), participant deaths, signals.
     fn collect(
         &mut self,
         collector: &mut Collector,
         trace: &mut TraceWriter,
         stall_timeout: Duration,
     ) -> Result<(), BusRunError> {
-        let mut progress = (collector.rows_written(), monotonic_ns());
+        let mut watchdog = Watchdog::new(stall_timeout, collector.rows_written(), monotonic_ns());
         loop {
             self.drain(collector, trace)?;
             // Whole rows reach the files every poll, so a reader (or a SIGKILL) finds them
@@ -387,13 +410,15 @@ impl<'r> Session<'r> {
             if collector.complete() {
                 return Ok(());
             }
-            let now = monotonic_ns();
-            if collector.rows_written() != progress.0 {
-                progress = (collector.rows_written(), now);
-            } else if now - progress.1 > stall_timeout.as_nanos() as u64 {
+            let role = collector.awaited_role();
+            let awaited = self.processes.iter().find(|p| p.role == role);
+            let awaited = awaited.map(|p| (p.name.as_str(), p.pid));
+            if let Some(stall) = watchdog.check(collector.rows_written(), monotonic_ns(), awaited) {
                 return Err(BusRunError::Stalled {
+                    waited: stall.waited,
                     timeout: stall_timeout,
                     awaited: collector.awaited(),
+                    verdict: stall.verdict,
                     last_completed_tick: collector.rows_written().checked_sub(1),
                 });
             }
@@ -531,6 +556,57 @@ impl<'r> Session<'r> {
             .collect();
         self.processes.clear();
         problems
+    }
+}
+
+/// The realtime settings of the spawned plant and controller, and the run's line about them
+/// (`None`: an afap run that asked for no priority, nothing to say).
+struct Scheduling {
+    plant: RealtimeSettings,
+    controller: RealtimeSettings,
+    note: Option<String>,
+}
+
+impl Scheduling {
+    /// A realtime run with a sleeping wait gets [`DEFAULT_REALTIME_PRIORITY`] unless the options
+    /// name a priority or turn the default off; a spinning wait never does (under SCHED_FIFO it
+    /// would keep every ordinary process off its core).
+    fn resolve(pacing: Pacing, options: &BusOptions) -> Scheduling {
+        let (mut plant, mut controller) = (options.plant_realtime, options.controller_realtime);
+        let asked = plant.priority.or(controller.priority);
+        let spinning = options
+            .wait
+            .strategy
+            .filter(|s| matches!(s, WaitStrategy::Spin | WaitStrategy::SpinYield));
+        let note = match (asked, pacing, spinning) {
+            (Some(priority), _, _) => Some(format!("--realtime-priority {priority} asked for")),
+            (None, Pacing::Afap, _) => None,
+            (None, Pacing::Realtime, _) if !options.default_priority => {
+                Some("--realtime-priority 0: no realtime priority".into())
+            }
+            (None, Pacing::Realtime, Some(strategy)) => Some(format!(
+                "no realtime priority by default with --wait {strategy}: it spins through \
+                 every tick, and under SCHED_FIFO that keeps ordinary processes off the core"
+            )),
+            (None, Pacing::Realtime, None) => {
+                match permitted_fifo_priority(DEFAULT_REALTIME_PRIORITY) {
+                    Ok(priority) => {
+                        plant.priority = Some(priority);
+                        controller.priority = Some(priority);
+                        Some(format!(
+                            "SCHED_FIFO {priority} is the default of realtime runs where \
+                             permitted; --realtime-priority 0 turns it off"
+                        ))
+                    }
+                    Err(why) => Some(format!("no realtime priority: {why}")),
+                }
+            }
+        };
+        Scheduling {
+            plant,
+            controller,
+            note,
+        }
     }
 }
 
