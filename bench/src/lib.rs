@@ -15,6 +15,7 @@
 //! imp-bench`) drive the same floor and step code.
 
 pub mod floor;
+pub mod load;
 pub mod steps;
 pub mod wake_floor;
 
@@ -28,6 +29,7 @@ use imp_orchestrator::cosim::{
     locate_binary, run_multi_process_keeping_figures, BusOptions, BusReport, WaitSettings,
     WaitStrategy,
 };
+use imp_orchestrator::progress::Progress;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::trace::TraceWriter;
@@ -63,9 +65,17 @@ pub struct BenchArgs {
     /// Duration of the 10 kHz realtime run [s].
     #[arg(long, default_value_t = 10.0)]
     pub realtime_10khz_s: f64,
-    /// Skip the realtime runs.
+    /// Duration of each run of the realtime-priority study (1 kHz, SCHED_OTHER and SCHED_FIFO,
+    /// without and with the bench's own niced load) [s].
+    #[arg(long, default_value_t = 10.0)]
+    pub priority_study_s: f64,
+    /// Skip the realtime runs (and the priority study).
     #[arg(long)]
     pub no_realtime: bool,
+    /// Abort a lock-step run when no tick completes for this long [s]
+    /// [default: max(0.1, 100·dt); docs/reliability.md].
+    #[arg(long)]
+    pub stall_timeout_s: Option<f64>,
     /// Smoke test: few ticks, one repeat, 1 s realtime runs (numbers are not meaningful).
     #[arg(long)]
     pub quick: bool,
@@ -107,7 +117,7 @@ pub fn main(args: BenchArgs) -> Result<(), BenchError> {
             Scenario::parse(DEFAULT_BENCH_SCENARIO, "scenarios/pi.toml")?,
         ),
     };
-    let report = run(&args, scenario)?;
+    let report = run(&args, scenario);
     print!("{}", report.table());
     let json = serde_json::to_string_pretty(&report).expect("bench report serialises") + "\n";
     std::fs::write(&args.out, json).map_err(|source| BenchError::Write {
@@ -115,7 +125,13 @@ pub fn main(args: BenchArgs) -> Result<(), BenchError> {
         source,
     })?;
     println!("wrote {}", args.out.display());
-    Ok(())
+    match report.failed {
+        Some(why) => Err(BenchError::Measurement(FloorError::from(format!(
+            "{why} (the phases before it are in {})",
+            args.out.display()
+        )))),
+        None => Ok(()),
+    }
 }
 
 /// One figure of the table: median over the repeats, every repeat, and the ratio of the median
@@ -152,6 +168,8 @@ pub struct BenchReport {
     pub repeats: usize,
     pub realtime_repeats: usize,
     pub elapsed_s: f64,
+    /// The phase that failed and why; the figures are those measured before it.
+    pub failed: Option<String>,
     pub figures: Vec<Figure>,
     pub targets: Vec<Target>,
 }
@@ -220,6 +238,8 @@ const FLOOR: &str = "floor";
 const STEPS: &str = "in-process";
 const AFAP: &str = "afap lock-step (3 processes)";
 const REALTIME: &str = "realtime";
+const PRIORITY: &str =
+    "realtime priority, 1 kHz (each figure against the floor in the same conditions)";
 const RECORDING: &str = "recording (run.mcap)";
 const FMU: &str = "FMU participant (afap, default wait)";
 /// The machine floor's share of wake-ups later than one period.
@@ -227,21 +247,25 @@ const LATE_WAKE_UPS: &str = "wake-ups later than one period";
 
 /// The machine-floor figure a realtime bus figure compares with: deadline misses with late
 /// wake-ups, p99 and p99.9 (latency and jitter) with the floor's lateness at the same
-/// percentile, at the same rate (`None` for the floor itself and for other figures).
-fn machine_floor_of(table: &Table, name: &str) -> Option<(f64, String)> {
-    let (rate, what) = name.split_once(": ")?;
-    let khz = rate.split(" kHz").next()?;
-    if rate.contains("floor") {
+/// percentile, at the same rate (`realtime`: `1 kHz floor`) or in the same conditions (the
+/// priority study: `<conditions> floor`); `None` for the floor itself and for other figures.
+fn machine_floor_of(table: &Table, section: &str, name: &str) -> Option<(f64, String)> {
+    let (who, what) = name.split_once(": ")?;
+    if who.contains("floor") {
         return None;
     }
+    let floor_who = match section {
+        REALTIME => format!("{} kHz floor", who.split(" kHz").next()?),
+        _ => format!("{who} floor"),
+    };
     let floor_what = match what {
         "deadline misses" => LATE_WAKE_UPS,
         "latency p99" => "lateness p99",
         "latency p99.9" | "jitter p99.9" => "lateness p99.9",
         _ => return None,
     };
-    let floor = format!("{khz} kHz floor: {floor_what}");
-    Some((table.median_of(REALTIME, &floor), floor))
+    let floor = format!("{floor_who}: {floor_what}");
+    Some((table.median_of(section, &floor), floor))
 }
 
 fn us(ns: u64) -> f64 {
@@ -430,6 +454,7 @@ fn bus_options(args: &BenchArgs, strategy: Option<WaitStrategy>, realtime: bool)
             spin_margin: args.spin_margin_us,
         },
         bin_dir: launch.bin_dir.clone(),
+        stall_timeout: args.stall_timeout_s.map(std::time::Duration::from_secs_f64),
         plant_realtime: launch.plant(),
         controller_realtime: launch.controller(),
         default_priority: realtime && launch.default_priority(),
@@ -446,6 +471,14 @@ fn multi_process(
 ) -> Result<(BusReport, f64), FloorError> {
     let cpu_before = imp_bus::clock::process_cpu_s();
     let mut trace = TraceWriter::in_memory();
+    // A realtime run takes its wall-clock duration: show how far it is (on a terminal).
+    let progress = (scenario.bus.pacing == Pacing::Realtime).then(|| {
+        let label = format!("bench: realtime {} Hz", scenario.bus.rate_hz);
+        Progress::new(label, scenario.steps())
+    });
+    if let Some(progress) = &progress {
+        trace = trace.with_progress(progress.clone());
+    }
     let mut recorder = match recording {
         Some(path) => {
             let source = RecordedScenario {
@@ -467,9 +500,12 @@ fn multi_process(
         }
         None => None,
     };
-    let report =
-        run_multi_process_keeping_figures(scenario, options, &mut trace, recorder.as_mut())
-            .map_err(|failure| failure.error)?;
+    let outcome =
+        run_multi_process_keeping_figures(scenario, options, &mut trace, recorder.as_mut());
+    if let Some(progress) = &progress {
+        progress.finish();
+    }
+    let report = outcome.map_err(|failure| failure.error)?;
     if let Some(recorder) = recorder {
         recorder.finish(None)?;
     }
@@ -510,8 +546,9 @@ fn record_floor(table: &mut Table, stats: &FloorStats) {
     table.record_with(FLOOR, &format!("{name} rate"), "rounds/s", rate, wait);
 }
 
-/// `scenario`: the lock-step scenario and the name the report gives it.
-fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, FloorError> {
+/// `scenario`: the lock-step scenario and the name the report gives it. A phase that fails
+/// ends the measurement; the report keeps every figure measured before it and names it.
+fn run(args: &BenchArgs, scenario: (String, Scenario)) -> BenchReport {
     let began = Instant::now();
     let mut args = args.clone();
     if args.quick {
@@ -521,14 +558,46 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
         args.floor_rounds = 10_000;
         args.realtime_1khz_s = 1.0;
         args.realtime_10khz_s = 1.0;
+        args.priority_study_s = 1.0;
     }
-    let repeats = args.repeats.max(1);
     let (scenario_name, base) = scenario;
+    let mut table = Table::default();
+    let mut phase = String::from("setup");
+    let failed = measure(&args, &base, &mut table, &mut phase)
+        .err()
+        .map(|e| format!("{phase}: {e}"));
+    let targets = finish(&mut table, &args);
+    BenchReport {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        machine: MachineInfo::this_machine(),
+        scenario: scenario_name,
+        repeats: args.repeats.max(1),
+        realtime_repeats: args.realtime_repeats.max(1),
+        elapsed_s: began.elapsed().as_secs_f64(),
+        failed,
+        figures: table.figures,
+        targets,
+    }
+}
+
+/// Says on stderr which phase starts, and keeps its name for a failure.
+fn enter(phase: &mut String, name: String) {
+    eprintln!("bench: {name}");
+    *phase = name;
+}
+
+/// Every phase of the bench in turn, into `table`; `phase` names the one running.
+fn measure(
+    args: &BenchArgs,
+    base: &Scenario,
+    table: &mut Table,
+    phase: &mut String,
+) -> Result<(), FloorError> {
+    let repeats = args.repeats.max(1);
     let peer_exe = locate_binary(floor::PEER_BINARY, args.launch.bin_dir.as_deref())?;
     let plant_fmu = pack_plant_fmu(args.launch.bin_dir.as_deref())?;
-    let mut table = Table::default();
 
-    eprintln!("bench: in-process step costs");
+    enter(phase, "in-process step costs".into());
     for _ in 0..repeats {
         for (name, fidelity, valve) in steps::PLANT_CASES {
             let mut plant = steps::plant(fidelity, valve);
@@ -552,9 +621,9 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
         s
     };
     for repeat in 0..repeats {
-        eprintln!(
-            "bench: floors and afap runs, repeat {}/{repeats}",
-            repeat + 1
+        enter(
+            phase,
+            format!("floors and afap runs, repeat {}/{repeats}", repeat + 1),
         );
         for wait in WaitStrategy::ALL {
             let rounds = match wait {
@@ -565,7 +634,7 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
             floor.measure(rounds / 10)?; // warm-up
             let stats = floor.measure(rounds)?;
             floor.finish()?;
-            record_floor(&mut table, &stats);
+            record_floor(table, &stats);
         }
         for wait in [WaitStrategy::SpinYield, WaitStrategy::Event] {
             for lockstep in [None, Some(&afap)] {
@@ -573,7 +642,7 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                 floor.measure(args.floor_rounds / 100)?;
                 let stats = floor.measure(args.floor_rounds / 10)?;
                 floor.finish()?;
-                record_floor(&mut table, &stats);
+                record_floor(table, &stats);
             }
         }
         let ticks = args.afap_ticks;
@@ -604,7 +673,7 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                 WaitStrategy::Event => ticks / 10,
                 _ => ticks,
             };
-            let mut options = bus_options(&args, Some(wait), false);
+            let mut options = bus_options(args, Some(wait), false);
             if let Some(placement) = placement {
                 options.plant_realtime = placement.plant();
                 options.controller_realtime = placement.controller();
@@ -620,8 +689,8 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
             record("latency p99.9", "µs", us(report.latency_ns.p999));
             record("CPU", "cores", cores);
         }
-        recording_cost_afap(&mut table, &args, &afap_for(ticks), repeat)?;
-        fmu_cost_afap(&mut table, &args, &afap_for(ticks), &plant_fmu, repeat)?;
+        recording_cost_afap(table, args, &afap_for(ticks), repeat)?;
+        fmu_cost_afap(table, args, &afap_for(ticks), &plant_fmu, repeat)?;
     }
     std::fs::remove_file(&plant_fmu)?;
 
@@ -631,10 +700,13 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                 (1000.0, args.realtime_1khz_s),
                 (10_000.0, args.realtime_10khz_s),
             ] {
-                eprintln!(
-                    "bench: realtime {rate_hz} Hz for {duration_s} s, repeat {}/{}",
-                    repeat + 1,
-                    args.realtime_repeats.max(1)
+                enter(
+                    phase,
+                    format!(
+                        "realtime {rate_hz} Hz for {duration_s} s, repeat {}/{}",
+                        repeat + 1,
+                        args.realtime_repeats.max(1)
+                    ),
                 );
                 let khz = rate_hz / 1e3;
                 let machine = wake_floor::measure(rate_hz, duration_s, args.spin_margin_us);
@@ -657,7 +729,7 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                 scenario.bus.rate_hz = rate_hz;
                 scenario.duration_s = duration_s;
                 let (report, cores) =
-                    multi_process(&scenario, &bus_options(&args, None, true), None)?;
+                    multi_process(&scenario, &bus_options(args, None, true), None)?;
                 let name = |what: &str| format!("{khz} kHz {duration_s} s: {what}");
                 let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
                 table.record(REALTIME, &name("deadline misses"), "%", misses_pct);
@@ -685,11 +757,8 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
                 table.record(REALTIME, &name("CPU (3 processes)"), "cores", cores);
                 if rate_hz == 1000.0 {
                     let recording = bench_recording_path();
-                    let (_, recorded_cores) = multi_process(
-                        &scenario,
-                        &bus_options(&args, None, true),
-                        Some(&recording),
-                    )?;
+                    let (_, recorded_cores) =
+                        multi_process(&scenario, &bus_options(args, None, true), Some(&recording))?;
                     std::fs::remove_file(&recording)?;
                     table.record(
                         RECORDING,
@@ -708,17 +777,81 @@ fn run(args: &BenchArgs, scenario: (String, Scenario)) -> Result<BenchReport, Fl
         }
     }
 
-    let targets = finish(&mut table, &args);
-    Ok(BenchReport {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        machine: MachineInfo::this_machine(),
-        scenario: scenario_name,
-        repeats,
-        realtime_repeats: args.realtime_repeats.max(1),
-        elapsed_s: began.elapsed().as_secs_f64(),
-        figures: table.figures,
-        targets,
-    })
+    if !args.no_realtime {
+        priority_study(args, base, table, phase)?;
+    }
+    Ok(())
+}
+
+/// Realtime 1 kHz runs of `base` for `--priority-study-s` each, SCHED_OTHER and SCHED_FIFO
+/// (the default priority, where permitted), without and with the bench's own niced load
+/// ([`load::Burners`]), each after the machine's wake floor with the same policy under the same
+/// load.
+fn priority_study(
+    args: &BenchArgs,
+    base: &Scenario,
+    table: &mut Table,
+    phase: &mut String,
+) -> Result<(), FloorError> {
+    use imp_bus::realtime::{permitted_fifo_priority, RealtimeSettings, DEFAULT_REALTIME_PRIORITY};
+    let fifo = permitted_fifo_priority(DEFAULT_REALTIME_PRIORITY);
+    if let Err(why) = &fifo {
+        eprintln!("bench: priority study without SCHED_FIFO: {why}");
+    }
+    let policies = [Some(None), fifo.ok().map(Some)];
+    let mut scenario = base.clone();
+    scenario.bus.pacing = Pacing::Realtime;
+    scenario.bus.rate_hz = 1000.0;
+    scenario.duration_s = args.priority_study_s;
+    for loaded in [false, true] {
+        let _load = loaded.then(load::Burners::start);
+        for priority in policies.into_iter().flatten() {
+            let conditions = format!(
+                "{}, {}",
+                match loaded {
+                    true => format!("nice-{} load", load::BURNER_NICE),
+                    false => "no load".into(),
+                },
+                priority.map_or("SCHED_OTHER".into(), |p| format!("SCHED_FIFO {p}"))
+            );
+            enter(phase, format!("realtime priority study: {conditions}"));
+            let (duration_s, spin_margin) = (args.priority_study_s, args.spin_margin_us);
+            let machine = std::thread::spawn(move || {
+                RealtimeSettings {
+                    priority,
+                    ..RealtimeSettings::default()
+                }
+                .apply();
+                wake_floor::measure(1000.0, duration_s, spin_margin)
+            });
+            let machine = machine
+                .join()
+                .map_err(|_| "the wake floor thread panicked")?;
+            let floor = |what: &str| format!("{conditions} floor: {what}");
+            table.record(PRIORITY, &floor(LATE_WAKE_UPS), "%", machine.late_pct);
+            table.record(
+                PRIORITY,
+                &floor("lateness p99"),
+                "µs",
+                us(machine.lateness_p99_ns),
+            );
+            let mut options = bus_options(args, None, true);
+            options.default_priority = false;
+            options.plant_realtime.priority = priority;
+            options.controller_realtime.priority = priority;
+            let (report, _) = multi_process(&scenario, &options, None)?;
+            let name = |what: &str| format!("{conditions}: {what}");
+            let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
+            table.record(PRIORITY, &name("deadline misses"), "%", misses_pct);
+            table.record(
+                PRIORITY,
+                &name("latency p99"),
+                "µs",
+                us(report.latency_ns.p99),
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Medians, ratios to the matching floor, and the targets.
@@ -743,10 +876,13 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
             let m = median(&f.runs);
             let strategy = f.wait;
             let reference = match (f.section.as_str(), f.unit.as_str()) {
-                (REALTIME, _) if f.name.contains("floor") => None,
-                (REALTIME, "%" | "µs") if machine_floor_of(table, &f.name).is_some() => {
-                    machine_floor_of(table, &f.name)
+                (REALTIME | PRIORITY, _) if f.name.contains("floor") => None,
+                (REALTIME | PRIORITY, "%" | "µs")
+                    if machine_floor_of(table, &f.section, &f.name).is_some() =>
+                {
+                    machine_floor_of(table, &f.section, &f.name)
                 }
+                (PRIORITY, _) => None,
                 (_, "%") | (_, "cores") | (RECORDING, _) | (FMU, "ratio") => None,
                 (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
@@ -898,6 +1034,12 @@ impl BenchReport {
                 f.unit,
                 ratio,
                 f.floor.as_deref().unwrap_or("")
+            );
+        }
+        if let Some(why) = &self.failed {
+            let _ = writeln!(
+                out,
+                "\nFAILED in {why}: the figures above were measured before it"
             );
         }
         let _ = writeln!(out, "\ntargets");

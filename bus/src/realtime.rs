@@ -220,13 +220,20 @@ mod tests {
                 })
                 .join()
                 .unwrap();
-                assert_eq!(policy, (true, Some(format!("SCHED_FIFO {priority}"))), "{pid}");
+                assert_eq!(
+                    policy,
+                    (true, Some(format!("SCHED_FIFO {priority}"))),
+                    "{pid}"
+                );
             }
             Err(why) => assert!(why.contains("CAP_SYS_NICE"), "{why}"),
         }
         // The probe ran on threads of its own: this one is untouched.
         assert!(!runs_realtime());
-        assert_eq!(policy_of(std::process::id()).as_deref(), Some("SCHED_OTHER"));
+        assert_eq!(
+            policy_of(std::process::id()).as_deref(),
+            Some("SCHED_OTHER")
+        );
     }
 
     #[test]

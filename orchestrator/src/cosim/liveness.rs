@@ -73,7 +73,10 @@ pub fn judge(earlier: Option<Activity>, now: Option<Activity>) -> Verdict {
         'D' => return Verdict::Busy("is in an uninterruptible wait (I/O)".into()),
         _ => {}
     }
-    let grew = |field: fn(&Activity) -> Option<u64>| match (earlier.and_then(|e| field(&e)), field(&now)) {
+    let grew = |field: fn(&Activity) -> Option<u64>| match (
+        earlier.and_then(|e| field(&e)),
+        field(&now),
+    ) {
         (Some(before), Some(after)) => after > before,
         _ => false,
     };
@@ -84,10 +87,7 @@ pub fn judge(earlier: Option<Activity>, now: Option<Activity>) -> Verdict {
             now.state
         ))
     } else {
-        Verdict::Hung(format!(
-            "sleeps without CPU progress (state {})",
-            now.state
-        ))
+        Verdict::Hung(format!("sleeps without CPU progress (state {})", now.state))
     }
 }
 
@@ -207,15 +207,33 @@ mod tests {
     fn stopped_and_silent_sleepers_are_hung_runnable_and_progressing_ones_busy() {
         let before = reading('S', 10, 1_000, 500);
         let hung = |v: &Verdict| matches!(v, Verdict::Hung(_));
-        assert!(hung(&judge(Some(before), Some(reading('T', 11, 2_000, 600)))));
-        assert!(hung(&judge(Some(before), Some(reading('t', 10, 1_000, 500)))));
+        assert!(hung(&judge(
+            Some(before),
+            Some(reading('T', 11, 2_000, 600))
+        )));
+        assert!(hung(&judge(
+            Some(before),
+            Some(reading('t', 10, 1_000, 500))
+        )));
         assert!(hung(&judge(Some(before), Some(before))));
         assert!(hung(&judge(Some(before), None)));
-        assert!(!hung(&judge(Some(before), Some(reading('R', 10, 1_000, 500)))));
+        assert!(!hung(&judge(
+            Some(before),
+            Some(reading('R', 10, 1_000, 500))
+        )));
         // Asleep now, but it ran (or queued for a core) since the earlier reading.
-        assert!(!hung(&judge(Some(before), Some(reading('S', 10, 1_001, 500)))));
-        assert!(!hung(&judge(Some(before), Some(reading('S', 10, 1_000, 501)))));
-        assert!(!hung(&judge(Some(before), Some(reading('S', 11, 1_000, 500)))));
+        assert!(!hung(&judge(
+            Some(before),
+            Some(reading('S', 10, 1_001, 500))
+        )));
+        assert!(!hung(&judge(
+            Some(before),
+            Some(reading('S', 10, 1_000, 501))
+        )));
+        assert!(!hung(&judge(
+            Some(before),
+            Some(reading('S', 11, 1_000, 500))
+        )));
     }
 
     /// A child that is killed when the test ends, whatever happens.

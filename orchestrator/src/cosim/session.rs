@@ -5,11 +5,11 @@ use std::time::Duration;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
+use imp_bus::realtime::{permitted_fifo_priority, RealtimeSettings, DEFAULT_REALTIME_PRIORITY};
 use imp_bus::services::{
     Access, AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
 };
 use imp_bus::signals::termination_signal;
-use imp_bus::realtime::{permitted_fifo_priority, RealtimeSettings, DEFAULT_REALTIME_PRIORITY};
 use imp_bus::{RunId, WaitSettings, WaitStrategy};
 use imp_controller::ControllerConfig;
 use imp_plant::Plant;
@@ -370,7 +370,11 @@ impl<'r> Session<'r> {
             .iter()
             .map(|p| {
                 let policy = imp_bus::realtime::policy_of(p.pid);
-                format!("{} {}", p.name, policy.as_deref().unwrap_or("(unknown policy)"))
+                format!(
+                    "{} {}",
+                    p.name,
+                    policy.as_deref().unwrap_or("(unknown policy)")
+                )
             })
             .collect();
         policies.join(", ")

@@ -128,6 +128,19 @@ fn stop_participant_mid_run(victim: &str, awaited: &str) {
         ended.stderr
     );
     assert!(ended.stderr.contains(awaited), "{}", ended.stderr);
+    // /proc showed it stopped, so the watchdog did not wait as for a starved participant.
+    assert!(
+        ended.stderr.contains(&format!(
+            "the {victim} (pid {victim_pid}) is stopped (SIGSTOP)"
+        )),
+        "{}",
+        ended.stderr
+    );
+    assert!(
+        ended.stderr.contains("--stall-timeout-s"),
+        "{}",
+        ended.stderr
+    );
     assert_failed_summary(&outputs, awaited);
     assert!(
         !alive(plant) && !alive(controller),

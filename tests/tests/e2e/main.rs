@@ -2,6 +2,7 @@
 //! binary, one module per concern; [`support`] and [`fault_support`] hold what they share.
 
 mod bad_input;
+mod bench;
 mod bus_lifecycle;
 mod bus_performance;
 mod cli_plot_sweep;
@@ -14,4 +15,5 @@ mod layout;
 mod output_size;
 mod recording;
 mod scenario_physics;
+mod scheduling;
 mod support;

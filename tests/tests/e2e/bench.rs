@@ -1,0 +1,55 @@
+//! `orchestrator bench` when a phase fails: the phases measured before it stay in bench.json.
+
+use std::process::Command;
+
+use crate::support::{binaries_dir, exclusive};
+
+/// A bin dir with the floor peer and the FMU packer but no `plant`: the step costs and the
+/// floors are measured, the first lock-step run cannot start.
+#[test]
+fn a_failed_bench_phase_keeps_the_phases_measured_before_it() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    for binary in ["floor-peer", "plant-fmu", "libimp_fmu_export.so"] {
+        std::fs::copy(binaries_dir().join(binary), bin.join(binary)).unwrap();
+    }
+    let out = dir.path().join("bench.json");
+    let ended = Command::new(binaries_dir().join("orchestrator"))
+        .args(["bench", "--quick", "--stall-timeout-s", "5", "--bin-dir"])
+        .arg(&bin)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&ended.stderr);
+    assert_eq!(ended.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("floors and afap runs, repeat 1/1"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("`plant` binary not found"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("bench.json written")).unwrap();
+    let failed = report["failed"].as_str().expect("the failure is named");
+    assert!(failed.starts_with("floors and afap runs"), "{failed}");
+    let sections: Vec<&str> = report["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["section"].as_str().unwrap())
+        .collect();
+    assert!(sections.contains(&"in-process"), "{sections:?}");
+    let floors = report["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["section"] == "floor")
+        .count();
+    assert!(floors > 0, "no floor figure kept: {sections:?}");
+    assert!(
+        !sections.iter().any(|s| s.starts_with("afap")),
+        "{sections:?}"
+    );
+}
