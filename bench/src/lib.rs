@@ -710,51 +710,17 @@ fn measure(
                 );
                 let khz = rate_hz / 1e3;
                 let machine = wake_floor::measure(rate_hz, duration_s, args.spin_margin_us);
-                let floor_name = |what: &str| format!("{khz} kHz floor: {what}");
-                table.record(REALTIME, &floor_name(LATE_WAKE_UPS), "%", machine.late_pct);
-                table.record(
-                    REALTIME,
-                    &floor_name("lateness p99"),
-                    "µs",
-                    us(machine.lateness_p99_ns),
-                );
-                table.record(
-                    REALTIME,
-                    &floor_name("lateness p99.9"),
-                    "µs",
-                    us(machine.lateness_p999_ns),
-                );
+                record_wake_floor(table, REALTIME, &format!("{khz} kHz floor"), &machine);
                 let mut scenario = base.clone();
                 scenario.bus.pacing = Pacing::Realtime;
                 scenario.bus.rate_hz = rate_hz;
                 scenario.duration_s = duration_s;
                 let (report, cores) =
                     multi_process(&scenario, &bus_options(args, None, true), None)?;
-                let name = |what: &str| format!("{khz} kHz {duration_s} s: {what}");
-                let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
-                table.record(REALTIME, &name("deadline misses"), "%", misses_pct);
-                table.record(
-                    REALTIME,
-                    &name("latency p50"),
-                    "µs",
-                    us(report.latency_ns.p50),
-                );
-                table.record(
-                    REALTIME,
-                    &name("latency p99"),
-                    "µs",
-                    us(report.latency_ns.p99),
-                );
-                table.record(
-                    REALTIME,
-                    &name("latency p99.9"),
-                    "µs",
-                    us(report.latency_ns.p999),
-                );
-                if let Some(jitter) = report.jitter_ns {
-                    table.record(REALTIME, &name("jitter p99.9"), "µs", us(jitter.p999));
-                }
-                table.record(REALTIME, &name("CPU (3 processes)"), "cores", cores);
+                let who = format!("{khz} kHz {duration_s} s");
+                record_realtime_run(table, REALTIME, &who, &report);
+                let cpu = format!("{who}: CPU (3 processes)");
+                table.record(REALTIME, &cpu, "cores", cores);
                 if rate_hz == 1000.0 {
                     let recording = bench_recording_path();
                     let (_, recorded_cores) =
@@ -781,6 +747,53 @@ fn measure(
         priority_study(args, base, table, phase)?;
     }
     Ok(())
+}
+
+/// The machine's wake floor as `<who>: ...` figures of `section`.
+fn record_wake_floor(table: &mut Table, section: &str, who: &str, machine: &wake_floor::WakeFloor) {
+    let name = |what: &str| format!("{who}: {what}");
+    table.record(section, &name(LATE_WAKE_UPS), "%", machine.late_pct);
+    table.record(
+        section,
+        &name("lateness p99"),
+        "µs",
+        us(machine.lateness_p99_ns),
+    );
+    table.record(
+        section,
+        &name("lateness p99.9"),
+        "µs",
+        us(machine.lateness_p999_ns),
+    );
+}
+
+/// Deadline misses, loop latency and tick-start jitter of a realtime run as `<who>: ...`
+/// figures of `section`.
+fn record_realtime_run(table: &mut Table, section: &str, who: &str, report: &BusReport) {
+    let name = |what: &str| format!("{who}: {what}");
+    let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
+    table.record(section, &name("deadline misses"), "%", misses_pct);
+    table.record(
+        section,
+        &name("latency p50"),
+        "µs",
+        us(report.latency_ns.p50),
+    );
+    table.record(
+        section,
+        &name("latency p99"),
+        "µs",
+        us(report.latency_ns.p99),
+    );
+    table.record(
+        section,
+        &name("latency p99.9"),
+        "µs",
+        us(report.latency_ns.p999),
+    );
+    if let Some(jitter) = report.jitter_ns {
+        table.record(section, &name("jitter p99.9"), "µs", us(jitter.p999));
+    }
 }
 
 /// Realtime 1 kHz runs of `base` for `--priority-study-s` each, SCHED_OTHER and SCHED_FIFO
@@ -827,28 +840,13 @@ fn priority_study(
             let machine = machine
                 .join()
                 .map_err(|_| "the wake floor thread panicked")?;
-            let floor = |what: &str| format!("{conditions} floor: {what}");
-            table.record(PRIORITY, &floor(LATE_WAKE_UPS), "%", machine.late_pct);
-            table.record(
-                PRIORITY,
-                &floor("lateness p99"),
-                "µs",
-                us(machine.lateness_p99_ns),
-            );
+            record_wake_floor(table, PRIORITY, &format!("{conditions} floor"), &machine);
             let mut options = bus_options(args, None, true);
             options.default_priority = false;
             options.plant_realtime.priority = priority;
             options.controller_realtime.priority = priority;
             let (report, _) = multi_process(&scenario, &options, None)?;
-            let name = |what: &str| format!("{conditions}: {what}");
-            let misses_pct = 100.0 * report.deadline_misses as f64 / report.ticks as f64;
-            table.record(PRIORITY, &name("deadline misses"), "%", misses_pct);
-            table.record(
-                PRIORITY,
-                &name("latency p99"),
-                "µs",
-                us(report.latency_ns.p99),
-            );
+            record_realtime_run(table, PRIORITY, &conditions, &report);
         }
     }
     Ok(())
