@@ -2,6 +2,7 @@
 //! binary, one module per concern; [`support`] and [`fault_support`] hold what they share.
 
 mod bad_input;
+mod bench;
 mod bus_lifecycle;
 mod bus_performance;
 mod cli_plot_sweep;
@@ -16,5 +17,6 @@ mod output_size;
 mod recording;
 mod run_dir;
 mod scenario_physics;
+mod scheduling;
 mod support;
 mod systems;
