@@ -10,7 +10,12 @@
 #      placed on CPUs as two hosts would be, and once without), and vs the same run on one host;
 #      realtime 1 kHz (default.toml) across the link;
 #   3. faults: remote controller or remote plant killed, near or far link killed, veth down:
-#      detection time, exit code, reason, and nothing left on either host.
+#      detection time, exit code, reason, and nothing left on either host;
+#   4. security: the link is mutual TLS with material of `imp-link make-certs`; an intruder,
+#      host C, with no certificate or one of another CA, is refused during a run that stays
+#      byte-identical, and receives nothing; a capture of the veth during a TLS run holds none
+#      of the f64 values of trace rows that the same run over plain TCP (--insecure-link) shows;
+#      TLS against plain TCP in the same script, afap and 1 kHz.
 # Needs root (ip netns). Sets up and tears down everything itself; every wait is bounded.
 # Usage: scripts/cross-host.sh [OUT_DIR]   (report: OUT_DIR/report.md, figures: OUT_DIR/*.json)
 set -euo pipefail
@@ -22,11 +27,17 @@ PY=${IMP_PYTHON:-python3}
 TAG=$$
 NS_A=imp-a-$TAG
 NS_B=imp-b-$TAG
+NS_C=imp-c-$TAG
 VETH_A=ia$TAG
 VETH_B=ib$TAG
+VETH_AC=ja$TAG
+VETH_C=ic$TAG
 ADDR_A=10.231.$((TAG % 250)).1
 ADDR_B=10.231.$((TAG % 250)).2
-EP=tcp/$ADDR_A:7447
+ADDR_AC=10.232.$((TAG % 250)).1
+ADDR_C=10.232.$((TAG % 250)).2
+EP_TLS=tls/$ADDR_A:7447
+EP_TCP=tcp/$ADDR_A:7447
 WORK=$(mktemp -d /tmp/imp-cross-host.XXXXXX)
 PIDS=()
 FAILED=0
@@ -35,6 +46,7 @@ cleanup() {
   for pid in "${PIDS[@]}"; do kill -9 "$pid" 2>/dev/null || true; done
   ip netns del "$NS_A" 2>/dev/null || true
   ip netns del "$NS_B" 2>/dev/null || true
+  ip netns del "$NS_C" 2>/dev/null || true
   rm -rf "$WORK" /dev/shm/iox2a${TAG}_* /dev/shm/iox2b${TAG}_*
 }
 trap cleanup EXIT
@@ -54,6 +66,26 @@ ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
 for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
 ip -n "$NS_A" link set "$VETH_A" up
 ip -n "$NS_B" link set "$VETH_B" up
+# Host C, the intruder: its own veth into host A, routed to A's link address.
+ip netns add "$NS_C"
+ip link add "$VETH_AC" type veth peer name "$VETH_C"
+ip link set "$VETH_AC" netns "$NS_A"
+ip link set "$VETH_C" netns "$NS_C"
+ip -n "$NS_A" addr add "$ADDR_AC/24" dev "$VETH_AC"
+ip -n "$NS_C" addr add "$ADDR_C/24" dev "$VETH_C"
+ip -n "$NS_C" link set lo up
+ip -n "$NS_A" link set "$VETH_AC" up
+ip -n "$NS_C" link set "$VETH_C" up
+ip -n "$NS_C" route add "$ADDR_A/32" via "$ADDR_AC"
+
+# The lab's TLS material (docs/cross-host.md, "Security"), and another lab's for host C.
+"$BIN/imp-link" make-certs --out "$WORK/lab" --host "host-a=$ADDR_A" --host "host-b=$ADDR_B" >/dev/null
+"$BIN/imp-link" make-certs --out "$WORK/other-lab" --host "host-c=$ADDR_C" >/dev/null
+# tls_flags SIDE: the link flags of host a or b; INSECURE=1: plain TCP instead.
+endpoint() { [ "${INSECURE:-0}" = 1 ] && echo "$EP_TCP" || echo "$EP_TLS"; }
+tls_flags() { # tls_flags FLAG HOST: "FLAG DIR" of HOST's material, or --insecure-link
+  [ "${INSECURE:-0}" = 1 ] && echo --insecure-link || echo "$1 $WORK/lab/host-$2"
+}
 
 # One iceoryx2 domain per host: iceoryx2 reads config/iceoryx2.toml from the working directory.
 for host in a b; do
@@ -90,6 +122,21 @@ participant_config() { # participant_config ROLE SCENARIO: the --config the orch
   "$BIN/orchestrator" participant-config --role "$1" "$(in_repo "$2")"
 }
 
+# ---- security tools: a packet capture, and raw zenoh (Python) as the intruder on host C ------
+command -v tcpdump >/dev/null || { apt-get update -qq && apt-get install -y -qq tcpdump >/dev/null; }
+[ -x "$ROOT/.venv/bin/python" ] || python3 -m venv "$ROOT/.venv"
+"$ROOT/.venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+  -r "$ROOT/link/python/requirements.txt" -r "$ROOT/examples/python/requirements.txt"
+capture_start() { # capture_start FILE: everything on host A's end of the veth to B
+  ip netns exec "$NS_A" tcpdump -Z root -i "$VETH_A" -U -s 0 -w "$1" 2>"$1.err" &
+  CAPTURE=$!
+  PIDS+=($CAPTURE)
+  for _ in $(seq 500); do grep -q "listening on" "$1.err" && return 0; sleep 0.01; done
+  fail "tcpdump did not start: $(cat "$1.err")"
+}
+capture_stop() { kill -INT "$CAPTURE"; wait "$CAPTURE" || true; }
+link_security() { "$PY" -c 'import json,sys; print(json.load(open(sys.argv[1]))["link_security"])' "$1/summary.json"; }
+
 # ---- placement: which CPU each process of the two "hosts" runs on ------------------------------
 # On real hosts each participant and each link side have their own cores. Here both hosts share
 # this machine's: the two participants, which poll and in lock-step never have work at the same
@@ -104,17 +151,19 @@ placed() { [ "${PLACE:-1}" = 1 ] && [ -n "$2" ] && echo "$1 $2" || true; }
 # ---- 1. raw zenoh floor over the veth --------------------------------------------------------
 # floor NAME: round trips between two raw zenoh sessions, placed like the link sides.
 floor() {
-  # shellcheck disable=SC2046 # placed prints nothing or two words
-  on_b timeout 60 "$BIN/imp-link" floor-answer --connect "$EP" --link-name floor $(placed --cpu "$LINK_CPU") >/dev/null &
+  # shellcheck disable=SC2046 # placed and tls_flags print one or two words, or nothing
+  on_b timeout 120 "$BIN/imp-link" floor-answer --connect "$(endpoint)" $(tls_flags --tls b) --link-name floor \
+    $(placed --cpu "$LINK_CPU") >/dev/null 2>"$OUT/$1.answer.err" &
   PIDS+=($!)
   # shellcheck disable=SC2046
-  on_a timeout 60 "$BIN/imp-link" floor-ask --listen "$EP" --link-name floor --round-trips 20000 \
-    $(placed --cpu "$LINK_CPU") >"$OUT/$1.json"
+  on_a timeout 120 "$BIN/imp-link" floor-ask --listen "$(endpoint)" $(tls_flags --tls a) --link-name floor --round-trips 20000 \
+    $(placed --cpu "$LINK_CPU") >"$OUT/$1.json" 2>"$OUT/$1.ask.err"
   wait "${PIDS[-1]}" || fail "$1: answering side"
   echo "$1: $(cat "$OUT/$1.json")"
 }
 floor floor
 PLACE=0 floor floor-unplaced
+INSECURE=1 floor floor-insecure
 
 # ---- a run across the link: orchestrator (which spawns imp-link near) on A, far + participant on B
 # link_run NAME SCENARIO [orchestrator args...] -- [participant command...]
@@ -134,12 +183,12 @@ link_run() {
   RUN_BYTES_BEFORE=$(veth_bytes)
   RUN_PLACED=${PLACE:-1}
   # shellcheck disable=SC2046
-  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$EP" $(placed --cpu "$LINK_CPU") \
+  on_b timeout 120 "$BIN/imp-link" far --role "$role" --run-id "b-$name" --connect "$(endpoint)" $(tls_flags --tls b) $(placed --cpu "$LINK_CPU") \
     -- "${cmd[@]}" >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
   FAR=$!
   PIDS+=($FAR)
   # shellcheck disable=SC2046
-  on_a $(placed "taskset -c" "$LINK_CPU") timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --remote "$role" --link-listen "$EP" \
+  on_a $(placed "taskset -c" "$LINK_CPU") timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --remote "$role" --link-listen "$(endpoint)" $(tls_flags --link-tls a) \
     $(placed --link-cpu "$LINK_CPU") $(placed "$local_cpu" "$PART_CPU") \
     --run-id "a-$name" --out "$OUT/$name" "${orch_args[@]}" \
     >"$OUT/$name.orchestrator.out" 2> >(stamp >"$OUT/$name.orchestrator.err") &
@@ -163,16 +212,19 @@ link_wait() {
 }
 summary() { # the bus figures of summary.json
   "$PY" -c 'import json,sys; s=json.load(open(sys.argv[1]))
-print(json.dumps({k: s[k] for k in ("ticks","ticks_per_s","latency_ns","jitter_ns","deadline_misses","dead_time","cpu_s","wait_strategy")}))' "$1/summary.json"
+print(json.dumps({k: s.get(k) for k in ("ticks","ticks_per_s","latency_ns","jitter_ns","deadline_misses","dead_time","cpu_s","wait_strategy","link_security")}))' "$1/summary.json"
 }
 
 # ---- 2. afap traces across the link == local ---------------------------------------------------
 for scen in pi tdof; do
   on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/$scen.toml" --pacing afap \
     --out "$OUT/local-$scen" >"$OUT/local-$scen.out" 2>&1 || fail "local $scen"
+  if [ "$scen" = pi ]; then capture_start "$WORK/tls.pcap"; fi
   link_run "link-$scen" "scenarios/$scen.toml" --pacing afap
   link_wait "link-$scen"
+  if [ "$scen" = pi ]; then capture_stop; fi
   [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-$scen exit codes"
+  [ "$(link_security "$OUT/link-$scen")" = "mutual TLS" ] || fail "link-$scen: summary.json does not say mutual TLS"
   cmp "$OUT/local-$scen/trace.csv" "$OUT/link-$scen/trace.csv" || fail "link-$scen trace differs"
   ticks=$(($(wc -l <"$OUT/link-$scen/trace.csv") - 1))
   # Each tick crosses twice: a 121-byte state message out, a 33-byte command back.
@@ -180,6 +232,26 @@ for scen in pi tdof; do
   echo "{\"ticks\":$ticks,\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-$scen"),\"link\":$(summary "$OUT/link-$scen")}" \
     >"$OUT/afap-$scen.json"
 done
+
+# ---- 2'. the same over plain TCP (--insecure-link): what TLS costs, and what it hides ---------
+capture_start "$WORK/plain.pcap"
+INSECURE=1 link_run link-pi-insecure scenarios/pi.toml --pacing afap
+link_wait link-pi-insecure
+capture_stop
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-pi-insecure exit codes"
+cmp "$OUT/local-pi/trace.csv" "$OUT/link-pi-insecure/trace.csv" || fail "link-pi-insecure trace differs"
+case $(link_security "$OUT/link-pi-insecure") in insecure*) ;; *) fail "link-pi-insecure: summary.json does not say insecure" ;; esac
+echo "{\"link\":$(summary "$OUT/link-pi-insecure")}" >"$OUT/afap-pi-insecure.json"
+grep -q "INSECURE LINK" "$OUT/link-pi-insecure.orchestrator.err" || fail "link-pi-insecure: the near side did not say it is insecure"
+grep -q "INSECURE LINK" "$OUT/link-pi-insecure.far.err" || fail "link-pi-insecure: the far side did not say it is insecure"
+# Encryption: the f64 values of trace rows that the plain capture shows are not in the TLS one.
+"$PY" "$ROOT/scripts/cross_host_capture.py" "$OUT/link-pi-insecure/trace.csv" "$WORK/plain.pcap" "$WORK/tls.pcap" \
+  "$OUT/capture.json" || fail "encryption: see $OUT/capture.json"
+INSECURE=1 link_run link-tdof-insecure scenarios/tdof.toml --pacing afap
+link_wait link-tdof-insecure
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-tdof-insecure exit codes"
+cmp "$OUT/local-tdof/trace.csv" "$OUT/link-tdof-insecure/trace.csv" || fail "link-tdof-insecure trace differs"
+echo "{\"link\":$(summary "$OUT/link-tdof-insecure")}" >"$OUT/afap-tdof-insecure.json"
 
 # The same tdof run without placement: where the scheduler puts the processes decides the cost.
 PLACE=0 link_run link-tdof-unplaced scenarios/tdof.toml --pacing afap
@@ -277,12 +349,38 @@ on_a timeout 300 "$BIN/orchestrator" bench --repeats 1 --afap-ticks 20000 --floo
   echo "orchestrator bench failed ($(tail -n 1 "$OUT/bench.out")): no wake-up floor in the report"
 on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
+# Host C tries to join host A's endpoint during this run, three ways at once (no certificate,
+# a certificate of another CA, plain TCP): each must be refused, receive nothing, and leave the
+# run byte-identical to the one on one host.
+c_rx_bytes() { ip -n "$NS_C" -s -j link show dev "$VETH_C" | "$PY" -c 'import json,sys; print(json.load(sys.stdin)[0]["stats64"]["rx"]["bytes"])'; }
+C_BYTES_BEFORE=$(c_rx_bytes)
 link_run link-realtime scenarios/default.toml
+sleep 1
+INTRUDERS=()
+for case in no-cert other-ca plain; do
+  ip netns exec "$NS_C" timeout 60 "$ROOT/.venv/bin/python" "$ROOT/link/python/intruder.py" --case "$case" \
+    --address "$ADDR_A:7447" --lab-ca "$WORK/lab/ca.pem" --cert "$WORK/other-lab/host-c/cert.pem" \
+    --key "$WORK/other-lab/host-c/key.pem" --out "$OUT/intruder-$case.json" >/dev/null 2>"$OUT/intruder-$case.err" &
+  INTRUDERS+=($!)
+  PIDS+=($!)
+done
+for pid in "${INTRUDERS[@]}"; do wait "$pid" || fail "intruder exited $?: $(tail -n 3 "$OUT"/intruder-*.err)"; done
 link_wait link-realtime
+echo "{\"c_rx_bytes\":$(($(c_rx_bytes) - C_BYTES_BEFORE))}" >"$OUT/intruder-bytes.json"
+echo "host C: $(cat "$OUT/intruder-bytes.json")"
 [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-realtime exit codes"
 cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime/trace.csv" || fail "link-realtime trace differs"
+for case in no-cert other-ca plain; do
+  "$PY" -c 'import json,sys; r=json.load(open(sys.argv[1])); sys.exit(0 if not r["connected"] and r["samples"] == 0 else 1)' \
+    "$OUT/intruder-$case.json" || fail "intruder $case was not refused: $(cat "$OUT/intruder-$case.json")"
+done
 echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\":$(summary "$OUT/link-realtime")}" \
   >"$OUT/realtime.json"
+INSECURE=1 link_run link-realtime-insecure scenarios/default.toml
+link_wait link-realtime-insecure
+[ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-realtime-insecure exit codes"
+cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime-insecure/trace.csv" || fail "link-realtime-insecure trace differs"
+echo "{\"link\":$(summary "$OUT/link-realtime-insecure")}" >"$OUT/realtime-insecure.json"
 
 # ---- 4. faults (realtime default scenario, fault after 1 s) -----------------------------------
 # fault NAME WHAT: WHAT = participant (the one on host B, ROLE), near, far or network.

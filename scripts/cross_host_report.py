@@ -21,13 +21,14 @@ def floor_figures(floor):
     )
 
 
-floor, unplaced = load("floor.json"), load("floor-unplaced.json")
+floor, unplaced, plain_floor = load("floor.json"), load("floor-unplaced.json"), load("floor-insecure.json")
 lines = [
     "# Cross-host run over a veth pair (scripts/cross-host.sh)",
     "",
     f"Raw zenoh floor over the same veth: {floor['round_trips']} request/reply round trips "
     f"(121 B out, 33 B back), placed like the link sides: {floor_figures(floor)}. "
-    f"Without placement: {floor_figures(unplaced)}.",
+    f"Without placement: {floor_figures(unplaced)}. Over plain TCP (`--insecure-link`), placed: "
+    f"{floor_figures(plain_floor)}. Every run is mutual TLS unless it says plain TCP.",
     "",
     "Every run across the link is placed (link sides on one CPU, participants on the other) "
     "unless it says otherwise.",
@@ -65,6 +66,42 @@ for name in ("rust", "python"):
         run = f"pi.toml afap, {name} external controller"
         lines.append(row(run, "one host", fig["local"], "reference", over_floor=False))
         lines.append(row(run, "across the link", fig["link"], "byte-identical", over_floor=False))
+lines += [
+    "",
+    "| TLS against plain TCP, same script | loop latency p50 / p99 / p99.9 [µs], TLS | the same, plain TCP | p50 TLS − plain | ticks/s TLS / plain |",
+    "|---|---|---|---:|---|",
+]
+cost = [
+    ("raw zenoh floor (round trip)", None, None),
+    ("pi.toml afap", load("afap-pi.json")["link"], load("afap-pi-insecure.json")["link"]),
+    ("tdof.toml afap", load("afap-tdof.json")["link"], load("afap-tdof-insecure.json")["link"]),
+    ("default.toml realtime 1 kHz", load("realtime.json")["link"], load("realtime-insecure.json")["link"]),
+]
+for name, tls, plain in cost:
+    if tls is None:
+        f = lambda fl: f"{fl['p50_us']:.1f} / {fl['p99_us']:.1f} / {fl['p999_us']:.1f}"
+        lines.append(f"| {name} | {f(floor)} | {f(plain_floor)} | {floor['p50_us'] - plain_floor['p50_us']:+.1f} µs | "
+                     f"{floor['round_trips_per_s']:.0f} / {plain_floor['round_trips_per_s']:.0f} |")
+        continue
+    lines.append(f"| {name} | {latency(tls)} | {latency(plain)} | "
+                 f"{(tls['latency_ns']['p50'] - plain['latency_ns']['p50']) / 1e3:+.1f} µs | "
+                 f"{tls['ticks_per_s']:.0f} / {plain['ticks_per_s']:.0f} |")
+cap = load("capture.json")
+lines += [
+    "",
+    f"Encryption: of {cap['rows']} trace rows of `pi.toml`, {cap['values_in_plain_capture']} f64 values appear as "
+    f"their 8 bytes in the capture of the plain-TCP run ({cap['plain_capture_bytes']} B), "
+    f"{cap['of_those_in_tls_capture']} of them in the capture of the TLS run ({cap['tls_capture_bytes']} B); e.g. "
+    + ", ".join(f"tick {e['tick']}: {e['value']} = {e['bytes']}" for e in cap["examples"]) + ".",
+    "",
+    "| intruder on host C, during the realtime run | endpoint | connected | samples received | zenoh says |",
+    "|---|---|---|---:|---|",
+]
+for case, what in (("no-cert", "TLS, no client certificate"), ("other-ca", "TLS, certificate of another CA"), ("plain", "plain TCP")):
+    r = load(f"intruder-{case}.json")
+    lines.append(f"| {what} | {r['endpoint']} | {'yes' if r['connected'] else 'no'} | {r['samples']} | {r['error'][:160]} |")
+lines.append(f"\nHost C's veth received {load('intruder-bytes.json')['c_rx_bytes']} bytes in all (handshakes and refusals); "
+             "the realtime run it tried to join is byte-identical to the one on one host.")
 rt = load("realtime.json")
 lines += [
     "",

@@ -93,6 +93,15 @@ pub struct RunArgs {
     /// the local participant's CPU, docs/cross-host.md).
     #[arg(long, requires = "remote")]
     pub link_cpu: Option<usize>,
+    /// This host's TLS material for the link: a directory with ca.pem, cert.pem and key.pem
+    /// (`imp-link make-certs`), with tls/ endpoints (with --remote; or name the files in
+    /// --link-config).
+    #[arg(long, value_name = "DIR", requires = "remote")]
+    pub link_tls: Option<PathBuf>,
+    /// Plain TCP for the link (tcp/ endpoints): unencrypted and unauthenticated, anyone who
+    /// reaches the endpoint can join it (with --remote; docs/cross-host.md, "Security").
+    #[arg(long, requires = "remote", conflicts_with = "link_tls")]
+    pub insecure_link: bool,
     #[command(flatten)]
     pub launch: LaunchArgs,
 }
@@ -121,16 +130,29 @@ impl RunArgs {
             .iter()
             .map(|path| path.display().to_string())
             .collect();
+        let tls: Vec<String> = self
+            .link_tls
+            .iter()
+            .map(|path| path.display().to_string())
+            .collect();
         let cpu: Vec<String> = self.link_cpu.iter().map(usize::to_string).collect();
+        let insecure: Vec<String> = self
+            .insecure_link
+            .then(|| "--insecure-link".to_string())
+            .into_iter()
+            .collect();
         Some(RemoteParticipant {
             role,
             link_args: [
                 flag("--listen", &self.link_listen),
                 flag("--connect", &self.link_connect),
                 flag("--zenoh-config", &config),
+                flag("--tls", &tls),
                 flag("--cpu", &cpu),
+                insecure,
             ]
             .concat(),
+            insecure: self.insecure_link,
         })
     }
 }
@@ -207,6 +229,16 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
     let (recorded, scenario) = load_scenario(&args)?;
+    if let Some(remote) = args.remote() {
+        check_link(&remote, args.launch.bin_dir.as_deref())?;
+    }
+    if args.insecure_link {
+        eprintln!(
+            "warning: the link to the other host is plain TCP (--insecure-link): unencrypted \
+             and unauthenticated; anyone who reaches its endpoint can read and inject this \
+             run's states and commands"
+        );
+    }
     let name = recorded.source.name.clone();
     let out_dir = args
         .out
@@ -330,6 +362,30 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     result
 }
 
+/// `imp-link check` with the flags the near side will get: bad TLS material or endpoints are
+/// bad input of this run, refused before anything starts.
+fn check_link(remote: &RemoteParticipant, bin_dir: Option<&Path>) -> Result<(), CliError> {
+    let binary =
+        imp_orchestrator::cosim::locate_binary("imp-link", bin_dir).map_err(CliError::failed)?;
+    let output = std::process::Command::new(&binary)
+        .arg("check")
+        .args(&remote.link_args)
+        .output()
+        .map_err(|e| CliError::failed(format!("cannot run {}: {e}", binary.display())))?;
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let message = || {
+        format!(
+            "the link: {}",
+            stderr.trim().trim_start_matches("imp-link: ")
+        )
+    };
+    match output.status.code() {
+        Some(0) => Ok(()),
+        Some(2) => Err(CliError::BadInput(message())),
+        _ => Err(CliError::Failed(message())),
+    }
+}
+
 /// Refuses a run whose files cannot fit into the free space of `out_dir` (or of its nearest
 /// existing parent, so nothing is created), naming both numbers; notes a large one. The
 /// recording (`metadata`, `None` with --no-record) is sized by the recorder itself.
@@ -416,6 +472,9 @@ fn print_bus_report(report: &BusReport) {
         cpu.orchestrator
     );
     println!("  {}", report.table_line());
+    if let Some(security) = &report.link_security {
+        println!("  link: {security}");
+    }
 }
 
 fn print_summary(summary: &Summary, out_dir: &Path) {

@@ -16,6 +16,12 @@ pub enum LinkError {
     },
     #[error("{link}: the {side} side's zenoh session ended (process gone or connection closed)")]
     Closed { link: String, side: &'static str },
+    #[error("{link}: refused by the {side} side: {why}")]
+    Refused {
+        link: String,
+        side: &'static str,
+        why: String,
+    },
     #[error("{link}: the far side reports: {why}")]
     RemoteLost { link: String, why: String },
     #[error("{link}: the near side ended the run: {why}")]

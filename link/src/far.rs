@@ -57,13 +57,16 @@ pub struct FarOptions {
 
 /// Runs the far side to the end of the run; returns how the real participant exited.
 pub fn run(options: &FarOptions) -> Result<String, LinkError> {
+    // Bad TLS material or endpoints end the run here, before any service exists.
+    let prepared = options.link.prepare()?;
+    eprintln!("imp-link far: {}", prepared.security);
     imp_bus::init_iceoryx_logging();
     imp_bus::clock::request_precise_sleep();
     imp_bus::cleanup::remove_dead_nodes();
     let node = imp_bus::signals::create_node("imp-link-far")?;
     let handshake = HandshakeServices::new(&node, &options.run_id, Access::Create)?;
     let services = LoopServices::new(&node, &options.run_id, Access::Create)?;
-    let mut link = LinkSession::open(Side::Far, &options.link)?;
+    let mut link = LinkSession::open(Side::Far, &options.link, prepared.config, None)?;
     eprintln!(
         "imp-link far: run {} on this host, {}; waiting up to {:?} for the {} (docs/protocol.md)",
         options.run_id,

@@ -16,6 +16,8 @@ use imp_bus::clock::monotonic_ns;
 const REQUEST_BYTES: usize = 1 + size_of::<imp_schemas::StateSample>();
 /// Bytes of a command message on the link (tag + `CommandSample`).
 const REPLY_BYTES: usize = 1 + size_of::<imp_schemas::CommandSample>();
+/// The run the floor's keys carry (it has no bus run).
+const FLOOR_RUN: &str = "floor";
 /// Round trips before measuring (connection warm-up).
 const WARM_UP: usize = 200;
 
@@ -57,7 +59,9 @@ pub fn ask(
     round_trips: usize,
     connect_timeout: Duration,
 ) -> Result<Floor, LinkError> {
-    let mut link = LinkSession::open(Side::Near, settings)?;
+    let prepared = settings.prepare()?;
+    eprintln!("imp-link floor-ask: {}", prepared.security);
+    let mut link = LinkSession::open(Side::Near, settings, prepared.config, Some(FLOOR_RUN))?;
     let request = vec![0u8; REQUEST_BYTES];
     // Until the answering side replies at all.
     let deadline_ns = monotonic_ns() + connect_timeout.as_nanos() as u64;
@@ -117,7 +121,9 @@ fn wait_reply(link: &mut LinkSession, timeout: Duration) -> Result<bool, LinkErr
 /// The answering side: replies to every request with a command-sized message until the asker
 /// says it is done, or `idle_limit` passes without a request.
 pub fn answer(settings: &LinkSettings, idle_limit: Duration) -> Result<usize, LinkError> {
-    let mut link = LinkSession::open(Side::Far, settings)?;
+    let prepared = settings.prepare()?;
+    eprintln!("imp-link floor-answer: {}", prepared.security);
+    let mut link = LinkSession::open(Side::Far, settings, prepared.config, None)?;
     let reply = vec![0u8; REPLY_BYTES];
     let mut answered = 0;
     let mut last_request_ns = monotonic_ns();

@@ -5,6 +5,7 @@
 //! * [`far`]: on the other host, creates the run's services with the bus's exact QoS, admits
 //!   the real, unchanged participant and watches it there.
 //! * [`session`]: the zenoh session between the two: express puts, polled, alive messages.
+//! * [`tls`]: the TLS material: checked at start, made for a lab (`imp-link make-certs`).
 //! * [`wire`]: what crosses it: the bus payloads byte for byte, tagged.
 //! * [`floor`]: the raw zenoh round trip the link is measured against.
 
@@ -13,7 +14,8 @@ pub mod far;
 pub mod floor;
 pub mod near;
 pub mod session;
+pub mod tls;
 pub mod wire;
 
 pub use error::LinkError;
-pub use session::{LinkSettings, DEFAULT_SILENCE_LIMIT};
+pub use session::{LinkSettings, Security, DEFAULT_SILENCE_LIMIT, INSECURE_NOTE};

@@ -10,6 +10,7 @@ use imp_bus::wait::SpinMargin;
 use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy};
 use imp_link::far::FarOptions;
 use imp_link::near::NearOptions;
+use imp_link::tls::{LabHost, LabMaterial};
 use imp_link::{floor, LinkError, LinkSettings};
 use imp_schemas::Role;
 
@@ -61,6 +62,33 @@ enum Side {
         #[arg(long, default_value_t = 30.0)]
         idle_limit_s: f64,
     },
+    /// Checks the link's TLS material and endpoints as `near` and `far` do at start (exit 2
+    /// naming what is wrong), and says how the link would be protected.
+    Check {
+        #[command(flatten)]
+        link: LinkArgs,
+    },
+    /// Makes a lab's TLS material: a CA (OUT/ca.pem, OUT/ca.key) and, per host, OUT/NAME with
+    /// ca.pem, cert.pem and key.pem (keys 0600) for that host's `--tls OUT/NAME`.
+    MakeCerts {
+        /// Directory to write into; existing files are never replaced.
+        #[arg(long)]
+        out: PathBuf,
+        /// NAME=ADDR[,ADDR...]: a host, and the addresses or DNS names the other host reaches
+        /// it by (checked by the connecting side; repeatable).
+        #[arg(long = "host", required = true)]
+        hosts: Vec<LabHost>,
+        /// Validity of each host certificate [days].
+        #[arg(long, default_value_t = 365)]
+        days: u64,
+        /// Validity of a new CA [days].
+        #[arg(long, default_value_t = 3650)]
+        ca_days: u64,
+        /// Issue the host certificates with the CA in this directory (its ca.pem and ca.key, as
+        /// an earlier make-certs wrote them) instead of a new one: new hosts, or rotation.
+        #[arg(long)]
+        ca: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -85,6 +113,15 @@ struct LinkArgs {
     /// ignored when refused.
     #[arg(long)]
     cpu: Option<usize>,
+    /// This host's TLS material: a directory with ca.pem, cert.pem and key.pem (`imp-link
+    /// make-certs`); endpoints are then tls/HOST:PORT. Without it, the zenoh config's
+    /// transport/link/tls names the files.
+    #[arg(long, value_name = "DIR")]
+    tls: Option<PathBuf>,
+    /// Plain TCP (tcp/ endpoints): unencrypted and unauthenticated, anyone who reaches the
+    /// endpoint can join the link (docs/cross-host.md, "Security").
+    #[arg(long, conflicts_with = "tls")]
+    insecure_link: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -118,12 +155,14 @@ struct RunArgs {
 type WaitChoice = Option<WaitStrategy>;
 
 impl Side {
-    fn link(&self) -> &LinkArgs {
+    fn link(&self) -> Option<&LinkArgs> {
         match self {
             Side::Near { link, .. }
             | Side::Far { link, .. }
             | Side::FloorAsk { link, .. }
-            | Side::FloorAnswer { link, .. } => link,
+            | Side::FloorAnswer { link, .. } => Some(link),
+            Side::Check { .. } => None,
+            Side::MakeCerts { .. } => None,
         }
     }
 }
@@ -150,6 +189,8 @@ impl LinkArgs {
             name: self.link_name.clone(),
             silence_limit: Duration::from_millis(self.silence_limit_ms),
             connect_timeout,
+            tls_dir: self.tls.clone(),
+            insecure: self.insecure_link,
         }
     }
 }
@@ -208,6 +249,32 @@ fn run(cli: Cli) -> Result<String, LinkError> {
             floor::ask(&link.settings(timeout), round_trips.max(1), timeout)
                 .map(|floor| floor.json())
         }
+        Side::Check { link } => link
+            .settings(Duration::ZERO)
+            .prepare()
+            .map(|prepared| prepared.security.to_string()),
+        Side::MakeCerts {
+            out,
+            hosts,
+            days,
+            ca_days,
+            ca,
+        } => {
+            let day = |days: u64| Duration::from_secs(days * 86_400);
+            let written = LabMaterial {
+                out,
+                hosts,
+                host_validity: day(days),
+                ca_validity: day(ca_days),
+                existing_ca: ca,
+            }
+            .write()?;
+            Ok(written
+                .iter()
+                .map(|path| format!("wrote {}", path.display()))
+                .collect::<Vec<_>>()
+                .join("\n"))
+        }
         Side::FloorAnswer { link, idle_limit_s } => {
             let idle_limit = Duration::from_secs_f64(idle_limit_s.max(0.0));
             floor::answer(&link.settings(idle_limit), idle_limit)
@@ -218,7 +285,9 @@ fn run(cli: Cli) -> Result<String, LinkError> {
 
 fn main() {
     let cli = Cli::parse();
-    cli.command.link().pin();
+    if let Some(link) = cli.command.link() {
+        link.pin();
+    }
     match run(cli) {
         Ok(report) => println!("{report}"),
         Err(e) => {

@@ -37,8 +37,15 @@ pub struct NearOptions {
 
 /// Runs the near side to the end of the run; returns how the remote participant finished.
 pub fn run(options: &NearOptions) -> Result<String, LinkError> {
+    let prepared = options.link.prepare()?;
+    eprintln!("imp-link near: {}", prepared.security);
     imp_bus::signals::install();
-    let mut link = LinkSession::open(Side::Near, &options.link)?;
+    let mut link = LinkSession::open(
+        Side::Near,
+        &options.link,
+        prepared.config,
+        Some(options.join.run_id.as_str()),
+    )?;
     eprintln!(
         "imp-link near: {} waiting up to {:?} for the remote {}",
         link.description(),

@@ -1,4 +1,5 @@
-//! The zenoh session between the two link processes: one key per direction, express puts
+//! The zenoh session between the two link processes: keys that carry the run and both sessions'
+//! ids ([`LinkSession`]), mutual TLS unless asked otherwise by name ([`Security`]), express puts
 //! (never batched), reliable (zenoh's default) and blocking under congestion (lossless like the bus's state and
 //! command services), received by polling a FIFO channel, so the per-tick path has no discovery
 //! and no wake-up of our own thread. Both sides say [`LinkMessage::Alive`] every
@@ -8,7 +9,7 @@
 //! zenoh withdraws its liveliness token at once: that is noticed within a poll, long before
 //! the silence limit, which remains for a cut network or a hung host.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
@@ -21,6 +22,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Config, Session, Wait};
 
+use crate::tls::TlsFiles;
 use crate::wire::LinkMessage;
 use crate::LinkError;
 
@@ -65,13 +67,6 @@ pub enum Side {
 }
 
 impl Side {
-    fn key(self) -> &'static str {
-        match self {
-            Side::Near => "to-near",
-            Side::Far => "to-far",
-        }
-    }
-
     fn other(self) -> Side {
         match self {
             Side::Near => Side::Far,
@@ -92,7 +87,7 @@ impl Side {
 pub struct LinkSettings {
     /// A zenoh config file (JSON5); endpoints below are added to it.
     pub zenoh_config: Option<PathBuf>,
-    /// zenoh endpoints to listen on, e.g. `tcp/192.0.2.10:7447`.
+    /// zenoh endpoints to listen on, e.g. `tls/192.0.2.10:7447`.
     pub listen: Vec<String>,
     /// zenoh endpoints to connect to.
     pub connect: Vec<String>,
@@ -101,6 +96,49 @@ pub struct LinkSettings {
     pub silence_limit: Duration,
     /// How long opening the session waits for the `connect` endpoints to answer.
     pub connect_timeout: Duration,
+    /// This host's TLS material (`ca.pem`, `cert.pem`, `key.pem` as `make-certs` writes them);
+    /// otherwise the files named in the zenoh config's `transport/link/tls`.
+    pub tls_dir: Option<PathBuf>,
+    /// Plain TCP, unencrypted and unauthenticated: only when asked for by name.
+    pub insecure: bool,
+}
+
+/// How the link is protected.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Security {
+    /// zenoh's TLS with client certificates: both hosts prove they hold a certificate of the
+    /// lab's CA, and everything on the link is encrypted.
+    MutualTls {
+        files: TlsFiles,
+        /// The end of this host's certificate's validity.
+        valid_until: String,
+    },
+    /// `--insecure-link`: plain TCP.
+    Insecure,
+}
+
+/// What `summary.json` and the start-up line say of an insecure link.
+pub const INSECURE_NOTE: &str = "plain TCP (--insecure-link): unencrypted and unauthenticated, \
+    anyone who reaches the endpoint can join, read and inject the run's states and commands";
+
+impl std::fmt::Display for Security {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Security::MutualTls { files, valid_until } => write!(
+                f,
+                "mutual TLS: CA {}, certificate {} (valid until {valid_until})",
+                files.ca.display(),
+                files.cert.display()
+            ),
+            Security::Insecure => write!(f, "INSECURE LINK: {INSECURE_NOTE}"),
+        }
+    }
+}
+
+/// A checked zenoh config and how it protects the link.
+pub struct Prepared {
+    pub config: Config,
+    pub security: Security,
 }
 
 impl LinkSettings {
@@ -115,9 +153,54 @@ impl LinkSettings {
         format!("zenoh link {:?} ({})", self.name, endpoints.join(", "))
     }
 
+    /// Mutual TLS unless the settings say `insecure`: every check of the TLS material and the
+    /// endpoints happens here, before anything starts.
+    pub fn prepare(&self) -> Result<Prepared, LinkError> {
+        let mut config = self.zenoh_config()?;
+        let security = match (self.tls_files(&config)?, self.insecure) {
+            (Some(files), false) => {
+                let checked = files.check()?;
+                let path = |p: &Path| format!("{:?}", p.display().to_string());
+                insert(
+                    &mut config,
+                    [
+                        (TLS_ROOT_CA, path(&files.ca)),
+                        (TLS_LISTEN_CERT, path(&files.cert)),
+                        (TLS_LISTEN_KEY, path(&files.key)),
+                        (TLS_CONNECT_CERT, path(&files.cert)),
+                        (TLS_CONNECT_KEY, path(&files.key)),
+                        ("transport/link/tls/enable_mtls", "true".into()),
+                        ("transport/link/tls/verify_name_on_connect", "true".into()),
+                    ],
+                )?;
+                Security::MutualTls {
+                    files,
+                    valid_until: checked.valid_until(),
+                }
+            }
+            (None, true) => Security::Insecure,
+            (Some(_), true) => {
+                return Err(LinkError::BadInput(format!(
+                    "{}: --insecure-link together with TLS material: choose one",
+                    self.describe()
+                )))
+            }
+            (None, false) => {
+                return Err(LinkError::BadInput(format!(
+                    "{}: no TLS material: give --tls DIR (a host's directory of `imp-link \
+                     make-certs`) or transport/link/tls in the zenoh config; plain TCP only \
+                     with --insecure-link",
+                    self.describe()
+                )))
+            }
+        };
+        check_endpoints(&config, &security)?;
+        Ok(Prepared { config, security })
+    }
+
     /// Peer mode with the endpoints listed explicitly: no multicast or gossip scouting, so the
     /// two sides find each other only where they are told to.
-    pub fn zenoh_config(&self) -> Result<Config, LinkError> {
+    fn zenoh_config(&self) -> Result<Config, LinkError> {
         let mut config = match &self.zenoh_config {
             Some(path) => Config::from_file(path).map_err(|e| {
                 LinkError::BadInput(format!("zenoh config {}: {e}", path.display()))
@@ -155,88 +238,225 @@ impl LinkSettings {
         if !self.connect.is_empty() {
             entries.push(("connect/endpoints", json(&self.connect)));
         }
-        for (key, value) in entries {
-            config
-                .insert_json5(key, &value)
-                .map_err(|e| LinkError::BadInput(format!("zenoh config {key} = {value}: {e}")))?;
-        }
+        insert(&mut config, entries)?;
         Ok(config)
+    }
+
+    /// The TLS material: `--tls DIR`, or the files the zenoh config names.
+    fn tls_files(&self, config: &Config) -> Result<Option<TlsFiles>, LinkError> {
+        if let Some(dir) = &self.tls_dir {
+            return Ok(Some(TlsFiles::in_dir(dir)));
+        }
+        let file = |key: &str| -> Option<PathBuf> {
+            let value = config.get_json(key).ok()?;
+            serde_json::from_str::<Option<String>>(&value)
+                .ok()
+                .flatten()
+                .map(PathBuf::from)
+        };
+        let Some(ca) = file(TLS_ROOT_CA) else {
+            return Ok(None);
+        };
+        let named = |cert: &str, key: &str| Some((file(cert)?, file(key)?));
+        let (cert, key) = named(TLS_LISTEN_CERT, TLS_LISTEN_KEY)
+            .or_else(|| named(TLS_CONNECT_CERT, TLS_CONNECT_KEY))
+            .ok_or_else(|| {
+                LinkError::BadInput(format!(
+                    "zenoh config: {TLS_ROOT_CA} without a certificate and key \
+                     ({TLS_LISTEN_CERT} and {TLS_LISTEN_KEY})"
+                ))
+            })?;
+        Ok(Some(TlsFiles { ca, cert, key }))
     }
 }
 
+fn insert(
+    config: &mut Config,
+    entries: impl IntoIterator<Item = (&'static str, String)>,
+) -> Result<(), LinkError> {
+    for (key, value) in entries {
+        config
+            .insert_json5(key, &value)
+            .map_err(|e| LinkError::BadInput(format!("zenoh config {key} = {value}: {e}")))?;
+    }
+    Ok(())
+}
+
+const TLS_ROOT_CA: &str = "transport/link/tls/root_ca_certificate";
+const TLS_LISTEN_CERT: &str = "transport/link/tls/listen_certificate";
+const TLS_LISTEN_KEY: &str = "transport/link/tls/listen_private_key";
+const TLS_CONNECT_CERT: &str = "transport/link/tls/connect_certificate";
+const TLS_CONNECT_KEY: &str = "transport/link/tls/connect_private_key";
+
+/// Every endpoint speaks what the link is: `tls/…` with TLS, `tcp/…` with `--insecure-link`.
+/// A `tcp/` endpoint beside the TLS ones would admit anyone.
+fn check_endpoints(config: &Config, security: &Security) -> Result<(), LinkError> {
+    let (wanted, hint) = match security {
+        Security::MutualTls { .. } => (
+            "tls/",
+            "the link speaks TLS: use tls/HOST:PORT (plain TCP only with --insecure-link)",
+        ),
+        Security::Insecure => (
+            "tcp/",
+            "--insecure-link speaks plain TCP: use tcp/HOST:PORT, or TLS material and tls/",
+        ),
+    };
+    for key in ["listen/endpoints", "connect/endpoints"] {
+        let value: serde_json::Value = config
+            .get_json(key)
+            .ok()
+            .and_then(|text| serde_json::from_str(&text).ok())
+            .unwrap_or_default();
+        // A list, or a list per zenoh mode.
+        let lists: Vec<&serde_json::Value> = match &value {
+            serde_json::Value::Object(modes) => modes.values().collect(),
+            other => vec![other],
+        };
+        for endpoint in lists
+            .into_iter()
+            .filter_map(serde_json::Value::as_array)
+            .flatten()
+            .filter_map(serde_json::Value::as_str)
+        {
+            if !endpoint.starts_with(wanted) {
+                return Err(LinkError::BadInput(format!(
+                    "endpoint {endpoint} ({key}): {hint}"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The other side this end is bound to: the first one that announced itself on the link's
+/// keys. Every sample from another session is dropped, every other session of that side is
+/// refused.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Peer {
+    run: String,
+    zid: String,
+}
+
 /// One open link end.
+///
+/// Keys (all under `imp/link/<name>/<run>/`, `<run>` the near side's run id):
+/// * `near/<zid>`, `far/<zid>`: each side's liveliness token, `<zid>` its zenoh session id;
+/// * `<from-zid>/<to-zid>`: the messages from one session to the other.
+///
+/// The near side knows the run; the far side learns it from the first near side's token and
+/// binds to that session. Each side then takes messages only from the session it is bound to,
+/// and answers every other session of the other side with [`LinkMessage::Refused`].
 pub struct LinkSession {
     side: Side,
     description: String,
+    /// `imp/link/<name>`.
+    prefix: String,
+    zid: String,
     /// [`LinkSettings::silence_limit`] while the ticks run.
     loop_silence_limit_ns: u64,
     /// The limit in force: the loop's or [`SETUP_SILENCE_LIMIT`].
     silence_limit_ns: u64,
-    publisher: Publisher<'static>,
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    peer: Option<Peer>,
+    /// The bound session's token was withdrawn: its session ended ([`LinkSession::keep_alive`]
+    /// says so, after the messages it sent before have been read).
+    peer_closed: bool,
+    /// Declared once the run is known (near: at once; far: when bound).
+    subscriber: Option<Subscriber<FifoChannelHandler<Sample>>>,
     /// Withdrawn by zenoh when this process's session ends.
-    _token: LivelinessToken,
-    /// The other side's token: appears when it connects, is withdrawn when its session ends.
-    other_token: Subscriber<FifoChannelHandler<Sample>>,
+    token: Option<LivelinessToken>,
+    /// Declared when bound.
+    publisher: Option<Publisher<'static>>,
+    /// The other side's tokens: appear when a session connects, are withdrawn when it ends.
+    peer_tokens: Subscriber<FifoChannelHandler<Sample>>,
+    /// Keys of samples already reported as dropped (each is reported once).
+    ignored: std::collections::HashSet<String>,
     /// `None` until the other side first speaks: silence counts only from then on.
     last_heard_ns: Option<u64>,
     /// Smallest `receipt here − sent_ns there` of the other side's alive messages.
     min_clock_offset_ns: Option<i64>,
     next_alive_ns: u64,
-    // Declared last: dropped after the publisher and subscriber that use it.
+    // Declared last: dropped after the publisher and subscribers that use it.
     session: Session,
 }
 
 impl LinkSession {
-    pub fn open(side: Side, settings: &LinkSettings) -> Result<LinkSession, LinkError> {
-        let description = settings.describe();
-        let failed = |what: &str, e: zenoh::Error| LinkError::Zenoh(format!("{what}: {e}"));
-        let session = zenoh::open(settings.zenoh_config()?)
+    /// Opens this side's session; `run` is the run this link carries (the near side's run id),
+    /// `None` on the far side, which learns it from the near side.
+    pub fn open(
+        side: Side,
+        settings: &LinkSettings,
+        config: Config,
+        run: Option<&str>,
+    ) -> Result<LinkSession, LinkError> {
+        let session = zenoh::open(config)
             .wait()
             .map_err(|e| failed("open session", e))?;
-        let key = |to: Side| format!("imp/link/{}/{}", settings.name, to.key());
-        let publisher = session
-            .declare_publisher(key(side.other()))
-            .express(true)
-            .congestion_control(CongestionControl::Block)
-            .priority(Priority::RealTime)
-            .wait()
-            .map_err(|e| failed("declare publisher", e))?;
-        let subscriber = session
-            .declare_subscriber(key(side))
-            .wait()
-            .map_err(|e| failed("declare subscriber", e))?;
-        let token_key = |of: Side| format!("imp/link/{}/session/{}", settings.name, of.as_str());
-        let token = session
+        let prefix = format!("imp/link/{}", settings.name);
+        let token_run = run.unwrap_or("*");
+        let peer_tokens = session
             .liveliness()
-            .declare_token(token_key(side))
-            .wait()
-            .map_err(|e| failed("declare liveliness token", e))?;
-        let other_token = session
-            .liveliness()
-            .declare_subscriber(token_key(side.other()))
+            .declare_subscriber(format!("{prefix}/{token_run}/{}/*", side.other().as_str()))
+            .history(true)
             .wait()
             .map_err(|e| failed("declare liveliness subscriber", e))?;
         let now = monotonic_ns();
-        Ok(LinkSession {
+        let mut link = LinkSession {
             side,
-            description,
+            description: settings.describe(),
+            zid: session.zid().to_string(),
+            prefix,
             loop_silence_limit_ns: settings.silence_limit.as_nanos() as u64,
             silence_limit_ns: SETUP_SILENCE_LIMIT.as_nanos() as u64,
-            publisher,
-            subscriber,
-            _token: token,
-            other_token,
+            peer: None,
+            peer_closed: false,
+            subscriber: None,
+            token: None,
+            publisher: None,
+            peer_tokens,
+            ignored: Default::default(),
             last_heard_ns: None,
             min_clock_offset_ns: None,
             next_alive_ns: now,
             session,
-        })
+        };
+        if let Some(run) = run {
+            link.join_run(run)?;
+        }
+        Ok(link)
+    }
+
+    /// Subscribes to the messages for this session in `run` and announces it there (in this
+    /// order, so the other side, which binds on the announcement, finds the subscriber).
+    fn join_run(&mut self, run: &str) -> Result<(), LinkError> {
+        let subscriber = self
+            .session
+            .declare_subscriber(format!("{}/{run}/*/{}", self.prefix, self.zid))
+            .wait()
+            .map_err(|e| failed("declare subscriber", e))?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(format!(
+                "{}/{run}/{}/{}",
+                self.prefix,
+                self.side.as_str(),
+                self.zid
+            ))
+            .wait()
+            .map_err(|e| failed("declare liveliness token", e))?;
+        self.subscriber = Some(subscriber);
+        self.token = Some(token);
+        Ok(())
     }
 
     /// `zenoh link "name" (endpoints)`.
     pub fn description(&self) -> &str {
         &self.description
+    }
+
+    /// This session's zenoh id, as it appears in the link's keys.
+    pub fn zid(&self) -> &str {
+        &self.zid
     }
 
     pub fn send(&mut self, message: &LinkMessage) -> Result<(), LinkError> {
@@ -264,10 +484,20 @@ impl LinkSession {
                 bytes.len()
             ))
         })?;
-        if let LinkMessage::Alive { sent_ns } = message {
-            let offset = monotonic_ns().wrapping_sub(sent_ns) as i64;
-            self.min_clock_offset_ns =
-                Some(self.min_clock_offset_ns.map_or(offset, |m| m.min(offset)));
+        match message {
+            LinkMessage::Alive { sent_ns } => {
+                let offset = monotonic_ns().wrapping_sub(sent_ns) as i64;
+                self.min_clock_offset_ns =
+                    Some(self.min_clock_offset_ns.map_or(offset, |m| m.min(offset)));
+            }
+            LinkMessage::Refused(why) => {
+                return Err(LinkError::Refused {
+                    link: self.description.clone(),
+                    side: self.side.other().as_str(),
+                    why,
+                })
+            }
+            _ => {}
         }
         Ok(Some(message))
     }
@@ -280,9 +510,14 @@ impl LinkSession {
             .map_or(candidate_ns, |m| m.min(candidate_ns))
     }
 
-    /// One put of `bytes` (the raw floor uses it directly).
+    /// One put of `bytes` to the session this end is bound to (the raw floor uses it directly);
+    /// before it is bound there is nobody to send to, and the put goes nowhere, as a put
+    /// without a subscriber does.
     pub(crate) fn put_raw(&self, bytes: Vec<u8>) -> Result<(), LinkError> {
-        self.publisher
+        let Some(publisher) = &self.publisher else {
+            return Ok(());
+        };
+        publisher
             .put(bytes)
             .wait()
             .map_err(|e| LinkError::Zenoh(format!("put on {}: {e}", self.description)))
@@ -293,17 +528,147 @@ impl LinkSession {
         self.receive_raw_within(Duration::ZERO)
     }
 
-    /// The next payload from the other side, waiting up to `timeout` for it.
+    /// The next payload from the session this end is bound to, waiting up to `timeout` for it;
+    /// samples from any other session are dropped (reported once per key).
     fn receive_raw_within(&mut self, timeout: Duration) -> Result<Option<Vec<u8>>, LinkError> {
-        let sample = match timeout.is_zero() {
-            true => self.subscriber.try_recv(),
-            false => self.subscriber.recv_timeout(timeout),
+        self.watch_peers()?;
+        let deadline_ns = monotonic_ns() + timeout.as_nanos() as u64;
+        loop {
+            let Some(subscriber) = &self.subscriber else {
+                return Ok(None);
+            };
+            let wait = Duration::from_nanos(deadline_ns.saturating_sub(monotonic_ns()));
+            let sample = match wait.is_zero() {
+                true => subscriber.try_recv(),
+                false => subscriber.recv_timeout(wait),
+            }
+            .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
+            let Some(sample) = sample else {
+                return Ok(None);
+            };
+            // A session that announced itself while this one waited: bind before judging.
+            self.watch_peers()?;
+            let bytes = sample.payload().to_bytes().into_owned();
+            let sender = sample
+                .key_expr()
+                .as_str()
+                .rsplit('/')
+                .nth(1)
+                .unwrap_or_default();
+            let from_peer = self.peer.as_ref().is_some_and(|peer| peer.zid == sender);
+            // A refusal counts from anyone while this end is not bound yet.
+            let refusal = self.peer.is_none()
+                && matches!(LinkMessage::decode(&bytes), Some(LinkMessage::Refused(_)));
+            if from_peer || refusal {
+                self.last_heard_ns = Some(monotonic_ns());
+                return Ok(Some(bytes));
+            }
+            self.report_ignored(sample.key_expr().as_str());
         }
-        .map_err(|e| LinkError::Zenoh(format!("receive on {}: {e}", self.description)))?;
-        Ok(sample.map(|sample| {
-            self.last_heard_ns = Some(monotonic_ns());
-            sample.payload().to_bytes().into_owned()
-        }))
+    }
+
+    fn report_ignored(&mut self, key: &str) {
+        if self.ignored.insert(key.to_string()) {
+            let bound = match &self.peer {
+                Some(peer) => format!(
+                    "the {} side {} it is bound to",
+                    self.side.other().as_str(),
+                    peer.zid
+                ),
+                None => format!(
+                    "a {} side it is bound to (none yet)",
+                    self.side.other().as_str()
+                ),
+            };
+            eprintln!(
+                "imp-link {}: {}: ignoring samples on {key}: not from {bound}",
+                self.side.as_str(),
+                self.description
+            );
+        }
+    }
+
+    /// Binds to the first session of the other side that announces itself, refuses every later
+    /// one, and notices when the bound one ends.
+    fn watch_peers(&mut self) -> Result<(), LinkError> {
+        while let Some(change) = self
+            .peer_tokens
+            .try_recv()
+            .map_err(|e| LinkError::Zenoh(format!("liveliness on {}: {e}", self.description)))?
+        {
+            // `<prefix>/<run>/<side>/<zid>`
+            let key = change.key_expr().as_str();
+            let mut chunks = key.rsplit('/');
+            let (Some(zid), Some(_), Some(run)) = (chunks.next(), chunks.next(), chunks.next())
+            else {
+                continue;
+            };
+            let announced = Peer {
+                run: run.to_string(),
+                zid: zid.to_string(),
+            };
+            match (&self.peer, change.kind()) {
+                (Some(peer), SampleKind::Delete) if *peer == announced => self.peer_closed = true,
+                (_, SampleKind::Delete) => {}
+                (None, SampleKind::Put) => self.bind(announced)?,
+                (Some(peer), SampleKind::Put) if *peer == announced => {}
+                (Some(peer), SampleKind::Put) => {
+                    let why = format!(
+                        "run {} of link {:?} is bound to the {} side {} already (one {} side per run)",
+                        peer.run,
+                        self.prefix,
+                        self.side.other().as_str(),
+                        peer.zid,
+                        self.side.other().as_str()
+                    );
+                    eprintln!(
+                        "imp-link {}: {}: refused the {} side {} of run {}: {why}",
+                        self.side.as_str(),
+                        self.description,
+                        self.side.other().as_str(),
+                        announced.zid,
+                        announced.run
+                    );
+                    let key = format!(
+                        "{}/{}/{}/{}",
+                        self.prefix, announced.run, self.zid, announced.zid
+                    );
+                    self.session
+                        .put(key, LinkMessage::Refused(why).encode())
+                        .wait()
+                        .map_err(|e| failed("put refusal", e))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn bind(&mut self, peer: Peer) -> Result<(), LinkError> {
+        if self.subscriber.is_none() {
+            self.join_run(&peer.run)?;
+        }
+        let publisher = self
+            .session
+            .declare_publisher(format!(
+                "{}/{}/{}/{}",
+                self.prefix, peer.run, self.zid, peer.zid
+            ))
+            .express(true)
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .wait()
+            .map_err(|e| failed("declare publisher", e))?;
+        eprintln!(
+            "imp-link {}: {}: bound to the {} side {} of run {}",
+            self.side.as_str(),
+            self.description,
+            self.side.other().as_str(),
+            peer.zid,
+            peer.run
+        );
+        self.publisher = Some(publisher);
+        self.peer = Some(peer);
+        Ok(())
     }
 
     /// `true` while the ticks run: the short silence limit applies; otherwise
@@ -334,17 +699,12 @@ impl LinkSession {
         if now >= self.next_alive_ns {
             self.send(&LinkMessage::Alive { sent_ns: now })?;
         }
-        while let Some(change) = self
-            .other_token
-            .try_recv()
-            .map_err(|e| LinkError::Zenoh(format!("liveliness on {}: {e}", self.description)))?
-        {
-            if change.kind() == SampleKind::Delete {
-                return Err(LinkError::Closed {
-                    link: self.description.clone(),
-                    side: self.side.other().as_str(),
-                });
-            }
+        self.watch_peers()?;
+        if self.peer_closed {
+            return Err(LinkError::Closed {
+                link: self.description.clone(),
+                side: self.side.other().as_str(),
+            });
         }
         let silent_ns = self
             .last_heard_ns
@@ -372,18 +732,22 @@ impl LinkSession {
         let LinkSession {
             publisher,
             subscriber,
-            _token,
-            other_token,
+            token,
+            peer_tokens,
             session,
             ..
         } = self;
-        drop((publisher, subscriber, _token, other_token));
+        drop((publisher, subscriber, token, peer_tokens));
         let closing = std::thread::spawn(move || session.close().wait());
         let deadline = std::time::Instant::now() + Duration::from_millis(500);
         while !closing.is_finished() && std::time::Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+}
+
+fn failed(what: &str, e: zenoh::Error) -> LinkError {
+    LinkError::Zenoh(format!("{what}: {e}"))
 }
 
 #[cfg(test)]
@@ -402,6 +766,8 @@ mod tests {
             name: "t".into(),
             silence_limit: DEFAULT_SILENCE_LIMIT,
             connect_timeout: Duration::from_secs(1),
+            tls_dir: None,
+            insecure: false,
         }
     }
 
@@ -410,16 +776,24 @@ mod tests {
     }
 
     #[test]
-    fn shipped_configs_list_endpoints_and_never_scout() {
-        for (file, key) in [
-            ("host-a.json5", "listen/endpoints"),
-            ("host-b.json5", "connect/endpoints"),
+    fn shipped_configs_list_tls_endpoints_and_their_material_and_never_scout() {
+        for (file, key, host) in [
+            ("host-a.json5", "listen/endpoints", "host-a"),
+            ("host-b.json5", "connect/endpoints", "host-b"),
         ] {
-            let config = settings(Some(file), &[], &[]).zenoh_config().unwrap();
-            assert!(get(&config, key).contains("tcp/192.0.2.10:7447"), "{file}");
+            let link = settings(Some(file), &[], &[]);
+            let config = link.zenoh_config().unwrap();
+            assert!(get(&config, key).contains("tls/192.0.2.10:7447"), "{file}");
             assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
             assert_eq!(get(&config, "scouting/gossip/enabled"), "false");
             assert_eq!(get(&config, "mode"), "\"peer\"");
+            assert_eq!(get(&config, "transport/link/tls/enable_mtls"), "true");
+            let dir = Path::new("lab-certs").join(host);
+            assert_eq!(
+                link.tls_files(&config).unwrap(),
+                Some(TlsFiles::in_dir(&dir)),
+                "{file}"
+            );
         }
     }
 
@@ -447,5 +821,29 @@ mod tests {
         assert_eq!(get(&config, "scouting/multicast/enabled"), "false");
         let bad = settings(None, &["no-such-protocol"], &[]).zenoh_config();
         assert!(matches!(bad, Err(LinkError::BadInput(_))));
+    }
+
+    fn bad_input(link: &LinkSettings) -> String {
+        match link.prepare() {
+            Err(LinkError::BadInput(message)) => message,
+            Err(other) => panic!("not bad input: {other}"),
+            Ok(_) => panic!("accepted"),
+        }
+    }
+
+    #[test]
+    fn plain_tcp_only_by_name_and_never_beside_tls() {
+        let plain = settings(None, &["tcp/127.0.0.1:7000"], &[]);
+        assert!(bad_input(&plain).contains("no TLS material"));
+        let insecure = LinkSettings {
+            insecure: true,
+            ..plain.clone()
+        };
+        assert_eq!(insecure.prepare().unwrap().security, Security::Insecure);
+        let insecure_tls = LinkSettings {
+            listen: vec!["tls/127.0.0.1:7000".into()],
+            ..insecure
+        };
+        assert!(bad_input(&insecure_tls).contains("endpoint tls/127.0.0.1:7000"));
     }
 }

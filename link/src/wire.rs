@@ -27,6 +27,8 @@ pub enum LinkMessage {
     Lost(String),
     /// Far → near, after Stop: the real participant has exited (how).
     Finished(String),
+    /// To a session that is not the one this side is bound to: why it is not admitted.
+    Refused(String),
 }
 
 /// The bus payloads, copied byte for byte.
@@ -68,6 +70,7 @@ const COMMAND: u8 = 6;
 const ALIVE: u8 = 7;
 const LOST: u8 = 8;
 const FINISHED: u8 = 9;
+const REFUSED: u8 = 10;
 
 impl LinkMessage {
     pub fn encode(&self) -> Vec<u8> {
@@ -81,6 +84,7 @@ impl LinkMessage {
             LinkMessage::Alive { sent_ns } => (ALIVE, sent_ns.to_bytes()),
             LinkMessage::Lost(why) => (LOST, why.as_bytes()),
             LinkMessage::Finished(how) => (FINISHED, how.as_bytes()),
+            LinkMessage::Refused(why) => (REFUSED, why.as_bytes()),
         };
         let mut bytes = Vec::with_capacity(1 + body.len());
         bytes.push(tag);
@@ -104,6 +108,7 @@ impl LinkMessage {
             },
             LOST => LinkMessage::Lost(text()),
             FINISHED => LinkMessage::Finished(text()),
+            REFUSED => LinkMessage::Refused(text()),
             _ => return None,
         })
     }
@@ -245,6 +250,7 @@ mod tests {
             LinkMessage::Alive { sent_ns: 5 },
             LinkMessage::Lost("controller (pid 3) exited".into()),
             LinkMessage::Finished("exit status: 0".into()),
+            LinkMessage::Refused("one far side per run".into()),
         ];
         for message in messages {
             round_trips(message);

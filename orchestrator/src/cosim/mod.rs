@@ -80,9 +80,22 @@ pub struct StandIn {
 #[derive(Debug, Clone)]
 pub struct RemoteParticipant {
     pub role: Role,
-    /// `imp-link near` flags that say where the link is: `--listen`, `--connect`,
-    /// `--zenoh-config`, `--cpu`.
+    /// `imp-link near` flags that say where the link is and how it is protected: `--listen`,
+    /// `--connect`, `--zenoh-config`, `--tls`, `--insecure-link`, `--cpu`.
     pub link_args: Vec<String>,
+    /// Plain TCP (`--insecure-link`); otherwise `imp-link near` refuses to start without TLS
+    /// material.
+    pub insecure: bool,
+}
+
+impl RemoteParticipant {
+    /// What `summary.json` says of the link.
+    pub fn security(&self) -> String {
+        match self.insecure {
+            true => "insecure (--insecure-link): plain TCP, unencrypted and unauthenticated".into(),
+            false => "mutual TLS".into(),
+        }
+    }
 }
 
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt

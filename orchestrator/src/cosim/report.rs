@@ -73,6 +73,9 @@ pub struct BusReport {
     pub run_id: String,
     /// Wait strategy of the spawned participants (`external` for an attached controller).
     pub wait_strategy: String,
+    /// How the link to a participant on another host is protected (`None` on one host):
+    /// `mutual TLS`, or what `--insecure-link` gives up.
+    pub link_security: Option<String>,
     pub ticks: u64,
     pub ticks_per_s: f64,
     /// Loop latency per tick: state k published -> command k received by the plant.

@@ -106,6 +106,10 @@ pub fn run(
             (None, true) => format!("{wait_strategy} (plant), external controller"),
             (None, false) => wait_strategy,
         },
+        link_security: options
+            .remote
+            .as_ref()
+            .map(super::RemoteParticipant::security),
         cpu_s,
         valve_dead_time_s,
         bus_step_s: dt_s,

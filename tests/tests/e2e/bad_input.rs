@@ -197,3 +197,47 @@ fn a_controller_built_against_another_schema_is_refused_naming_both_versions() {
         .to_string()
         .contains("no controller joined"));
 }
+
+/// `orchestrator run --remote` checks the link's TLS material and endpoints (`imp-link check`)
+/// before it starts anything: each mistake is exit code 2 naming what is wrong.
+#[test]
+fn bad_link_material_or_endpoints_are_refused_before_a_remote_run_starts() {
+    let orchestrator = binaries_dir().join("orchestrator");
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no-such-host");
+    let cases: [(&[&str], String); 3] = [
+        (
+            &["--link-listen", "tls/127.0.0.1:9", "--link-tls"],
+            missing.join("ca.pem").display().to_string(),
+        ),
+        (
+            &["--link-listen", "tls/127.0.0.1:9", "--insecure-link"],
+            "endpoint tls/127.0.0.1:9".into(),
+        ),
+        (
+            &["--link-listen", "tcp/127.0.0.1:9"],
+            "no TLS material".into(),
+        ),
+    ];
+    for (flags, named) in cases {
+        let out = dir.path().join("out");
+        let mut command = Command::new(&orchestrator);
+        command
+            .arg("run")
+            .arg(workspace_root().join("scenarios/pi.toml"))
+            .args(["--remote", "controller", "--out"])
+            .arg(&out)
+            .args(flags);
+        if flags.ends_with(&["--link-tls"]) {
+            command.arg(&missing);
+        }
+        let output = command.stdin(Stdio::null()).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{flags:?}: {stderr}");
+        assert!(
+            stderr.contains(&named),
+            "{flags:?}: {named} not named: {stderr}"
+        );
+        assert!(!out.exists(), "{flags:?}: output written for a refused run");
+    }
+}
