@@ -2,7 +2,8 @@
 
 Tries to join host A's link endpoint as a zenoh peer and, if it gets in, subscribes to every
 key and liveliness token for a while. Writes what happened as JSON:
-{"case", "endpoint", "connected", "error", "refused_after_s", "samples", "keys"}.
+{"case", "endpoint", "tcp_reachable", "connected", "error", "refused_after_s", "samples",
+"keys"}.
 
 Cases:
   no-cert   TLS, trusting the lab's CA (its certificate is no secret), no client certificate;
@@ -12,6 +13,7 @@ Cases:
 
 import argparse
 import json
+import socket
 import time
 
 import zenoh
@@ -38,6 +40,14 @@ config = {
     "transport": {"link": {"tls": tls}},
 }
 result = {"case": args.case, "endpoint": endpoint, "connected": False, "error": "", "samples": 0, "keys": []}
+# The port is reachable from here: a refusal below is the endpoint's, not the network's.
+host, port = args.address.rsplit(":", 1)
+try:
+    socket.create_connection((host, int(port)), timeout=2).close()
+    result["tcp_reachable"] = True
+except OSError as e:
+    result["tcp_reachable"] = False
+    result["tcp_error"] = str(e)
 began = time.monotonic()
 try:
     session = zenoh.open(zenoh.Config.from_json5(json.dumps(config)))

@@ -293,12 +293,16 @@ fn mutual_tls_carries_the_link_and_refuses_a_host_of_another_ca() {
     let other = dir.path().join("other");
     lab(&other);
     let intruder = settings(&[], &[endpoint.clone()], Some(&other.join("host-b")));
-    let refused = open(Side::Far, &intruder, None);
-    assert!(
-        matches!(refused, Err(LinkError::Zenoh(_))),
-        "{:?}",
-        refused.err()
-    );
+    // It tries for the connect timeout, while the link keeps itself alive.
+    let trying = std::thread::spawn(move || open(Side::Far, &intruder, None).map(|_| ()));
+    poll(&mut [&mut near, &mut far], |links| {
+        for link in links.iter_mut() {
+            while link.try_receive().unwrap().is_some() {}
+        }
+        trying.is_finished().then_some(())
+    });
+    let refused = trying.join().unwrap();
+    assert!(matches!(refused, Err(LinkError::Zenoh(_))), "{refused:?}");
     // The link goes on.
     poll(&mut [&mut near, &mut far], |links| {
         links[0]
@@ -360,7 +364,10 @@ fn a_second_far_side_is_refused_and_a_stray_publisher_never_heard() {
                 .unwrap();
         }
         while let Some(message) = next(&mut near) {
-            heard.push(message);
+            // The far side's Ready of the first exchange may still be queued.
+            if !matches!(message, LinkMessage::Ready) {
+                heard.push(message);
+            }
         }
         near.keep_alive().unwrap();
         far.keep_alive().unwrap();
