@@ -350,8 +350,9 @@ on_a timeout 300 "$BIN/orchestrator" bench --repeats 1 --afap-ticks 20000 --floo
 on_a timeout 120 "$BIN/orchestrator" run "$ROOT/scenarios/default.toml" --out "$OUT/local-realtime" \
   >"$OUT/local-realtime.out" 2>&1 || fail "local realtime"
 # Host C tries to join host A's endpoint during this run, three ways at once (no certificate,
-# a certificate of another CA, plain TCP): each must be refused, receive nothing, and leave the
-# run byte-identical to the one on one host.
+# a certificate of another CA, plain TCP): its TCP connection to the port must get through, its
+# zenoh session be refused, it must receive nothing, and the run stay byte-identical to the one
+# on one host.
 c_rx_bytes() { ip -n "$NS_C" -s -j link show dev "$VETH_C" | "$PY" -c 'import json,sys; print(json.load(sys.stdin)[0]["stats64"]["rx"]["bytes"])'; }
 C_BYTES_BEFORE=$(c_rx_bytes)
 link_run link-realtime scenarios/default.toml
@@ -371,7 +372,7 @@ echo "host C: $(cat "$OUT/intruder-bytes.json")"
 [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "link-realtime exit codes"
 cmp "$OUT/local-realtime/trace.csv" "$OUT/link-realtime/trace.csv" || fail "link-realtime trace differs"
 for case in no-cert other-ca plain; do
-  "$PY" -c 'import json,sys; r=json.load(open(sys.argv[1])); sys.exit(0 if not r["connected"] and r["samples"] == 0 else 1)' \
+  "$PY" -c 'import json,sys; r=json.load(open(sys.argv[1])); sys.exit(0 if r["tcp_reachable"] and not r["connected"] and r["samples"] == 0 else 1)' \
     "$OUT/intruder-$case.json" || fail "intruder $case was not refused: $(cat "$OUT/intruder-$case.json")"
 done
 echo "{\"veth_bytes\":$BYTES,\"local\":$(summary "$OUT/local-realtime"),\"link\":$(summary "$OUT/link-realtime")}" \

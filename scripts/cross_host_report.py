@@ -94,12 +94,13 @@ lines += [
     f"{cap['of_those_in_tls_capture']} of them in the capture of the TLS run ({cap['tls_capture_bytes']} B); e.g. "
     + ", ".join(f"tick {e['tick']}: {e['value']} = {e['bytes']}" for e in cap["examples"]) + ".",
     "",
-    "| intruder on host C, during the realtime run | endpoint | connected | samples received | zenoh says |",
-    "|---|---|---|---:|---|",
+    "| intruder on host C, during the realtime run | endpoint | TCP port reachable | zenoh session | samples received | refused after | zenoh says |",
+    "|---|---|---|---|---:|---:|---|",
 ]
 for case, what in (("no-cert", "TLS, no client certificate"), ("other-ca", "TLS, certificate of another CA"), ("plain", "plain TCP")):
     r = load(f"intruder-{case}.json")
-    lines.append(f"| {what} | {r['endpoint']} | {'yes' if r['connected'] else 'no'} | {r['samples']} | {r['error'][:160]} |")
+    lines.append(f"| {what} | {r['endpoint']} | {'yes' if r['tcp_reachable'] else 'no'} | "
+                 f"{'opened' if r['connected'] else 'refused'} | {r['samples']} | {r.get('refused_after_s', 0):.2f} s | {r['error'][:120]} |")
 lines.append(f"\nHost C's veth received {load('intruder-bytes.json')['c_rx_bytes']} bytes in all (handshakes and refusals); "
              "the realtime run it tried to join is byte-identical to the one on one host.")
 rt = load("realtime.json")
