@@ -56,26 +56,19 @@ fail() { echo "FAIL: $*" >&2; FAILED=1; }
 mkdir -p "$OUT"
 rm -f "$OUT"/*.json "$OUT"/report.md
 
-ip netns add "$NS_A"
-ip netns add "$NS_B"
-ip link add "$VETH_A" type veth peer name "$VETH_B"
-ip link set "$VETH_A" netns "$NS_A"
-ip link set "$VETH_B" netns "$NS_B"
-ip -n "$NS_A" addr add "$ADDR_A/24" dev "$VETH_A"
-ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
-for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
-ip -n "$NS_A" link set "$VETH_A" up
-ip -n "$NS_B" link set "$VETH_B" up
+for ns in "$NS_A" "$NS_B" "$NS_C"; do ip netns add "$ns"; ip -n "$ns" link set lo up; done
+veth() { # veth NS1 IF1 ADDR1 NS2 IF2 ADDR2: a veth pair between two namespaces, /24 each end
+  ip link add "$2" type veth peer name "$5"
+  ip link set "$2" netns "$1"
+  ip link set "$5" netns "$4"
+  ip -n "$1" addr add "$3/24" dev "$2"
+  ip -n "$4" addr add "$6/24" dev "$5"
+  ip -n "$1" link set "$2" up
+  ip -n "$4" link set "$5" up
+}
+veth "$NS_A" "$VETH_A" "$ADDR_A" "$NS_B" "$VETH_B" "$ADDR_B"
 # Host C, the intruder: its own veth into host A, routed to A's link address.
-ip netns add "$NS_C"
-ip link add "$VETH_AC" type veth peer name "$VETH_C"
-ip link set "$VETH_AC" netns "$NS_A"
-ip link set "$VETH_C" netns "$NS_C"
-ip -n "$NS_A" addr add "$ADDR_AC/24" dev "$VETH_AC"
-ip -n "$NS_C" addr add "$ADDR_C/24" dev "$VETH_C"
-ip -n "$NS_C" link set lo up
-ip -n "$NS_A" link set "$VETH_AC" up
-ip -n "$NS_C" link set "$VETH_C" up
+veth "$NS_A" "$VETH_AC" "$ADDR_AC" "$NS_C" "$VETH_C" "$ADDR_C"
 ip -n "$NS_C" route add "$ADDR_A/32" via "$ADDR_AC"
 
 # The lab's TLS material (docs/cross-host.md, "Security"), and another lab's for host C.

@@ -580,11 +580,7 @@ impl LinkSession {
                     self.side.other().as_str()
                 ),
             };
-            eprintln!(
-                "imp-link {}: {}: ignoring samples on {key}: not from {bound}",
-                self.side.as_str(),
-                self.description
-            );
+            self.say(format_args!("ignoring samples on {key}: not from {bound}"));
         }
     }
 
@@ -621,20 +617,17 @@ impl LinkSession {
                         peer.zid,
                         self.side.other().as_str()
                     );
-                    eprintln!(
-                        "imp-link {}: {}: refused the {} side {} of run {}: {why}",
-                        self.side.as_str(),
-                        self.description,
+                    self.say(format_args!(
+                        "refused the {} side {} of run {}: {why}",
                         self.side.other().as_str(),
                         announced.zid,
                         announced.run
-                    );
-                    let key = format!(
-                        "{}/{}/{}/{}",
-                        self.prefix, announced.run, self.zid, announced.zid
-                    );
+                    ));
                     self.session
-                        .put(key, LinkMessage::Refused(why).encode())
+                        .put(
+                            self.message_key(&announced),
+                            LinkMessage::Refused(why).encode(),
+                        )
                         .wait()
                         .map_err(|e| failed("put refusal", e))?;
                 }
@@ -643,29 +636,38 @@ impl LinkSession {
         Ok(())
     }
 
+    /// One line on stderr about the link's sessions.
+    fn say(&self, what: std::fmt::Arguments) {
+        eprintln!(
+            "imp-link {}: {}: {what}",
+            self.side.as_str(),
+            self.description
+        );
+    }
+
+    /// The key of this session's messages to `to`.
+    fn message_key(&self, to: &Peer) -> String {
+        format!("{}/{}/{}/{}", self.prefix, to.run, self.zid, to.zid)
+    }
+
     fn bind(&mut self, peer: Peer) -> Result<(), LinkError> {
         if self.subscriber.is_none() {
             self.join_run(&peer.run)?;
         }
         let publisher = self
             .session
-            .declare_publisher(format!(
-                "{}/{}/{}/{}",
-                self.prefix, peer.run, self.zid, peer.zid
-            ))
+            .declare_publisher(self.message_key(&peer))
             .express(true)
             .congestion_control(CongestionControl::Block)
             .priority(Priority::RealTime)
             .wait()
             .map_err(|e| failed("declare publisher", e))?;
-        eprintln!(
-            "imp-link {}: {}: bound to the {} side {} of run {}",
-            self.side.as_str(),
-            self.description,
+        self.say(format_args!(
+            "bound to the {} side {} of run {}",
             self.side.other().as_str(),
             peer.zid,
             peer.run
-        );
+        ));
         self.publisher = Some(publisher);
         self.peer = Some(peer);
         Ok(())
