@@ -75,6 +75,9 @@ pub struct BusReport {
     pub wait_strategy: String,
     /// The external controller's name as it joined (`None` when the run spawned its own).
     pub external_controller: Option<String>,
+    /// How the link to a participant on another host is protected (`None` on one host):
+    /// `mutual TLS`, or what `--insecure-link` gives up.
+    pub link_security: Option<String>,
     pub ticks: u64,
     pub ticks_per_s: f64,
     /// Loop latency per tick: state k published -> command k received by the plant.
