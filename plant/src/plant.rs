@@ -116,6 +116,30 @@ pub struct Plant {
     full_flow_area_hat: f64,
 }
 
+/// The cylinder (with its pump) of `config`'s fidelity.
+fn cylinder_of(config: &PlantConfig) -> Cylinder {
+    match config.fidelity {
+        Fidelity::Linear => Cylinder::linear(config.groups()),
+        Fidelity::Nonlinear => Cylinder::nonlinear(config.nonlinear),
+    }
+}
+
+/// The spool positions where the plant's right-hand side kinks, ascending: the area clamp at 0
+/// and 1 and, between them, Â_v from which on the displacement caps the flow.
+fn spool_kinks(full_flow_area_hat: f64) -> Vec<f64> {
+    std::iter::once(0.0)
+        .chain(Some(full_flow_area_hat).filter(|&x| x > 0.0 && x < 1.0))
+        .chain(std::iter::once(1.0))
+        .collect()
+}
+
+/// The kinks the plant of `config` cuts its RK4 steps at ([`crate::integrator::rk4`]): a valve
+/// integrated on its own cuts at the same spool positions, so that its opening stays the whole
+/// plant's bit for bit.
+pub(crate) fn spool_kinks_of(config: &PlantConfig) -> Vec<f64> {
+    spool_kinks(cylinder_of(config).full_flow_area_hat())
+}
+
 impl Plant {
     /// `bus_step_s`: communication step; the internal RK4 step is chosen independently.
     pub fn new(config: &PlantConfig, bus_step_s: f64) -> Result<Plant, PlantConfigError> {
@@ -124,15 +148,9 @@ impl Plant {
         let groups = config.groups();
         let tau = groups.time_constant_s;
         let valve = config.valve.resolve(tau)?;
-        let cylinder = match config.fidelity {
-            Fidelity::Linear => Cylinder::linear(groups),
-            Fidelity::Nonlinear => Cylinder::nonlinear(config.nonlinear),
-        };
+        let cylinder = cylinder_of(config);
         let full_flow_area_hat = cylinder.full_flow_area_hat();
-        let kinks = std::iter::once(0.0)
-            .chain(Some(full_flow_area_hat).filter(|&x| x > 0.0 && x < 1.0))
-            .chain(std::iter::once(1.0))
-            .collect();
+        let kinks = spool_kinks(full_flow_area_hat);
         Ok(Plant {
             kinks,
             full_flow_area_hat,

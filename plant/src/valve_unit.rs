@@ -4,8 +4,8 @@
 
 use crate::config::{PlantConfig, PlantConfigError};
 use crate::delay::DeadTime;
-use crate::integrator::rk4;
-use crate::plant::default_internal_step_s;
+use crate::integrator::{rk4, Kinks};
+use crate::plant::{default_internal_step_s, spool_kinks_of};
 use crate::valve::Valve;
 
 /// Spool state [x, dx/dt], as in the plant's state vector.
@@ -15,6 +15,8 @@ pub struct StandaloneValve {
     spool: [f64; 2],
     bus_step_s: f64,
     internal_step_s: f64,
+    /// The whole plant's kinks in the spool position x, where its RK4 cuts a step.
+    kinks: Vec<f64>,
 }
 
 impl StandaloneValve {
@@ -32,6 +34,7 @@ impl StandaloneValve {
             internal_step_s: config
                 .max_internal_step_s
                 .unwrap_or_else(|| default_internal_step_s(&groups, &valve)),
+            kinks: spool_kinks_of(config),
         })
     }
 
@@ -57,7 +60,12 @@ impl StandaloneValve {
             spool,
             bus_step_s,
             internal_step_s,
+            kinks,
         } = self;
+        let kinks = Kinks {
+            coordinate: 0,
+            breakpoints: kinks,
+        };
         for segment in dead_time.push(command) {
             let duration_s = segment.step_fraction * *bus_step_s;
             if duration_s <= 0.0 {
@@ -66,7 +74,7 @@ impl StandaloneValve {
             if valve.lag.is_none() {
                 *spool = [valve.static_gain * segment.command, 0.0];
             }
-            rk4(spool, 0.0, duration_s, *internal_step_s, |_, x| {
+            rk4(spool, 0.0, duration_s, *internal_step_s, kinks, |_, x, _| {
                 let (dx, dx_rate) = valve.derivative(x[0], x[1], segment.command);
                 [dx, dx_rate]
             });

@@ -188,9 +188,10 @@ impl BusRunError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            BusRunError::Bus(
-                imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
-            )
+            BusRunError::SystemScenario
+                | BusRunError::Bus(
+                    imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
+                )
         )
     }
 
@@ -235,6 +236,7 @@ pub fn run_multi_process_keeping_figures(
         return Err(BusFailure {
             error: BusRunError::SystemScenario,
             figures: None,
+            started: false,
         });
     }
     session::run(scenario, options, trace, recorder)

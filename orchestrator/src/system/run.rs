@@ -102,7 +102,7 @@ fn models(scenario: &Scenario) -> Result<Vec<Box<dyn Model>>, SystemRunError> {
                         .ok_or_else(|| failed("the controller is not one of our laws".into()))?;
                     let dt_nd = dt_s / plant.time_constant_s();
                     Box::new(ControllerModel(
-                        imp_controller::build(law, dt_nd, command_limits(plant))
+                        imp_controller::build(law, dt_nd, command_limits(scenario, plant))
                             .map_err(|e| failed(e.to_string()))?,
                     ))
                 }
