@@ -420,7 +420,10 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .iter()
             .for_each(|f| println!("  wrote {}", f.display()));
     }
-    report_removed(&out_dir, run_dir.remove_earlier_run().map_err(CliError::failed)?);
+    report_removed(
+        &out_dir,
+        run_dir.remove_earlier_run().map_err(CliError::failed)?,
+    );
     result
 }
 
@@ -493,7 +496,10 @@ fn run_system_scenario(
         trace.last_tick().map_or(0, |t| t + 1)
     );
     println!("  wrote {}/trace.csv and summary.json", out_dir.display());
-    report_removed(&out_dir, run_dir.remove_earlier_run().map_err(CliError::failed)?);
+    report_removed(
+        &out_dir,
+        run_dir.remove_earlier_run().map_err(CliError::failed)?,
+    );
     result.map_err(CliError::Failed)
 }
 

@@ -74,10 +74,17 @@ impl StandaloneValve {
             if valve.lag.is_none() {
                 *spool = [valve.static_gain * segment.command, 0.0];
             }
-            rk4(spool, 0.0, duration_s, *internal_step_s, kinks, |_, x, _| {
-                let (dx, dx_rate) = valve.derivative(x[0], x[1], segment.command);
-                [dx, dx_rate]
-            });
+            rk4(
+                spool,
+                0.0,
+                duration_s,
+                *internal_step_s,
+                kinks,
+                |_, x, _| {
+                    let (dx, dx_rate) = valve.derivative(x[0], x[1], segment.command);
+                    [dx, dx_rate]
+                },
+            );
         }
     }
 
