@@ -80,7 +80,7 @@ fn halving_the_internal_step_changes_every_shipped_scenario_by_under_1e_6() {
         } else {
             TOLERANCE
         };
-        if row.iter().any(|d| !(*d < tolerance)) {
+        if row.iter().any(|d| d.is_nan() || *d >= tolerance) {
             failures.push(format!("{name}: {row:?}"));
         }
     }
