@@ -61,10 +61,33 @@ pub trait Controller: Send {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CommandLimits {
     /// What the valve driver accepts: every output is clamped to it.
+    #[serde(with = "open_ends")]
     pub range: (f64, f64),
     /// Where integrators stop winding up: the commands whose static valve output spans the
     /// area range [0, A_max] ([0, 1/g]) when the scenario asks for anti-windup, (−∞, ∞) else.
+    #[serde(with = "open_ends")]
     pub area_limit: (f64, f64),
+}
+
+/// A (low, high) limit pair in formats without infinity (JSON): an open end is `null`.
+mod open_ends {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(
+        &(low, high): &(f64, f64),
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        let end = |x: f64, open: f64| (x != open).then_some(x);
+        (end(low, f64::NEG_INFINITY), end(high, f64::INFINITY)).serialize(serializer)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<(f64, f64), D::Error> {
+        let (low, high) = <(Option<f64>, Option<f64>)>::deserialize(deserializer)?;
+        Ok((
+            low.unwrap_or(f64::NEG_INFINITY),
+            high.unwrap_or(f64::INFINITY),
+        ))
+    }
 }
 
 impl CommandLimits {

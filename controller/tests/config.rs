@@ -172,3 +172,27 @@ fn hinf_continuous_model_acts_on_the_error() {
     let k0 = HINF_NUM[5] / HINF_DEN[6];
     assert!((dc[0].re - k0).abs() < 1e-9 * k0 && (dc[1].re + k0).abs() < 1e-9 * k0);
 }
+
+#[test]
+fn limits_with_open_ends_cross_json_unchanged() {
+    for limits in [
+        CommandLimits {
+            range: (f64::NEG_INFINITY, f64::INFINITY),
+            area_limit: (f64::NEG_INFINITY, f64::INFINITY),
+        },
+        CommandLimits {
+            range: (0.0, 1.0),
+            area_limit: (-0.25, f64::INFINITY),
+        },
+    ] {
+        let json = serde_json::to_string(&limits).unwrap();
+        let back: CommandLimits = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, limits, "{json}");
+    }
+    let open = serde_json::to_string(&CommandLimits {
+        range: (f64::NEG_INFINITY, 2.0),
+        area_limit: (0.0, f64::INFINITY),
+    })
+    .unwrap();
+    assert_eq!(open, r#"{"range":[null,2.0],"area_limit":[0.0,null]}"#);
+}

@@ -36,13 +36,46 @@ pub struct FmuConfig {
     pub parameters: BTreeMap<String, StartValue>,
 }
 
-/// A parameter's start value: a number, or an enumeration item by name.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+/// A parameter's start value: a number, or an enumeration item by name. JSON (the
+/// participants' `--config`) has no infinity, so there a non-finite float travels as the
+/// string `inf`, `-inf` or `NaN`.
+#[derive(Debug, Clone, PartialEq)]
 pub enum StartValue {
     Integer(i64),
     Float(f64),
     Item(String),
+}
+
+impl Serialize for StartValue {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            StartValue::Integer(i) => serializer.serialize_i64(*i),
+            StartValue::Float(x) if x.is_finite() => serializer.serialize_f64(*x),
+            StartValue::Float(x) => serializer.serialize_str(&x.to_string()),
+            StartValue::Item(item) => serializer.serialize_str(item),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for StartValue {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        /// A number, or a text: an enumeration item, or a non-finite float by its name.
+        #[derive(Deserialize)]
+        #[serde(untagged, expecting = "a number or an enumeration item's name")]
+        enum Written {
+            Integer(i64),
+            Float(f64),
+            Text(String),
+        }
+        Ok(match Written::deserialize(deserializer)? {
+            Written::Integer(i) => StartValue::Integer(i),
+            Written::Float(x) => StartValue::Float(x),
+            Written::Text(text) => match text.parse::<f64>() {
+                Ok(x) if !x.is_finite() => StartValue::Float(x),
+                _ => StartValue::Item(text),
+            },
+        })
+    }
 }
 
 /// The bus signals a role maps: (name, required).
@@ -411,5 +444,37 @@ impl<'f> FmuController<'f> {
 
     pub fn terminate(&mut self, tick: u64) -> Result<(), FmuRunError> {
         self.instance.terminate().map_err(at(Some(tick)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StartValue;
+
+    #[test]
+    fn start_values_cross_json_unchanged_non_finite_floats_included() {
+        for value in [
+            StartValue::Integer(-3),
+            StartValue::Float(0.125),
+            StartValue::Float(f64::INFINITY),
+            StartValue::Float(f64::NEG_INFINITY),
+            StartValue::Item("slow".into()),
+        ] {
+            let json = serde_json::to_string(&value).unwrap();
+            let back: StartValue = serde_json::from_str(&json).unwrap();
+            assert_eq!(back, value, "{json}");
+        }
+        let nan = serde_json::to_string(&StartValue::Float(f64::NAN)).unwrap();
+        assert!(matches!(
+            serde_json::from_str(&nan).unwrap(),
+            StartValue::Float(x) if x.is_nan()
+        ));
+        let error = serde_json::from_str::<StartValue>("[1]").unwrap_err();
+        assert!(
+            error
+                .to_string()
+                .contains("a number or an enumeration item's name"),
+            "{error}"
+        );
     }
 }

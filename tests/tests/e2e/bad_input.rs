@@ -80,12 +80,19 @@ fn bad_scenario_files_are_refused_naming_key_and_line_with_nothing_started() {
 }
 
 /// The PI scenario (1250 afap ticks) with the Rust example as a misbehaving external controller.
-fn run_misbehaving(kind: &str, dir: &Path) -> (Result<BusReport, BusRunError>, String) {
+/// scenarios/pi.toml with the rig's 0-5 V valve driver, so that a command can be out of range.
+fn pi_with_driver_range(pacing: Pacing, duration_s: Option<f64>) -> Scenario {
     let mut scenario = scenario(
         &workspace_root().join("scenarios/pi.toml"),
-        Pacing::Afap,
-        Some(1.25),
+        pacing,
+        duration_s,
     );
+    scenario.valve.driver_range_v = Some([0.0, 5.0]);
+    scenario
+}
+
+fn run_misbehaving(kind: &str, dir: &Path) -> (Result<BusReport, BusRunError>, String) {
+    let mut scenario = pi_with_driver_range(Pacing::Afap, Some(1.25));
     scenario.controller = ControllerConfig::External(Default::default()).into();
     let run_id = unique_run_id(kind);
     let options = BusOptions {
@@ -110,7 +117,7 @@ fn run_misbehaving(kind: &str, dir: &Path) -> (Result<BusReport, BusRunError>, S
 
 /// Every command in the trace is finite and within the plant's command saturation.
 fn assert_trace_commands_valid(dir: &Path) {
-    let scenario = Scenario::load(&workspace_root().join("scenarios/pi.toml")).unwrap();
+    let scenario = pi_with_driver_range(Pacing::Afap, None);
     let plant = imp_plant::Plant::new(&scenario.plant_config(), 1e-3).unwrap();
     let (low, high) = plant.command_range();
     let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();

@@ -48,8 +48,17 @@ fn a_failed_bench_phase_keeps_the_phases_measured_before_it() {
         .filter(|f| f["section"] == "floor")
         .count();
     assert!(floors > 0, "no floor figure kept: {sections:?}");
+    // Of the failed phase only what it measured in this process before its first lock-step
+    // run: no figure of a run that never started.
+    let afap: Vec<&str> = report["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["section"].as_str().unwrap().starts_with("afap"))
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
     assert!(
-        !sections.iter().any(|s| s.starts_with("afap")),
-        "{sections:?}"
+        afap.iter().all(|name| name.starts_with("in-process")),
+        "{afap:?}"
     );
 }

@@ -215,7 +215,8 @@ fn the_fmu_of_a_participant_on_another_host_is_not_opened_here() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("`plant.path`"), "{stderr}");
-    // With the plant on another host the run starts and waits for it; nobody comes.
+    // With the plant on another host the run starts and waits for it; nobody comes. (Plain
+    // TCP on loopback: what is checked here is the FMU, not the link's TLS material.)
     let port = 20_000 + std::process::id() % 20_000;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let remote = [
@@ -223,6 +224,7 @@ fn the_fmu_of_a_participant_on_another_host_is_not_opened_here() {
         "plant",
         "--link-listen",
         &endpoint,
+        "--insecure-link",
         "--attach-timeout-s",
         "0.5",
     ];
