@@ -230,16 +230,22 @@ pub fn model_description(version: FmiVersion) -> String {
     let outputs = catalogue()
         .iter()
         .filter(|v| matches!(v.kind, Kind::Output(_)));
+    // Every output is the plant's state after the last step: none depends on an input of the
+    // same instant (no direct feedthrough), which `dependencies=""` says. Without the attribute
+    // an importer must assume it depends on every input. The initial unknowns keep the
+    // default: before the first step they depend on the parameters.
     match version {
         // FMI 2.0 names a variable by its 1-based position in ModelVariables; the value
         // reference is the 0-based position.
         FmiVersion::V2 => {
-            for element in ["Outputs", "InitialUnknowns"] {
+            for (element, dependencies) in
+                [("Outputs", " dependencies=\"\""), ("InitialUnknowns", "")]
+            {
                 let _ = writeln!(xml, "    <{element}>");
                 for output in outputs.clone() {
                     let _ = writeln!(
                         xml,
-                        "      <Unknown index=\"{}\"/>",
+                        "      <Unknown index=\"{}\"{dependencies}/>",
                         output.value_reference + 1
                     );
                 }
@@ -247,11 +253,13 @@ pub fn model_description(version: FmiVersion) -> String {
             }
         }
         FmiVersion::V3 => {
-            for element in ["Output", "InitialUnknown"] {
+            for (element, dependencies) in
+                [("Output", " dependencies=\"\""), ("InitialUnknown", "")]
+            {
                 for output in outputs.clone() {
                     let _ = writeln!(
                         xml,
-                        "    <{element} valueReference=\"{}\"/>",
+                        "    <{element} valueReference=\"{}\"{dependencies}/>",
                         output.value_reference
                     );
                 }
@@ -305,8 +313,10 @@ mod tests {
             .filter(|v| matches!(v.kind, Kind::Output(_)));
         for output in outputs {
             // The 1-based index of FMI 2.0's ModelStructure names the same variable.
-            let index = format!("<Unknown index=\"{}\"/>", output.value_reference + 1);
+            let index = format!("<Unknown index=\"{}\"", output.value_reference + 1);
             assert_eq!(v2.matches(&index).count(), 2, "{index}");
+            let no_feedthrough = format!("{index} dependencies=\"\"/>");
+            assert_eq!(v2.matches(&no_feedthrough).count(), 1, "{no_feedthrough}");
             let nth = v2
                 .lines()
                 .filter(|line| line.trim_start().starts_with("<ScalarVariable "))

@@ -454,10 +454,10 @@ fn the_exported_fmi3_plant_is_a_participant_with_every_variable_a_port() {
         (mass.unit.as_deref(), mass.start.clone()),
         (Some("kg"), vec![50.0])
     );
-    // Its ModelStructure gives no dependencies: every output counts as feedthrough.
+    // Its ModelStructure declares no dependencies on inputs: no output has feedthrough.
     assert!(participant
         .ports_of(PortKind::Output)
-        .all(|p| p.feedthrough));
+        .all(|p| !p.feedthrough));
     assert_eq!(participant.kind, "fmu (FMI 3.0)");
     plant.set_start("command", 0.5).unwrap();
     let system = System {
