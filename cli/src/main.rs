@@ -8,6 +8,7 @@ mod participant_config;
 mod rates;
 mod replay;
 mod run;
+mod ssp;
 mod sweep;
 mod system;
 
@@ -52,8 +53,8 @@ enum Command {
     /// Feed a recording's states to a controller (or its commands to the plant) tick by tick and
     /// compare the answers with the recorded ones; exit 0 only when identical.
     Replay(replay::ReplayArgs),
-    /// Print the system a scenario means: participants, their ports with units, the
-    /// connections, the master algorithm and the step order.
+    /// Print the system a scenario or an SSP file means: participants, their ports with units,
+    /// the connections, the master algorithm and the step order.
     System(system::SystemArgs),
     /// Print the `--config` JSON the orchestrator gives a spawned plant or controller, for
     /// starting it by hand on another host (docs/cross-host.md).

@@ -1,6 +1,7 @@
 //! `orchestrator run`: one scenario, in one process or as separate processes over the bus.
 
 use crate::error::CliError;
+use crate::system::{apply_master, MasterArg};
 use imp_orchestrator::cosim::{
     run_multi_process_keeping_figures, BusOptions, BusReport, Percentiles, RemoteParticipant, Role,
     WaitSettings, WaitStrategy,
@@ -12,18 +13,21 @@ use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::row_file::TraceEvery;
 use imp_orchestrator::run_dir::{Claim, RunDir, RunDirError, LOCK_FILE};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
+use imp_orchestrator::ssp_system::is_ssp_path;
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::system::{run_system, SystemTrace};
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{Recorder, Recording, RecordingSize, RunMetadata};
+use imp_system::{Plan, System};
 use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Scenario file (TOML). Default: the built-in scenarios/default.toml.
+    /// Scenario file (TOML), or an SSP system: a .ssp archive, a SystemStructure.ssd or a
+    /// folder holding one (docs/ssp.md). Default: the built-in scenarios/default.toml.
     pub scenario: Option<PathBuf>,
     /// Run the scenario recorded in this run.mcap (its text and overrides, from the metadata)
     /// instead of a scenario file.
@@ -45,9 +49,18 @@ pub struct RunArgs {
     /// Override the scenario's bus rate [Hz].
     #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
     pub rate_hz: Option<f64>,
-    /// Override the scenario's duration [s].
+    /// Override the scenario's duration, or an SSP system's stop time [s].
     #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
     pub duration_s: Option<f64>,
+    /// The master algorithm of a system, instead of the scenario's `[bus] master` or an SSP
+    /// system's jacobi (docs/systems.md).
+    #[arg(long, value_enum)]
+    pub master: Option<MasterArg>,
+    /// A shared library to load (RTLD_GLOBAL) before the FMUs of an SSP system, for FMU
+    /// binaries that use symbols they do not link, such as pythonfmu's libpython (repeatable;
+    /// a scenario's FMU names its own in `preload = [...]`).
+    #[arg(long, value_name = "LIB")]
+    pub preload: Vec<PathBuf>,
     /// Spawn no controller: wait for an external process that speaks docs/protocol.md
     /// (same as `[controller] kind = "external"`).
     #[arg(long)]
@@ -266,7 +279,17 @@ fn flag_setting(args: &RunArgs, key: &str) -> Option<&'static str> {
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    let (recorded, scenario) = load_scenario(&args)?;
+    if let Some(path) = args.scenario.as_deref().filter(|p| is_ssp_path(p)) {
+        return crate::ssp::run_ssp(&args, path);
+    }
+    if !args.preload.is_empty() {
+        return Err(CliError::bad_input(
+            "--preload is for the FMUs of an SSP system; a scenario's FMU names the libraries \
+             to preload in its table (`preload = [...]`, docs/fmi.md)",
+        ));
+    }
+    let (recorded, mut scenario) = load_scenario(&args)?;
+    apply_master(&mut scenario, args.master, &recorded.source.origin)?;
     if scenario.is_system() {
         return run_system_scenario(&args, &recorded.source, &scenario);
     }
@@ -364,7 +387,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .as_ref()
         .and_then(|r| r.external_controller.as_ref())
     {
-        summary.controller = format!("external {joined}");
+        summary.controller = Some(format!("external {joined}"));
     }
     summary.bus = bus_report.as_ref().map(|r| {
         let mut value = serde_json::to_value(r).expect("bus report serialises");
@@ -469,18 +492,35 @@ fn run_system_scenario(
         .out
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(&source.name));
-    let mut run_dir = claim_run_dir(&out_dir)?;
+    let run_dir = claim_run_dir(&out_dir)?;
+    write_system_run(
+        &out_dir,
+        run_dir,
+        &system,
+        &plan,
+        |last_tick| Summary::of_system(&source.name, scenario, last_tick),
+        |trace| run_system(scenario, &system, &plan, trace).map_err(|e| e.to_string()),
+    )
+}
+
+/// A system run into the claimed `out_dir`: `step` writes its rows into trace.csv (a column
+/// per output value), then summary.json says how it ended (`summary` of the last tick done),
+/// and one line what ran. A failure of `step` (its message) is exit 1; the rows done stay.
+pub(crate) fn write_system_run(
+    out_dir: &Path,
+    mut run_dir: RunDir,
+    system: &System,
+    plan: &Plan,
+    summary: impl FnOnce(Option<u64>) -> Summary,
+    step: impl FnOnce(&mut SystemTrace) -> Result<(), String>,
+) -> Result<(), CliError> {
     let trace_path = out_dir.join("trace.csv");
-    let mut trace = SystemTrace::create(&trace_path, &system)
+    let mut trace = SystemTrace::create(&trace_path, system)
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?;
-    let outcome = run_system(scenario, &system, &plan, &mut trace);
-    let flushed = trace.finish();
-    let mut summary = Summary::of_system(&source.name, scenario, trace.last_tick());
-    let result = match (outcome, flushed) {
-        (Ok(()), Ok(())) => Ok(()),
-        (Err(e), _) => Err(e.to_string()),
-        (Ok(()), Err(e)) => Err(e.to_string()),
-    };
+    let outcome = step(&mut trace);
+    let flushed = trace.finish().map_err(|e| e.to_string());
+    let mut summary = summary(trace.last_tick());
+    let result = outcome.and(flushed);
     if let Err(message) = &result {
         summary = summary.failed(message.clone());
     }
@@ -489,15 +529,15 @@ fn run_system_scenario(
         .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
     println!(
         "system {} (in_process, {}, {} participants), dt = {} s, {} ticks",
-        source.name,
+        summary.scenario,
         plan.master,
         system.participants.len(),
-        scenario.dt_s(),
+        summary.dt_s,
         trace.last_tick().map_or(0, |t| t + 1)
     );
     println!("  wrote {}/trace.csv and summary.json", out_dir.display());
     report_removed(
-        &out_dir,
+        out_dir,
         run_dir.remove_earlier_run().map_err(CliError::failed)?,
     );
     result.map_err(CliError::Failed)
@@ -505,7 +545,7 @@ fn run_system_scenario(
 
 /// Locks `out_dir` for this run (exit 2 naming the run that holds it) and sets the files of an
 /// earlier run aside.
-fn claim_run_dir(out_dir: &Path) -> Result<RunDir, CliError> {
+pub(crate) fn claim_run_dir(out_dir: &Path) -> Result<RunDir, CliError> {
     let (mut run_dir, claim) = RunDir::claim(out_dir).map_err(|e| match e {
         RunDirError::Busy { .. } => CliError::bad_input(e),
         RunDirError::Io { .. } => CliError::failed(e),
@@ -639,7 +679,11 @@ fn print_bus_report(report: &BusReport) {
 fn print_summary(summary: &Summary, out_dir: &Path) {
     println!(
         "scenario {} ({}, {}, {}), dt = {} s",
-        summary.scenario, summary.mode, summary.fidelity, summary.controller, summary.dt_s
+        summary.scenario,
+        summary.mode,
+        summary.fidelity.as_deref().unwrap_or("-"),
+        summary.controller.as_deref().unwrap_or("-"),
+        summary.dt_s
     );
     if let Some(interruption) = &summary.interruption {
         println!("  {interruption}: the figures below cover the ticks before it");

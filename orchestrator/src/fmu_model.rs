@@ -47,6 +47,19 @@ pub enum FmuModelError {
     },
 }
 
+impl FmuModelError {
+    /// Whether the error is bad input of the run: the FMU or the way it is used is wrong, or a
+    /// library its binary needs was not preloaded; not an FMU that failed while it started.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            FmuModelError::Initialisation { source, .. } => {
+                matches!(**source, FmuError::Load { .. })
+            }
+            FmuModelError::Fmu { .. } | FmuModelError::Variable { .. } => true,
+        }
+    }
+}
+
 /// Which FMU variable a port is, and how it is set.
 #[derive(Debug, Clone)]
 struct PortVariable {

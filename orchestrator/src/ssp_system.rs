@@ -61,6 +61,20 @@ pub struct SspOptions {
     pub preload: Vec<PathBuf>,
 }
 
+/// An SSP file read and every FMU opened and checked against it, not yet instantiated: its
+/// system can be printed, and its master changed, before [`CheckedSsp::instantiate`] starts
+/// the FMUs. `participants[i]` is `system.participants[i]`.
+pub struct CheckedSsp {
+    /// The SSD's `name` (of `ssd:SystemStructureDescription`).
+    pub name: String,
+    pub system: System,
+    /// The bus step [s].
+    pub step_size_s: f64,
+    /// [s]
+    pub stop_time_s: f64,
+    participants: Vec<FmuParticipant>,
+}
+
 /// An SSP file ready to run: `models[i]` steps `system.participants[i]`.
 pub struct SspRun {
     pub system: System,
@@ -81,16 +95,38 @@ impl std::fmt::Debug for SspRun {
     }
 }
 
+/// How many ticks a run of steps `step_size_s` to `stop_time_s` takes: the stop time in whole
+/// steps.
+fn ticks(stop_time_s: f64, step_size_s: f64) -> u64 {
+    (stop_time_s / step_size_s).round() as u64
+}
+
 impl SspRun {
     /// How many ticks the run takes: the stop time in whole steps.
     pub fn ticks(&self) -> u64 {
-        (self.stop_time_s / self.step_size_s).round() as u64
+        ticks(self.stop_time_s, self.step_size_s)
     }
 }
 
-/// Reads the SSP file at `path`, opens and checks every FMU against it, and instantiates and
-/// initialises them with the bound parameter values (see the module documentation).
-pub fn system_from_ssp(path: &Path, options: &SspOptions) -> Result<SspRun, SspSystemError> {
+/// Whether `path` names an SSP system rather than a scenario: a folder (holding a
+/// `SystemStructure.ssd`), a file named `*.ssp` or `*.ssd`, or a zip archive.
+pub fn is_ssp_path(path: &Path) -> bool {
+    let named = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd"));
+    let zipped = || {
+        let mut signature = [0u8; 4];
+        std::fs::File::open(path)
+            .and_then(|mut file| std::io::Read::read_exact(&mut file, &mut signature))
+            .is_ok_and(|()| signature == *b"PK\x03\x04")
+    };
+    path.is_dir() || named || zipped()
+}
+
+/// Reads the SSP file at `path` and opens and checks every FMU against it, with the bound
+/// parameter values as start values (see the module documentation); nothing is instantiated.
+pub fn check_ssp(path: &Path, options: &SspOptions) -> Result<CheckedSsp, SspSystemError> {
     let shown = path.display().to_string();
     let extract = tempfile::Builder::new()
         .prefix("imp-ssp-")
@@ -132,19 +168,52 @@ pub fn system_from_ssp(path: &Path, options: &SspOptions) -> Result<SspRun, SspS
         connections,
         master: Master::Jacobi,
     };
-    let models = participants
-        .into_iter()
-        .map(|p| {
-            let model = p.instantiate(step_size_s, stop_time_s, &options.preload)?;
-            Ok(Box::new(model) as Box<dyn Model>)
-        })
-        .collect::<Result<Vec<_>, FmuModelError>>()?;
-    Ok(SspRun {
+    Ok(CheckedSsp {
+        name: ssp.description_name,
         system,
-        models,
         step_size_s,
         stop_time_s,
+        participants,
     })
+}
+
+impl CheckedSsp {
+    /// How many ticks the run takes: the stop time in whole steps.
+    pub fn ticks(&self) -> u64 {
+        ticks(self.stop_time_s, self.step_size_s)
+    }
+
+    /// Instantiates and initialises every FMU with its start values, for a run with
+    /// `system.master`. `preload`: libraries loaded first with RTLD_GLOBAL (e.g. libpython for
+    /// pythonfmu FMUs).
+    pub fn instantiate(self, preload: &[PathBuf]) -> Result<SspRun, FmuModelError> {
+        let CheckedSsp {
+            system,
+            step_size_s,
+            stop_time_s,
+            participants,
+            ..
+        } = self;
+        let models = participants
+            .into_iter()
+            .map(|p| {
+                let model = p.instantiate(step_size_s, stop_time_s, preload)?;
+                Ok(Box::new(model) as Box<dyn Model>)
+            })
+            .collect::<Result<Vec<_>, FmuModelError>>()?;
+        Ok(SspRun {
+            system,
+            models,
+            step_size_s,
+            stop_time_s,
+        })
+    }
+}
+
+/// Reads the SSP file at `path`, opens and checks every FMU against it, and instantiates and
+/// initialises them with the bound parameter values (see the module documentation).
+pub fn system_from_ssp(path: &Path, options: &SspOptions) -> Result<SspRun, SspSystemError> {
+    Ok(check_ssp(path, options)?.instantiate(&options.preload)?)
 }
 
 /// (bus step, stop time) [s].

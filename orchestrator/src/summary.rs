@@ -21,8 +21,12 @@ pub struct Summary {
     pub description: String,
     /// `in_process`, `realtime` or `afap`.
     pub mode: String,
-    pub fidelity: String,
-    pub controller: String,
+    /// The plant's fidelity and the controller's kind; absent for an SSP system, which has
+    /// neither of the scenario's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fidelity: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
     pub dt_s: f64,
     /// Dead time of the scenario's valve [s]; `None` (null) without a valve. The latency
     /// picture marks it, since the loop latency matters only next to it.
@@ -32,7 +36,8 @@ pub struct Summary {
     pub reason: Option<String>,
     /// Last tick whose row is in the trace.
     pub last_completed_tick: Option<u64>,
-    /// Ticks the scenario asked for (`duration_s` · `bus.rate_hz`).
+    /// Ticks the scenario asked for (`duration_s` · `bus.rate_hz`; for an SSP system its stop
+    /// time in steps).
     pub planned_ticks: u64,
     /// `interrupted at tick k of n` when the run ended early (k = the first tick not
     /// completed); the metrics cover ticks 0 to k − 1 only. The plot's title repeats it.
@@ -65,6 +70,32 @@ impl Summary {
         Self::completed(name, scenario, "in_process", last_tick, None)
     }
 
+    /// Summary of a run of an SSP system (docs/ssp.md) named `name`, in steps of `dt_s`.
+    pub fn of_ssp_system(
+        name: &str,
+        dt_s: f64,
+        planned_ticks: u64,
+        last_completed_tick: Option<u64>,
+    ) -> Self {
+        Self {
+            scenario: name.to_string(),
+            description: String::new(),
+            mode: "in_process".to_string(),
+            fidelity: None,
+            controller: None,
+            dt_s,
+            valve_dead_time_s: None,
+            status: RunStatus::Completed,
+            reason: None,
+            last_completed_tick,
+            planned_ticks,
+            interruption: None,
+            metrics: None,
+            sampling: None,
+            bus: None,
+        }
+    }
+
     fn completed(
         name: &str,
         scenario: &Scenario,
@@ -76,8 +107,8 @@ impl Summary {
             scenario: name.to_string(),
             description: scenario.description.clone(),
             mode: mode.to_string(),
-            fidelity: scenario.plant.fidelity.to_string(),
-            controller: scenario.controller.kind().to_string(),
+            fidelity: Some(scenario.plant.fidelity.to_string()),
+            controller: Some(scenario.controller.kind().to_string()),
             dt_s: scenario.dt_s(),
             valve_dead_time_s: valve_dead_time_s(scenario),
             status: RunStatus::Completed,

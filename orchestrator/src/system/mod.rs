@@ -11,7 +11,7 @@ mod run;
 #[cfg(test)]
 mod tests;
 
-pub use run::{run_system, SystemRunError, SystemTrace};
+pub use run::{run_system, run_ticks, SystemRunError, SystemTrace};
 
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};
 use imp_plant::{Fidelity, PlantConfig, StandaloneValve, ValveConfig};
@@ -500,6 +500,14 @@ pub fn describe(system: &System, plan: &Plan) -> String {
             participant.location,
             imp_system::fingerprint(&participant.ports)
         );
+        // Names longer than the usual column (an FMU's dotted parameters) widen it.
+        let width = participant
+            .ports
+            .iter()
+            .map(|p| p.name.chars().count())
+            .max()
+            .unwrap_or(0)
+            .max(24);
         for port in &participant.ports {
             let unit = port.unit.as_deref().unwrap_or("-");
             let value = match port.kind {
@@ -510,7 +518,7 @@ pub fn describe(system: &System, plan: &Plan) -> String {
             };
             let _ = writeln!(
                 out,
-                "    {:<9} {:<24} {:<8} [{unit}]{value}",
+                "    {:<9} {:<width$} {:<8} [{unit}]{value}",
                 port.kind.as_str(),
                 port.name,
                 port.ty.to_string(),

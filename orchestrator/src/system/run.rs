@@ -143,10 +143,20 @@ pub fn run_system(
     trace: &mut SystemTrace,
 ) -> Result<(), SystemRunError> {
     let mut executor = executor(scenario, system, plan)?;
-    let dt_s = scenario.dt_s();
-    for tick in 0..scenario.steps() {
+    run_ticks(&mut executor, scenario.steps(), scenario.dt_s(), trace)
+}
+
+/// Steps `executor` through ticks 0..`ticks` (t_k = k·`step_s`), one row per tick into
+/// `trace`. The rows of the ticks done stay in `trace` when a participant fails.
+pub fn run_ticks(
+    executor: &mut Executor,
+    ticks: u64,
+    step_s: f64,
+    trace: &mut SystemTrace,
+) -> Result<(), SystemRunError> {
+    for tick in 0..ticks {
         executor.tick(tick)?;
-        trace.push(tick, tick as f64 * dt_s, executor.outputs())?;
+        trace.push(tick, tick as f64 * step_s, executor.outputs())?;
     }
     Ok(())
 }
