@@ -1,6 +1,6 @@
 //! The FMI 2.0 plant FMU in co-simulation masters that are not ours: a two-FMU velocity loop
 //! (the plant and the pythonfmu PI controller of fmu-import/tests/pi_controller.py) described
-//! by an .ssp this test writes, run by libcosim (libcosimpy) and by FMPy's simulate_ssp
+//! by the shipped example's SystemStructure.ssd (examples/ssp/), packed here, run by libcosim (libcosimpy) and by FMPy's simulate_ssp
 //! (fmu-export/tests/ssp_check.py). Both are fixed-step Jacobi masters over the same FMUs, so
 //! their traces must agree.
 
@@ -19,91 +19,33 @@ const TOLERANCE: f64 = 1e-12;
 
 const STEP_S: f64 = 0.001;
 const STOP_S: f64 = 0.625;
-/// The controller's reference v̂_ref and the plant's built-in load step F̂ and its time: the
-/// scenarios/pi.toml experiment, set through the .ssd's parameter bindings.
+/// The controller's reference v̂_ref and the time of the plant's built-in load step: the
+/// scenarios/pi.toml experiment, set through the .ssd's parameter bindings (the step, stop
+/// time and these values are those of examples/ssp/SystemStructure.ssd).
 const REFERENCE: f64 = 1.0;
-const LOAD_STEP_HAT: f64 = 0.75;
 const LOAD_STEP_S: f64 = 0.3125;
 
-/// SystemStructure.ssd: plant.velocity → controller.velocity, controller.command →
-/// plant.command; the step size both as SSP DefaultExperiment and as libcosim's annotation
-/// (libcosim reads only the latter).
-fn system_structure(plant: &str, controller: &str) -> String {
-    let real = |name: &str, value: f64| {
-        format!("<ssv:Parameter name=\"{name}\"><ssv:Real value=\"{value:?}\"/></ssv:Parameter>")
-    };
-    let bindings = |set: &str, parameters: &[String]| {
-        format!(
-            "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>\
-             <ssv:ParameterSet version=\"1.0\" name=\"{set}\"><ssv:Parameters>{}</ssv:Parameters>\
-             </ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>",
-            parameters.concat()
-        )
-    };
-    let connector = |name: &str, kind: &str| {
-        format!("<ssd:Connector name=\"{name}\" kind=\"{kind}\"><ssc:Real/></ssd:Connector>")
-    };
-    format!(
-        r#"<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription version="1.0" name="plant-pi-loop"
-    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
-    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
-    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">
-  <ssd:System name="loop">
-    <ssd:Elements>
-      <ssd:Component name="plant" type="application/x-fmu-sharedlibrary" source="resources/{plant}">
-        <ssd:Connectors>{}{}</ssd:Connectors>
-        {}
-      </ssd:Component>
-      <ssd:Component name="controller" type="application/x-fmu-sharedlibrary" source="resources/{controller}">
-        <ssd:Connectors>{}{}</ssd:Connectors>
-        {}
-      </ssd:Component>
-    </ssd:Elements>
-    <ssd:Connections>
-      <ssd:Connection startElement="plant" startConnector="velocity" endElement="controller" endConnector="velocity"/>
-      <ssd:Connection startElement="controller" startConnector="command" endElement="plant" endConnector="command"/>
-    </ssd:Connections>
-  </ssd:System>
-  <ssd:DefaultExperiment startTime="0.0" stopTime="{STOP_S:?}">
-    <ssd:Annotations>
-      <ssc:Annotation type="com.opensimulationplatform">
-        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{STEP_S:?}"/></osp:Algorithm>
-      </ssc:Annotation>
-    </ssd:Annotations>
-  </ssd:DefaultExperiment>
-</ssd:SystemStructureDescription>
-"#,
-        connector("command", "input"),
-        connector("velocity", "output"),
-        bindings(
-            "plant",
-            &[
-                real("disturbance.amplitude", LOAD_STEP_HAT),
-                real("disturbance.start_s", LOAD_STEP_S),
-            ]
-        ),
-        connector("velocity", "input"),
-        connector("command", "output"),
-        bindings("controller", &[real("reference", REFERENCE)]),
-    )
+/// The shipped example's SystemStructure.ssd (examples/ssp/): plant.velocity →
+/// controller.velocity, controller.command → plant.command, the experiment above bound as
+/// parameters, the step size both as SSP DefaultExperiment and as libcosim's annotation
+/// (libcosim reads only the latter). It names the FMUs resources/imp_plant.fmu and
+/// resources/PiController.fmu.
+fn system_structure() -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/ssp/SystemStructure.ssd");
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// The .ssp archive (zipped: FMPy reads only archives): the .ssd and both FMUs.
 fn write_ssp(dir: &Path, plant: &Path, controller: &Path) -> PathBuf {
-    let name = |path: &Path| path.file_name().unwrap().to_string_lossy().into_owned();
     let ssp = dir.join("loop.ssp");
     let mut archive = zip::ZipWriter::new(std::fs::File::create(&ssp).unwrap());
     let options =
         zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     archive.start_file("SystemStructure.ssd", options).unwrap();
-    archive
-        .write_all(system_structure(&name(plant), &name(controller)).as_bytes())
-        .unwrap();
-    for fmu in [plant, controller] {
+    archive.write_all(system_structure().as_bytes()).unwrap();
+    for (fmu, packed) in [(plant, "imp_plant.fmu"), (controller, "PiController.fmu")] {
         archive
-            .start_file(format!("resources/{}", name(fmu)), options)
+            .start_file(format!("resources/{packed}"), options)
             .unwrap();
         archive.write_all(&std::fs::read(fmu).unwrap()).unwrap();
     }

@@ -23,6 +23,8 @@ import zipfile
 from pythonfmu.builder import FmuBuilder
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "..", "examples", "ssp"))
+from pack_loop import declare_no_feedthrough  # noqa: E402  (the shipped example's)
 STEP_SIZE_S = 0.015625  # 1/64 s: exact in binary and in libcosim's nanoseconds
 STOP_TIME_S = 2.0
 
@@ -81,7 +83,7 @@ def units_of(script):
     return module.UNITS
 
 
-def rewrite_model_description(fmu, units, declare_dependencies):
+def add_units(fmu, units):
     with zipfile.ZipFile(fmu) as archive:
         entries = {name: archive.read(name) for name in archive.namelist()}
     root = ET.fromstring(entries["modelDescription.xml"])
@@ -93,9 +95,6 @@ def rewrite_model_description(fmu, units, declare_dependencies):
     for variable in root.find("ModelVariables"):
         if variable.get("name") in units:
             variable.find("Real").set("unit", units[variable.get("name")])
-    if declare_dependencies:
-        for unknown in root.find("ModelStructure").find("Outputs"):
-            unknown.set("dependencies", "")
     entries["modelDescription.xml"] = ET.tostring(root, encoding="utf-8", xml_declaration=True)
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         for name, data in entries.items():
@@ -114,7 +113,9 @@ def main():
         for model in ["first_order_plant.py", "pi_speed_controller.py"]:
             script = os.path.join(HERE, model)
             fmu = str(FmuBuilder.build_FMU(script, dest=args.out))
-            rewrite_model_description(fmu, units_of(script), not args.undeclared_dependencies)
+            add_units(fmu, units_of(script))
+            if not args.undeclared_dependencies:
+                declare_no_feedthrough(fmu)
             archive.write(fmu, "resources/" + os.path.basename(fmu))
         ssd = SSD.format(proportional_gain=args.proportional_gain, stop_time=STOP_TIME_S,
                          step_size=STEP_SIZE_S)
