@@ -18,5 +18,6 @@ mod recording;
 mod run_dir;
 mod scenario_physics;
 mod scheduling;
+mod ssp;
 mod support;
 mod systems;
