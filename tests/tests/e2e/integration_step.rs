@@ -80,7 +80,9 @@ fn halving_the_internal_step_changes_every_shipped_scenario_by_under_1e_6() {
         } else {
             TOLERANCE
         };
-        if row.iter().any(|d| !(*d < tolerance)) {
+        // A NaN deviation fails too: it is not below the tolerance.
+        let below = |d: &f64| d.partial_cmp(&tolerance) == Some(std::cmp::Ordering::Less);
+        if !row.iter().all(below) {
             failures.push(format!("{name}: {row:?}"));
         }
     }
