@@ -433,27 +433,40 @@ fault network network
 # ---- 4b. the far side killed mid-handshake: the controller has said hello, Start not yet sent --
 # The near side is held (SIGSTOP) once the link is up, so the controller's hello reaches the far
 # side but no verdict can come back; then the far side is killed and the near side released.
-link_run fault-handshake scenarios/default.toml
-near= victim=
-for _ in $(seq 1000); do near=$(descendant "$ORCH" imp-link) && break; sleep 0.01; done # ≤ 10 s
+# The hold is a race against the handshake itself: on a loaded machine the verdict can be back
+# before SIGSTOP lands (the far side then says "admitted"), or the far side gives the held near
+# side up (60 ms of silence) before it can be killed. Such a try missed its window, not a check:
+# it is said, and the fault is tried again, up to 5 times.
 wait_for_line() { # wait_for_line FILE TEXT: ≤ 10 s, polled every ms
   for _ in $(seq 10000); do grep -q "$2" "$1" 2>/dev/null && return 0; sleep 0.001; done
   return 1
 }
-if [ -n "$near" ] && wait_for_line "$OUT/fault-handshake.far.err" "waiting up to"; then
-  kill -STOP "$near"
-  wait_for_line "$OUT/fault-handshake.far.err" "hello from" || fail "fault handshake: no hello"
-  victim=$(descendant "$FAR" imp-link) || true
-fi
-t0=$(now_ns)
-[ -n "$victim" ] && kill -9 "$victim" || fail "fault handshake: no far side to kill"
-[ -n "$near" ] && kill -CONT "$near"
-CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
-t1=$(now_ns)
-CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
-# The controller, orphaned on host B, ends on its own once its orchestrator (the far side) is
-# silent or its node dead (docs/protocol.md, section 7): wait for it, bounded.
-for _ in $(seq 100); do [ -z "$(ip netns pids "$NS_B")" ] && break; sleep 0.05; done
+for try in 1 2 3 4 5; do
+  rm -rf "$OUT/fault-handshake" "$OUT"/fault-handshake.*
+  link_run fault-handshake scenarios/default.toml
+  near= victim=
+  for _ in $(seq 1000); do near=$(descendant "$ORCH" imp-link) && break; sleep 0.01; done # ≤ 10 s
+  if [ -n "$near" ] && wait_for_line "$OUT/fault-handshake.far.err" "waiting up to"; then
+    kill -STOP "$near"
+    wait_for_line "$OUT/fault-handshake.far.err" "hello from" || fail "fault handshake: no hello"
+    victim=$(descendant "$FAR" imp-link) || true
+  fi
+  missed=
+  grep -q "admitted" "$OUT/fault-handshake.far.err" 2>/dev/null && missed="the verdict came back before the hold"
+  [ -z "$victim" ] && missed=${missed:-"the far side ended before it could be killed"}
+  t0=$(now_ns)
+  [ -n "$victim" ] && kill -9 "$victim"
+  [ -n "$near" ] && kill -CONT "$near"
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  t1=$(now_ns)
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  # The controller, orphaned on host B, ends on its own once its orchestrator (the far side) is
+  # silent or its node dead (docs/protocol.md, section 7): wait for it, bounded.
+  for _ in $(seq 100); do [ -z "$(ip netns pids "$NS_B")" ] && break; sleep 0.05; done
+  [ -z "$missed" ] && break
+  echo "fault handshake, try $try: missed the window ($missed); trying again"
+done
+[ -z "$missed" ] || fail "fault handshake: missed the window in 5 tries ($missed)"
 rows=$(($(wc -l <"$OUT/fault-handshake/trace.csv" 2>/dev/null || echo 1) - 1))
 left=$(leftovers)
 echo "fault handshake: orchestrator exit $CODE_ORCH after $(((t1 - t0) / 1000000)) ms, far $CODE_FAR; $rows rows; left: $left"
