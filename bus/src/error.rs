@@ -32,6 +32,9 @@ pub enum BusError {
     Terminated(i32),
     #[error("protocol violation: {0}")]
     Protocol(String),
+    /// A system participant's model failed (the message names the participant and the tick).
+    #[error("{0}")]
+    Step(String),
 }
 
 impl BusError {

@@ -4,6 +4,8 @@
 //! * [`names`]: one iceoryx2 service per channel under `imp/<run-id>/`, so runs never collide.
 //! * [`services`]: the quality-of-service of every channel, in one place for creator and opener.
 //! * [`participant`]: connect handshake, Start/Stop, heartbeat watchdog, per-tick send/receive.
+//! * [`system`]: the services of a system of participants and one participant's side of it
+//!   (join with its port list, answer every inputs sample with its outputs).
 //! * [`wait`]: how a participant waits (spin, spin-yield, sleep-then-spin, iceoryx2 events).
 //! * [`clock`]: CLOCK_MONOTONIC timestamps, comparable across processes.
 //! * [`realtime`]: optional SCHED_FIFO, mlockall and CPU affinity (reported when refused).
@@ -24,11 +26,12 @@ pub mod participant;
 pub mod realtime;
 pub mod services;
 pub mod signals;
+pub mod system;
 pub mod wait;
 
 pub use command_gate::{BadCommandCounts, CommandGate, CommandRejected};
 pub use error::BusError;
-pub use names::{Channel, RunId};
+pub use names::{Channel, RunId, SeatDirection};
 pub use participant::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};
 pub use wait::{SpinMargin, WaitSettings, WaitStrategy, DEFAULT_SPIN_MARGIN_US};
 

@@ -36,8 +36,43 @@ impl RunId {
     }
 
     pub fn service_name(&self, channel: Channel) -> Result<ServiceName, BusError> {
-        let text = self.service_name_text(channel);
-        ServiceName::new(&text).map_err(|e| BusError::iceoryx(format!("service name {text}"), e))
+        service_name(self.service_name_text(channel))
+    }
+
+    /// `imp/<run-id>/system/<participant>/<direction>`: one system participant's inputs or
+    /// outputs.
+    pub fn seat_service_name_text(&self, participant: &str, direction: SeatDirection) -> String {
+        format!("imp/{}/system/{participant}/{}", self.0, direction.as_str())
+    }
+
+    pub fn seat_service_name(
+        &self,
+        participant: &str,
+        direction: SeatDirection,
+    ) -> Result<ServiceName, BusError> {
+        service_name(self.seat_service_name_text(participant, direction))
+    }
+}
+
+fn service_name(text: String) -> Result<ServiceName, BusError> {
+    ServiceName::new(&text).map_err(|e| BusError::iceoryx(format!("service name {text}"), e))
+}
+
+/// The two services of one system participant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeatDirection {
+    /// Orchestrator -> participant: its input values, with the step order.
+    Inputs,
+    /// Participant -> orchestrator: its output values.
+    Outputs,
+}
+
+impl SeatDirection {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SeatDirection::Inputs => "inputs",
+            SeatDirection::Outputs => "outputs",
+        }
     }
 }
 
@@ -64,6 +99,10 @@ pub enum Channel {
     StateReady,
     /// Event: "a command sample was published".
     CommandReady,
+    /// Participants of a system -> orchestrator: `SystemJoin`.
+    SystemJoin,
+    /// Orchestrator -> participants of a system: `Verdict`.
+    SystemVerdict,
 }
 
 impl Channel {
@@ -76,6 +115,8 @@ impl Channel {
             Channel::Command => "command",
             Channel::StateReady => "state_ready",
             Channel::CommandReady => "command_ready",
+            Channel::SystemJoin => "system_join",
+            Channel::SystemVerdict => "system_verdict",
         }
     }
 }
@@ -91,6 +132,10 @@ mod tests {
         assert_eq!(
             run.service_name_text(Channel::CommandReady),
             "imp/abc-1/command_ready"
+        );
+        assert_eq!(
+            run.seat_service_name_text("valve", SeatDirection::Outputs),
+            "imp/abc-1/system/valve/outputs"
         );
     }
 

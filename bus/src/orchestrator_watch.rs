@@ -19,7 +19,8 @@ use iceoryx2::node::NodeState;
 use iceoryx2::prelude::*;
 use iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails;
 
-use crate::services::PubSub;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
 use crate::{BusError, ORCHESTRATOR_SILENCE_LIMIT};
 
 /// How often a waiting participant asks iceoryx2 whether the orchestrator's node is still
@@ -35,8 +36,8 @@ pub struct OrchestratorWatch {
 
 impl OrchestratorWatch {
     /// Watches the only publisher of `service`: `control`, or `verdict` during the handshake.
-    pub fn new<T: core::fmt::Debug + ZeroCopySend>(
-        service: &PubSub<T>,
+    pub fn new<T: core::fmt::Debug + IceoryxSend + ?Sized, H: core::fmt::Debug + ZeroCopySend>(
+        service: &PubSubFactory<ipc::Service, T, H>,
         now_ns: u64,
     ) -> OrchestratorWatch {
         OrchestratorWatch {
@@ -48,7 +49,13 @@ impl OrchestratorWatch {
 
     /// Looks for the publisher again while none was found: it may appear after the participant
     /// opened the service, and without it a dead orchestrator would go unnoticed.
-    pub fn find_publisher<T: core::fmt::Debug + ZeroCopySend>(&mut self, service: &PubSub<T>) {
+    pub fn find_publisher<
+        T: core::fmt::Debug + IceoryxSend + ?Sized,
+        H: core::fmt::Debug + ZeroCopySend,
+    >(
+        &mut self,
+        service: &PubSubFactory<ipc::Service, T, H>,
+    ) {
         if self.node_id.is_none() {
             self.node_id = only_publisher(service);
         }
@@ -93,7 +100,12 @@ impl OrchestratorWatch {
 }
 
 /// The node of `service`'s first publisher, if it has one yet.
-fn only_publisher<T: core::fmt::Debug + ZeroCopySend>(service: &PubSub<T>) -> Option<UniqueNodeId> {
+fn only_publisher<
+    T: core::fmt::Debug + IceoryxSend + ?Sized,
+    H: core::fmt::Debug + ZeroCopySend,
+>(
+    service: &PubSubFactory<ipc::Service, T, H>,
+) -> Option<UniqueNodeId> {
     let mut node_id = None;
     service
         .dynamic_config()

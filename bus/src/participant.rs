@@ -26,11 +26,11 @@ use crate::wait::{WaitSettings, WaitStrategy, Waiter};
 use crate::{signals, BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
 
 /// Control traffic, the watchdog and signals are checked this often while waiting.
-const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
+pub(crate) const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 /// Sleep between polls when nothing is time critical (before Start, after the last tick).
 const IDLE_POLL: Duration = Duration::from_millis(1);
 /// A participant re-sends its hello this often until it gets a verdict.
-const HELLO_RETRY: Duration = Duration::from_millis(200);
+pub(crate) const HELLO_RETRY: Duration = Duration::from_millis(200);
 /// Longest single block on an event listener, so housekeeping still runs on time.
 const EVENT_WAIT_SLICE: Duration = Duration::from_millis(1);
 
@@ -444,12 +444,12 @@ fn say_hello(
 }
 
 /// `Err(Terminated)` once SIGINT or SIGTERM has arrived.
-fn terminated() -> Result<(), BusError> {
+pub(crate) fn terminated() -> Result<(), BusError> {
     signals::termination_signal().map_or(Ok(()), |signal| Err(BusError::Terminated(signal)))
 }
 
 /// Sleeps, then reports a termination signal that arrived meanwhile.
-fn pause(period: Duration) -> Result<(), BusError> {
+pub(crate) fn pause(period: Duration) -> Result<(), BusError> {
     std::thread::sleep(period);
     terminated()
 }

@@ -38,12 +38,12 @@ pub enum Access {
     Open,
 }
 
-struct PubSubQos {
-    publishers: usize,
-    subscribers: usize,
-    buffer: usize,
+pub(crate) struct PubSubQos {
+    pub(crate) publishers: usize,
+    pub(crate) subscribers: usize,
+    pub(crate) buffer: usize,
     /// `true` = newest sample evicts the oldest when a buffer is full (control traffic only).
-    safe_overflow: bool,
+    pub(crate) safe_overflow: bool,
 }
 
 const HELLO_QOS: PubSubQos = PubSubQos {
@@ -72,7 +72,7 @@ const LOOP_QOS: PubSubQos = PubSubQos {
     safe_overflow: false,
 };
 
-fn pubsub<T: Debug + ZeroCopySend>(
+pub(crate) fn pubsub<T: Debug + ZeroCopySend>(
     node: &Node<ipc::Service>,
     run: &RunId,
     channel: Channel,
@@ -123,7 +123,7 @@ fn events(
 }
 
 /// Another run created `name` (the first service of a run): names the processes attached to it.
-fn run_id_in_use(run: &RunId, name: &ServiceName) -> BusError {
+pub(crate) fn run_id_in_use(run: &RunId, name: &ServiceName) -> BusError {
     let details = ipc::Service::details(
         name,
         Config::global_config(),

@@ -4,6 +4,7 @@
 
 mod error;
 mod figures;
+mod participant;
 mod participant_config;
 mod rates;
 mod replay;
@@ -58,6 +59,9 @@ enum Command {
     /// Print the `--config` JSON the orchestrator gives a spawned plant or controller, for
     /// starting it by hand on another host (docs/cross-host.md).
     ParticipantConfig(participant_config::ParticipantConfigArgs),
+    /// One participant of a system scenario, as `orchestrator run` spawns it (docs/systems.md).
+    #[command(hide = true)]
+    Participant(participant::ParticipantArgs),
 }
 
 fn main() -> ExitCode {
@@ -79,6 +83,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::replay(args),
         Command::System(args) => system::system(args),
         Command::ParticipantConfig(args) => participant_config::participant_config(args),
+        Command::Participant(args) => participant::participant(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,7 +13,9 @@ use imp_orchestrator::row_file::TraceEvery;
 use imp_orchestrator::run_dir::{Claim, RunDir, RunDirError, LOCK_FILE};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
 use imp_orchestrator::summary::Summary;
-use imp_orchestrator::system::{run_system, SystemTrace};
+use imp_orchestrator::system::{
+    run_system, run_system_on_bus, SystemBusOptions, SystemBusReport, SystemTrace,
+};
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{Recorder, Recording, RecordingSize, RunMetadata};
@@ -36,9 +38,15 @@ pub struct RunArgs {
     /// are removed, and named; other files are left alone.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Run plant and controller in this process instead of as separate processes.
+    /// Run plant and controller (or a system's participants) in this process instead of as
+    /// separate processes.
     #[arg(long)]
     pub in_process: bool,
+    /// System scenarios: spawn no process for this participant, wait up to --attach-timeout-s
+    /// for one started by hand (`orchestrator participant --scenario F --name NAME --run-id
+    /// ID`, with this run's --run-id).
+    #[arg(long, value_name = "NAME")]
+    pub attach: Option<String>,
     /// Override the scenario's pacing (realtime: tick k at k·dt of wall clock; afap: as fast as possible).
     #[arg(long, value_enum)]
     pub pacing: Option<Pacing>,
@@ -52,7 +60,7 @@ pub struct RunArgs {
     /// (same as `[controller] kind = "external"`).
     #[arg(long)]
     pub external_controller: bool,
-    /// How long to wait for an external controller to attach [s].
+    /// How long to wait for an external controller (or an --attach participant) to attach [s].
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = positive_number)]
     pub attach_timeout_s: f64,
     /// Services live under imp/<RUN_ID>/ [default: a fresh id, printed].
@@ -211,7 +219,9 @@ fn load_scenario(args: &RunArgs) -> Result<(RecordedScenario, Scenario), CliErro
     }
     let source =
         ScenarioSource::read_or_default(args.scenario.as_deref()).map_err(CliError::bad_input)?;
-    let scenario = with_overrides(&source, args).map_err(CliError::bad_input)?;
+    let remote = args.remote().map(|r| r.role);
+    let scenario =
+        with_overrides(&source, &args.overrides(), remote).map_err(CliError::bad_input)?;
     let overrides = [
         args.pacing.map(|p| format!("bus.pacing={p}")),
         args.rate_hz.map(|r| format!("bus.rate_hz={r:?}")),
@@ -224,19 +234,56 @@ fn load_scenario(args: &RunArgs) -> Result<(RecordedScenario, Scenario), CliErro
     Ok((RecordedScenario { source, overrides }, scenario))
 }
 
+/// The command-line settings that override a scenario's own.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Overrides {
+    pub pacing: Option<Pacing>,
+    pub rate_hz: Option<f64>,
+    pub duration_s: Option<f64>,
+}
+
+impl Overrides {
+    /// The same settings as flags, for a process that reads the scenario itself.
+    pub fn as_flags(&self) -> Vec<String> {
+        [
+            self.pacing.map(|p| ["--pacing".to_string(), p.to_string()]),
+            self.rate_hz
+                .map(|r| ["--rate-hz".to_string(), format!("{r:?}")]),
+            self.duration_s
+                .map(|d| ["--duration-s".to_string(), format!("{d:?}")]),
+        ]
+        .into_iter()
+        .flatten()
+        .flatten()
+        .collect()
+    }
+}
+
+impl RunArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            pacing: self.pacing,
+            rate_hz: self.rate_hz,
+            duration_s: self.duration_s,
+        }
+    }
+}
+
 /// The scenario with the command-line overrides applied to the parsed struct (so errors name
-/// the flags), re-validated.
-fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, ScenarioError> {
-    // A remote participant's FMU is on its own host, and checked there.
-    let remote = args.remote().map(|r| r.role);
+/// the flags), re-validated. A `remote` participant's FMU is on its own host, and checked there.
+pub fn with_overrides(
+    source: &ScenarioSource,
+    overrides: &Overrides,
+    remote: Option<Role>,
+) -> Result<Scenario, ScenarioError> {
     let mut scenario = source.parse_without(remote)?;
-    if let Some(pacing) = args.pacing {
+    if let Some(pacing) = overrides.pacing {
         scenario.bus.pacing = pacing;
     }
-    if let Some(rate_hz) = args.rate_hz {
+    if let Some(rate_hz) = overrides.rate_hz {
         scenario.bus.rate_hz = rate_hz;
     }
-    if let Some(duration_s) = args.duration_s {
+    if let Some(duration_s) = overrides.duration_s {
         scenario.duration_s = duration_s;
     }
     // Overrides go through the same checks as the file's own values; an error about a value
@@ -244,7 +291,7 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
     scenario
         .check_without(&source.origin, remote)
         .map_err(|error| match &error {
-            ScenarioError::Invalid { key, message, .. } => match flag_setting(args, key) {
+            ScenarioError::Invalid { key, message, .. } => match flag_setting(overrides, key) {
                 Some(flag) => ScenarioError::Flag {
                     flag: flag.to_string(),
                     message: message.clone(),
@@ -257,7 +304,7 @@ fn with_overrides(source: &ScenarioSource, args: &RunArgs) -> Result<Scenario, S
 }
 
 /// The command-line flag that set the scenario key `key`, if one did.
-fn flag_setting(args: &RunArgs, key: &str) -> Option<&'static str> {
+fn flag_setting(args: &Overrides, key: &str) -> Option<&'static str> {
     match key {
         "duration_s" if args.duration_s.is_some() => Some("--duration-s"),
         "bus.rate_hz" if args.rate_hz.is_some() => Some("--rate-hz"),
@@ -438,8 +485,9 @@ fn report_removed(out_dir: &Path, removed: Vec<&str>) {
     }
 }
 
-/// A scenario with its own participants: in this process, trace.csv with a column per signal
-/// and summary.json. What the loop's runs have beyond that is refused as bad input.
+/// A scenario with its own participants: every participant its own process over the bus
+/// (or all in this process with --in-process); trace.csv with a column per signal and
+/// summary.json. What the loop's runs have beyond that is refused as bad input.
 fn run_system_scenario(
     args: &RunArgs,
     source: &ScenarioSource,
@@ -451,20 +499,39 @@ fn run_system_scenario(
             source.origin
         ))
     };
-    if !args.in_process {
-        return Err(refuse(
-            "such a system runs in one process only; run it with --in-process",
-        ));
-    }
     if args.plot || args.trace_every != 1 || args.external_controller || args.remote.is_some() {
         return Err(refuse(
             "its run writes trace.csv and summary.json, without --plot, --trace-every, \
              --external-controller or --remote",
         ));
     }
+    if !(args.launch.plant().is_empty() && args.launch.controller().is_empty()) {
+        return Err(refuse(
+            "its participants run without --realtime-priority, --lock-memory, --plant-cpu \
+             or --controller-cpu",
+        ));
+    }
+    if args.in_process && args.attach.is_some() {
+        return Err(refuse(
+            "--attach needs a run on the bus (without --in-process)",
+        ));
+    }
     let (system, plan) = source
         .planned_system(scenario)
         .map_err(CliError::bad_input)?;
+    if let Some(name) = &args.attach {
+        if system.participant(name).is_none() {
+            let known: Vec<&str> = system
+                .participants
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect();
+            return Err(refuse(&format!(
+                "--attach {name}: there is no such participant ({})",
+                known.join(", ")
+            )));
+        }
+    }
     let out_dir = args
         .out
         .clone()
@@ -473,12 +540,59 @@ fn run_system_scenario(
     let trace_path = out_dir.join("trace.csv");
     let mut trace = SystemTrace::create(&trace_path, &system)
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?;
-    let outcome = run_system(scenario, &system, &plan, &mut trace);
+    let mut signal = None;
+    let (mode, outcome, report) = if args.in_process {
+        let outcome = run_system(scenario, &system, &plan, &mut trace).map_err(|e| e.to_string());
+        ("in_process".to_string(), outcome, None)
+    } else {
+        let options = SystemBusOptions {
+            run_id: args.run_id.clone(),
+            wait: WaitSettings {
+                strategy: args.wait,
+                spin_margin: args.spin_margin_us,
+            },
+            bin_dir: args.launch.bin_dir.clone(),
+            stall_timeout: args.stall_timeout_s.map(Duration::from_secs_f64),
+            attach: args.attach.clone(),
+            attach_timeout: Duration::from_secs_f64(args.attach_timeout_s),
+            participant_args: participant_args(args, source),
+        };
+        let mode = scenario.bus.pacing.to_string();
+        match run_system_on_bus(scenario, &system, &plan, &options, &mut trace) {
+            Ok(report) => (mode, Ok(()), Some(report)),
+            Err(failure) if !failure.started => {
+                // Refused before the first tick: the directory is left as it was.
+                drop(trace);
+                if let Err(e) = run_dir.restore_earlier_run() {
+                    eprintln!("error: {e}");
+                }
+                return Err(match failure.error.termination_signal() {
+                    Some(signal) => CliError::Signal {
+                        signal,
+                        message: failure.error.to_string(),
+                    },
+                    None if failure.error.is_bad_input() => CliError::bad_input(failure.error),
+                    None => CliError::failed(failure.error),
+                });
+            }
+            Err(failure) => {
+                signal = failure.error.termination_signal();
+                (
+                    mode,
+                    Err(failure.error.to_string()),
+                    failure.figures.map(|report| *report),
+                )
+            }
+        }
+    };
     let flushed = trace.finish();
-    let mut summary = Summary::of_system(&source.name, scenario, trace.last_tick());
+    let mut summary = Summary::of_system(&source.name, scenario, &mode, trace.last_tick());
+    summary.bus = report
+        .as_ref()
+        .map(|r| serde_json::to_value(r).expect("bus report serialises"));
     let result = match (outcome, flushed) {
         (Ok(()), Ok(())) => Ok(()),
-        (Err(e), _) => Err(e.to_string()),
+        (Err(e), _) => Err(e),
         (Ok(()), Err(e)) => Err(e.to_string()),
     };
     if let Err(message) = &result {
@@ -488,19 +602,71 @@ fn run_system_scenario(
         .write(&out_dir.join("summary.json"))
         .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
     println!(
-        "system {} (in_process, {}, {} participants), dt = {} s, {} ticks",
+        "system {} ({mode}, {}, {} participants), dt = {} s, {} ticks",
         source.name,
         plan.master,
         system.participants.len(),
         scenario.dt_s(),
         trace.last_tick().map_or(0, |t| t + 1)
     );
+    if let Some(report) = &report {
+        print_system_bus_report(report);
+    }
     println!("  wrote {}/trace.csv and summary.json", out_dir.display());
     report_removed(
         &out_dir,
         run_dir.remove_earlier_run().map_err(CliError::failed)?,
     );
-    result.map_err(CliError::Failed)
+    result.map_err(|message| match signal {
+        Some(signal) => CliError::Signal { signal, message },
+        None => CliError::Failed(message),
+    })
+}
+
+/// What each `orchestrator participant` of a system run gets after its name and run id: the
+/// scenario, this run's overrides and wait settings.
+fn participant_args(args: &RunArgs, source: &ScenarioSource) -> Vec<String> {
+    let mut flags = vec!["--scenario".to_string(), source.origin.clone()];
+    flags.extend(args.overrides().as_flags());
+    if let Some(wait) = args.wait {
+        flags.extend(["--wait".to_string(), wait.to_string()]);
+    }
+    flags.extend([
+        "--spin-margin-us".to_string(),
+        args.spin_margin_us.to_string(),
+    ]);
+    flags
+}
+
+/// One line for the run, one per participant: round trip and step [µs], CPU.
+fn print_system_bus_report(report: &SystemBusReport) {
+    let us = |ns: u64| ns as f64 / 1e3;
+    println!(
+        "  bus: {} ticks, {:.0} ticks/s from the first tick to the last, wait {}, late ticks {}, \
+         orchestrator CPU {:.3} s",
+        report.ticks,
+        report.ticks_per_s,
+        report.wait_strategy,
+        report.late_ticks,
+        report.orchestrator_cpu_s
+    );
+    println!(
+        "  {:<20}{:>8}{:>18}{:>10}{:>12}{:>10}{:>10}",
+        "participant", "pid", "round trip p50", "p99", "step p50", "p99", "CPU"
+    );
+    for seat in &report.participants {
+        println!(
+            "  {:<20}{:>8}{:>15.1} µs{:>7.1} µs{:>9.1} µs{:>7.1} µs{:>8}",
+            seat.name,
+            seat.pid,
+            us(seat.round_trip_ns.p50),
+            us(seat.round_trip_ns.p99),
+            us(seat.step_ns.p50),
+            us(seat.step_ns.p99),
+            seat.cpu_s
+                .map_or("n/a".to_string(), |s| format!("{s:.3} s"))
+        );
+    }
 }
 
 /// Locks `out_dir` for this run (exit 2 naming the run that holds it) and sets the files of an

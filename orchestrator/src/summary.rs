@@ -61,8 +61,8 @@ impl Summary {
 
     /// Summary of a system run (docs/systems.md): its trace has a column per signal, so the
     /// loop's response metrics are not computed.
-    pub fn of_system(name: &str, scenario: &Scenario, last_tick: Option<u64>) -> Self {
-        Self::completed(name, scenario, "in_process", last_tick, None)
+    pub fn of_system(name: &str, scenario: &Scenario, mode: &str, last_tick: Option<u64>) -> Self {
+        Self::completed(name, scenario, mode, last_tick, None)
     }
 
     fn completed(

@@ -12,12 +12,17 @@ mod command;
 mod control;
 mod hello;
 mod state;
+mod system;
 mod text;
 
 pub use command::CommandSample;
 pub use control::{ControlKind, ControlSample, Pacing, StartParams, StopReason};
 pub use hello::{Hello, LayoutFingerprint, Role, Verdict, HELLO_MAGIC};
 pub use state::{StateSample, STATE_FLAG_FINAL};
+pub use system::{
+    SystemHeader, SystemJoin, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH, SYSTEM_FLAG_STOP,
+    SYSTEM_JOIN_MAGIC,
+};
 pub use text::{decode_text, encode_text};
 
 /// Version of the per-run layouts ([`StateSample`], [`CommandSample`], [`ControlSample`]).

@@ -45,12 +45,109 @@ struct Copy {
     len: usize,
 }
 
+/// Where one participant's values live: its slots in the system's output buffer, its inputs'
+/// start values, and which output values each of its inputs copies.
+#[derive(Debug, Clone)]
+pub struct SeatWiring {
+    /// The participant's outputs in the system's output buffer.
+    pub outputs: Range<usize>,
+    /// Its outputs with direct feedthrough, relative to `outputs.start`.
+    pub feedthrough: Vec<Range<usize>>,
+    /// Its outputs without feedthrough (the state at t_k), relative to `outputs.start`.
+    pub state: Vec<Range<usize>>,
+    /// Every input value before anything is received (an unconnected one keeps it).
+    pub inputs_start: Vec<f64>,
+    copies: Vec<Copy>,
+}
+
+impl SeatWiring {
+    /// Copies every connected input from `outputs` (the system's output buffer) into `inputs`.
+    pub fn read(&self, outputs: &[f64], inputs: &mut [f64]) {
+        for copy in &self.copies {
+            inputs[copy.to..copy.to + copy.len]
+                .copy_from_slice(&outputs[copy.from..copy.from + copy.len]);
+        }
+    }
+}
+
+/// The value buffers of a planned system: one output buffer of every participant's outputs
+/// (participants and ports in declaration order) and each participant's [`SeatWiring`].
+#[derive(Debug, Clone)]
+pub struct Wiring {
+    pub seats: Vec<SeatWiring>,
+    /// The output buffer before the first tick: every output's start values.
+    pub outputs_start: Vec<f64>,
+}
+
+impl Wiring {
+    pub fn new(system: &System, plan: &Plan) -> Wiring {
+        // Start offset of every output port in the output buffer.
+        let mut outputs_start = Vec::new();
+        let mut output_at: Vec<Vec<usize>> = Vec::new();
+        for participant in &system.participants {
+            let mut at = Vec::with_capacity(participant.ports.len());
+            for port in &participant.ports {
+                at.push(outputs_start.len());
+                if port.kind == PortKind::Output {
+                    outputs_start.extend_from_slice(&port.start);
+                }
+            }
+            output_at.push(at);
+        }
+        let mut seats = Vec::with_capacity(system.participants.len());
+        let mut first_output = 0;
+        for (p, participant) in system.participants.iter().enumerate() {
+            let mut inputs_start = Vec::new();
+            let mut copies = Vec::new();
+            let (mut feedthrough, mut state) = (Vec::new(), Vec::new());
+            for (i, port) in participant.ports.iter().enumerate() {
+                match port.kind {
+                    PortKind::Input => {
+                        if let Some(source) = plan.sources[p][i] {
+                            copies.push(Copy {
+                                from: output_at[source.participant][source.port],
+                                to: inputs_start.len(),
+                                len: port.ty.len(),
+                            });
+                        }
+                        inputs_start.extend_from_slice(&port.start);
+                    }
+                    PortKind::Output => {
+                        let at = output_at[p][i] - first_output;
+                        let slots = at..at + port.ty.len();
+                        match port.feedthrough {
+                            true => feedthrough.push(slots),
+                            false => state.push(slots),
+                        }
+                    }
+                    PortKind::Parameter => {}
+                }
+            }
+            let width: usize = participant
+                .ports_of(PortKind::Output)
+                .map(|port| port.ty.len())
+                .sum();
+            seats.push(SeatWiring {
+                outputs: first_output..first_output + width,
+                feedthrough,
+                state,
+                inputs_start,
+                copies,
+            });
+            first_output += width;
+        }
+        Wiring {
+            seats,
+            outputs_start,
+        }
+    }
+}
+
 struct Seat {
     name: String,
     model: Box<dyn Model>,
-    outputs: Range<usize>,
+    wiring: SeatWiring,
     inputs: Vec<f64>,
-    copies: Vec<Copy>,
 }
 
 /// The system's participants with their models and value buffers.
@@ -69,55 +166,27 @@ impl Executor {
     /// When the number of models differs from the number of participants.
     pub fn new(system: &System, plan: &Plan, models: Vec<Box<dyn Model>>) -> Executor {
         assert_eq!(models.len(), system.participants.len(), "one model each");
-        // Start offset of every output port in `outputs`.
-        let mut outputs = Vec::new();
-        let mut output_at: Vec<Vec<usize>> = Vec::new();
-        for participant in &system.participants {
-            let mut at = Vec::with_capacity(participant.ports.len());
-            for port in &participant.ports {
-                at.push(outputs.len());
-                if port.kind == PortKind::Output {
-                    outputs.extend_from_slice(&port.start);
-                }
-            }
-            output_at.push(at);
-        }
-        let mut seats = Vec::with_capacity(models.len());
-        let mut first_output = 0;
-        for ((p, participant), model) in system.participants.iter().enumerate().zip(models) {
-            let mut inputs = Vec::new();
-            let mut copies = Vec::new();
-            for (i, port) in participant.ports.iter().enumerate() {
-                if port.kind != PortKind::Input {
-                    continue;
-                }
-                if let Some(source) = plan.sources[p][i] {
-                    copies.push(Copy {
-                        from: output_at[source.participant][source.port],
-                        to: inputs.len(),
-                        len: port.ty.len(),
-                    });
-                }
-                inputs.extend_from_slice(&port.start);
-            }
-            let width: usize = participant
-                .ports_of(PortKind::Output)
-                .map(|port| port.ty.len())
-                .sum();
-            seats.push(Seat {
+        let Wiring {
+            seats,
+            outputs_start,
+        } = Wiring::new(system, plan);
+        let seats = system
+            .participants
+            .iter()
+            .zip(models)
+            .zip(seats)
+            .map(|((participant, model), wiring)| Seat {
                 name: participant.name.clone(),
                 model,
-                outputs: first_output..first_output + width,
-                inputs,
-                copies,
-            });
-            first_output += width;
-        }
+                inputs: wiring.inputs_start.clone(),
+                wiring,
+            })
+            .collect();
         Executor {
             seats,
             order: plan.order.clone(),
             master: plan.master,
-            outputs,
+            outputs: outputs_start,
         }
     }
 
@@ -130,7 +199,9 @@ impl Executor {
             outputs,
         } = self;
         for seat in seats.iter_mut() {
-            let result = seat.model.publish(tick, &mut outputs[seat.outputs.clone()]);
+            let result = seat
+                .model
+                .publish(tick, &mut outputs[seat.wiring.outputs.clone()]);
             result.map_err(|source| failed(seat, tick, source))?;
         }
         if *master == Master::Jacobi {
@@ -141,9 +212,11 @@ impl Executor {
             if *master == Master::GaussSeidel {
                 seat.read(outputs);
             }
-            let result = seat
-                .model
-                .step(tick, &seat.inputs, &mut outputs[seat.outputs.clone()]);
+            let result = seat.model.step(
+                tick,
+                &seat.inputs,
+                &mut outputs[seat.wiring.outputs.clone()],
+            );
             result.map_err(|source| failed(seat, tick, source))?;
         }
         Ok(())
@@ -157,10 +230,7 @@ impl Executor {
 
 impl Seat {
     fn read(&mut self, outputs: &[f64]) {
-        for copy in &self.copies {
-            self.inputs[copy.to..copy.to + copy.len]
-                .copy_from_slice(&outputs[copy.from..copy.from + copy.len]);
-        }
+        self.wiring.read(outputs, &mut self.inputs);
     }
 }
 

@@ -33,6 +33,19 @@ pub fn fingerprint(ports: &[Port]) -> u64 {
     hash
 }
 
+/// The port list as the fingerprint sees it: `kind name` per port, `: [f64; N]` after an
+/// array, in order, comma separated (`input command, output pressure: [f64; 3]`).
+pub fn port_list(ports: &[Port]) -> String {
+    ports
+        .iter()
+        .map(|port| match port.ty {
+            crate::model::PortType::Scalar => format!("{} {}", port.kind.as_str(), port.name),
+            array => format!("{} {}: {array}", port.kind.as_str(), port.name),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -246,11 +246,7 @@ impl System {
             }),
             None => Err(Box::new(SystemError::MissingPort {
                 port: port.clone(),
-                known: ports
-                    .iter()
-                    .map(|p| format!("{} {}", p.kind.as_str(), p.name))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: crate::port_list(ports),
                 location: location.clone(),
             })),
         }

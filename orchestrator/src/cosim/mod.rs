@@ -18,8 +18,8 @@
 
 mod admission;
 mod collector;
-mod liveness;
-mod processes;
+pub(crate) mod liveness;
+pub(crate) mod processes;
 mod report;
 mod session;
 
@@ -168,8 +168,11 @@ pub enum BusRunError {
     Trace(#[from] std::io::Error),
     #[error("recording: {0}")]
     Recording(#[from] imp_recording::RecordingError),
-    #[error("the scenario declares its own participants ([[participant]]): such a system runs in one process only")]
+    #[error("the scenario declares its own participants ([[participant]]): the plant-controller runner does not run it")]
     SystemScenario,
+    /// A participant of a system declared other ports than the system has for it.
+    #[error("{0}; nothing was run")]
+    PortsMismatch(String),
 }
 
 impl BusRunError {
@@ -189,6 +192,7 @@ impl BusRunError {
         matches!(
             self,
             BusRunError::SystemScenario
+                | BusRunError::PortsMismatch(_)
                 | BusRunError::Bus(
                     imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
                 )

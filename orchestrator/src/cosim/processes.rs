@@ -50,7 +50,8 @@ pub fn locate_binary(name: &str, dir: Option<&Path>) -> Result<PathBuf, BusRunEr
 
 /// One participant: spawned by us (`child`) or attached from outside (only its pid is known).
 pub struct ParticipantProcess {
-    pub role: Role,
+    /// The loop's side it plays (`None`: a participant of a system).
+    pub role: Option<Role>,
     pub name: String,
     pub pid: u32,
     child: Option<Child>,
@@ -87,6 +88,14 @@ impl ParticipantProcess {
     /// orchestrator, which then stops the run in order) with SIGTERM as its parent-death signal
     /// (an orchestrator killed outright still ends it within a millisecond or two).
     pub fn spawn(role: Role, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
+        let mut process = Self::spawn_named(role.as_str(), binary, args)?;
+        process.role = Some(role);
+        Ok(process)
+    }
+
+    /// [`ParticipantProcess::spawn`] for a participant named `name` that plays no side of the
+    /// loop (a participant of a system).
+    pub fn spawn_named(name: &str, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
         // SAFETY: getpid has no preconditions.
         let parent = unsafe { libc::getpid() };
         let mut command = Command::new(binary);
@@ -110,15 +119,15 @@ impl ParticipantProcess {
             .spawn()
             .map_err(|e| BusRunError::Spawn(format!("{}: {e}", binary.display())))?;
         Ok(ParticipantProcess {
-            role,
-            name: role.as_str().to_string(),
+            role: None,
+            name: name.to_string(),
             pid: child.id(),
             stderr: child.stderr.take().map(forward_stderr),
             child: Some(child),
         })
     }
 
-    pub fn attached(role: Role, name: String, pid: u32) -> Self {
+    pub fn attached(role: Option<Role>, name: String, pid: u32) -> Self {
         ParticipantProcess {
             role,
             name,

@@ -428,7 +428,7 @@ impl<'r> Session<'r> {
                 return Ok(());
             }
             let role = collector.awaited_role();
-            let awaited = self.processes.iter().find(|p| p.role == role);
+            let awaited = self.processes.iter().find(|p| p.role == Some(role));
             let awaited = awaited.map(|p| (p.name.as_str(), p.pid));
             if let Some(stall) = watchdog.check(collector.rows_written(), monotonic_ns(), awaited) {
                 return Err(BusRunError::Stalled {
@@ -522,7 +522,7 @@ impl<'r> Session<'r> {
                 admitted.pid
             );
             self.processes.push(ParticipantProcess::attached(
-                role,
+                Some(role),
                 admitted.name.clone(),
                 admitted.pid,
             ));
@@ -533,7 +533,7 @@ impl<'r> Session<'r> {
         let of = |role: Role| {
             self.processes
                 .iter()
-                .find(|p| p.role == role)
+                .find(|p| p.role == Some(role))
                 .and_then(|p| cpu_s(p.pid))
         };
         CpuSeconds {

@@ -7,10 +7,16 @@
 //! configurations; the system crate knows no IMP signal.
 
 mod models;
+mod on_bus;
+mod participant;
 mod run;
 #[cfg(test)]
 mod tests;
 
+pub use on_bus::{
+    run_system_on_bus, SeatFigures, SystemBusFailure, SystemBusOptions, SystemBusReport,
+};
+pub use participant::{serve_participant, ParticipantError};
 pub use run::{run_system, SystemRunError, SystemTrace};
 
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};

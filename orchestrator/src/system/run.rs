@@ -72,57 +72,64 @@ impl SystemTrace {
 
 /// One model per participant of a system scenario (or of the loop, with our plant and law).
 fn models(scenario: &Scenario) -> Result<Vec<Box<dyn Model>>, SystemRunError> {
-    let dt_s = scenario.dt_s();
-    // The nominal plant (with its valve): the controller's time scale and limits, as in the loop.
-    let nominal = Plant::new(&scenario.plant_config(), dt_s);
+    let nominal = Plant::new(&scenario.plant_config(), scenario.dt_s());
     scenario
         .participant_tables()
         .iter()
-        .map(|table| {
-            let failed = |message: String| SystemRunError::Build {
-                participant: table.name().to_string(),
-                message,
-            };
-            let model: Box<dyn Model> = match table {
-                ParticipantTable::ImpPlant { valve, .. } => {
-                    let mut plant = Plant::new(&scenario.plant_config_for(*valve), dt_s)
-                        .map_err(|e| failed(e.to_string()))?;
-                    plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
-                    Box::new(PlantModel(plant))
-                }
-                ParticipantTable::Valve { .. } => Box::new(ValveModel(
-                    StandaloneValve::new(&scenario.plant_config(), dt_s)
-                        .map_err(|e| failed(e.to_string()))?,
-                )),
-                ParticipantTable::Controller { .. } => {
-                    let plant = nominal.as_ref().map_err(|e| failed(e.to_string()))?;
-                    let law = scenario
-                        .controller
-                        .law()
-                        .ok_or_else(|| failed("the controller is not one of our laws".into()))?;
-                    let dt_nd = dt_s / plant.time_constant_s();
-                    Box::new(ControllerModel(
-                        imp_controller::build(law, dt_nd, command_limits(scenario, plant))
-                            .map_err(|e| failed(e.to_string()))?,
-                    ))
-                }
-                ParticipantTable::Sensor {
-                    time_constant_s,
-                    resolution,
-                    start,
-                    channels,
-                    ..
-                } => Box::new(SensorModel::new(
-                    *time_constant_s,
-                    *resolution,
-                    *start,
-                    channels.unwrap_or(1),
-                    dt_s,
-                )),
-            };
-            Ok(model)
-        })
+        .map(|table| model(scenario, table, &nominal))
         .collect()
+}
+
+/// The model of one participant. `nominal` is the scenario's whole plant (with its valve): the
+/// controller's time scale and limits, as in the loop.
+pub(crate) fn model(
+    scenario: &Scenario,
+    table: &ParticipantTable,
+    nominal: &Result<Plant, imp_plant::PlantConfigError>,
+) -> Result<Box<dyn Model>, SystemRunError> {
+    let dt_s = scenario.dt_s();
+    let failed = |message: String| SystemRunError::Build {
+        participant: table.name().to_string(),
+        message,
+    };
+    let model: Box<dyn Model> = match table {
+        ParticipantTable::ImpPlant { valve, .. } => {
+            let mut plant = Plant::new(&scenario.plant_config_for(*valve), dt_s)
+                .map_err(|e| failed(e.to_string()))?;
+            plant.set_transport_delay_ticks(scenario.transport_delay_ticks() as usize);
+            Box::new(PlantModel(plant))
+        }
+        ParticipantTable::Valve { .. } => Box::new(ValveModel(
+            StandaloneValve::new(&scenario.plant_config(), dt_s)
+                .map_err(|e| failed(e.to_string()))?,
+        )),
+        ParticipantTable::Controller { .. } => {
+            let plant = nominal.as_ref().map_err(|e| failed(e.to_string()))?;
+            let law = scenario
+                .controller
+                .law()
+                .ok_or_else(|| failed("the controller is not one of our laws".into()))?;
+            let dt_nd = dt_s / plant.time_constant_s();
+            Box::new(ControllerModel(
+                imp_controller::build(law, dt_nd, command_limits(scenario, plant))
+                    .map_err(|e| failed(e.to_string()))?,
+            ))
+        }
+        ParticipantTable::Sensor {
+            time_constant_s,
+            resolution,
+            start,
+            channels,
+            ..
+        } => Box::new(SensorModel::new(
+            *time_constant_s,
+            *resolution,
+            *start,
+            channels.unwrap_or(1),
+            dt_s,
+        )),
+    };
+    Ok(model)
 }
 
 /// The executor of a planned system scenario, its models built.

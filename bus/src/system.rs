@@ -1,0 +1,386 @@
+//! A system of participants on the bus (docs/protocol.md, section "Systems on the bus").
+//!
+//! The orchestrator is the master: per participant it creates two services of f64 slices with a
+//! [`SystemHeader`], `system/<name>/inputs` (orchestrator -> participant) and
+//! `system/<name>/outputs` (participant -> orchestrator). A participant joins with its port list
+//! ([`SystemJoin`], answered by a `Verdict`), then answers every inputs sample with one outputs
+//! sample until a Stop: the step order of the master algorithm is the order in which the
+//! orchestrator sends inputs. Samples are loaned from shared memory (zero copy); nothing is
+//! allocated per tick.
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::BackpressureAction;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError;
+use iceoryx2::service::port_factory::publish_subscribe;
+use imp_schemas::{
+    Pacing, SystemHeader, SystemJoin, Verdict, HELLO_MAGIC, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH,
+    SYSTEM_FLAG_STOP,
+};
+
+use crate::clock::monotonic_ns;
+use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
+use crate::participant::{pause, terminated, HELLO_RETRY, HOUSEKEEPING_PERIOD_NS};
+use crate::services::{pubsub, run_id_in_use, Access, PubSub, PubSubQos};
+use crate::wait::{WaitSettings, Waiter};
+use crate::{signals, BusError, Channel, RunId, SeatDirection, ORCHESTRATOR_SILENCE_LIMIT};
+
+/// One direction of one participant: f64 values behind a [`SystemHeader`].
+pub type SeatService = publish_subscribe::PortFactory<ipc::Service, [f64], SystemHeader>;
+pub type SeatPublisher = Publisher<ipc::Service, [f64], SystemHeader>;
+pub type SeatSubscriber = Subscriber<ipc::Service, [f64], SystemHeader>;
+
+/// At most this many participants may join one system run (refused ones included).
+pub const MAX_SYSTEM_PARTICIPANTS: usize = 16;
+
+/// Depth of every seat buffer: lock-step keeps at most one sample in flight each way, plus a
+/// Stop behind the last inputs sample.
+const SEAT_BUFFER_SAMPLES: usize = 4;
+
+const JOIN_QOS: PubSubQos = PubSubQos {
+    publishers: MAX_SYSTEM_PARTICIPANTS,
+    subscribers: 1,
+    buffer: 2 * MAX_SYSTEM_PARTICIPANTS,
+    safe_overflow: true,
+};
+const VERDICT_QOS: PubSubQos = PubSubQos {
+    publishers: 1,
+    subscribers: MAX_SYSTEM_PARTICIPANTS,
+    buffer: 2 * MAX_SYSTEM_PARTICIPANTS,
+    safe_overflow: true,
+};
+
+/// The join handshake of a system run: `system_join` and `system_verdict`.
+pub struct JoinServices {
+    pub join: PubSub<SystemJoin>,
+    pub verdict: PubSub<Verdict>,
+}
+
+impl JoinServices {
+    pub fn new(node: &Node<ipc::Service>, run: &RunId, access: Access) -> Result<Self, BusError> {
+        Ok(JoinServices {
+            join: pubsub(node, run, Channel::SystemJoin, access, &JOIN_QOS)?,
+            verdict: pubsub(node, run, Channel::SystemVerdict, access, &VERDICT_QOS)?,
+        })
+    }
+}
+
+/// One participant's two services.
+pub struct SeatServices {
+    pub inputs: SeatService,
+    pub outputs: SeatService,
+}
+
+impl SeatServices {
+    /// Created by the orchestrator before any participant joins; opened by the participant.
+    pub fn new(
+        node: &Node<ipc::Service>,
+        run: &RunId,
+        participant: &str,
+        access: Access,
+    ) -> Result<Self, BusError> {
+        let service = |direction| {
+            let name = run.seat_service_name(participant, direction)?;
+            let text = run.seat_service_name_text(participant, direction);
+            let builder = node
+                .service_builder(&name)
+                .publish_subscribe::<[f64]>()
+                .user_header::<SystemHeader>();
+            match access {
+                Access::Open => builder
+                    .open()
+                    .map_err(|e| BusError::iceoryx(format!("open service {text}"), e)),
+                Access::Create => builder
+                    .max_publishers(1)
+                    .max_subscribers(1)
+                    .max_nodes(2)
+                    .subscriber_max_buffer_size(SEAT_BUFFER_SAMPLES)
+                    .history_size(0)
+                    .enable_safe_overflow(false)
+                    .create()
+                    .map_err(|e| match e {
+                        PublishSubscribeCreateError::AlreadyExists => run_id_in_use(run, &name),
+                        e => BusError::iceoryx(format!("create service {text}"), e),
+                    }),
+            }
+        };
+        Ok(SeatServices {
+            inputs: service(SeatDirection::Inputs)?,
+            outputs: service(SeatDirection::Outputs)?,
+        })
+    }
+}
+
+/// A lossless publisher of `len` values per sample (at least one slot, so that a participant
+/// without inputs or outputs still has a sample to send): when the reader's buffer is full it
+/// waits, but gives up after `give_up_after` or at SIGINT/SIGTERM.
+pub fn seat_publisher(
+    service: &SeatService,
+    len: usize,
+    give_up_after: Duration,
+) -> Result<SeatPublisher, BusError> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(len.max(1))
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(move |info| {
+            if info.elapsed_time < give_up_after && signals::termination_signal().is_none() {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardDataAndFail
+            }
+        })
+        .create()
+        .map_err(|e| BusError::iceoryx(format!("publisher on {}", service.name()), e))
+}
+
+pub fn seat_subscriber(service: &SeatService) -> Result<SeatSubscriber, BusError> {
+    service
+        .subscriber_builder()
+        .buffer_size(SEAT_BUFFER_SAMPLES)
+        .create()
+        .map_err(|e| BusError::iceoryx(format!("subscriber on {}", service.name()), e))
+}
+
+/// Sends one sample of `values` with `header` (its `sent_ns` stamped now), loaned from shared
+/// memory.
+pub fn send_values(
+    publisher: &SeatPublisher,
+    mut header: SystemHeader,
+    values: &[f64],
+) -> Result<(), BusError> {
+    let mut sample = publisher
+        .loan_slice_uninit(values.len())
+        .map_err(|e| BusError::iceoryx("loan", e))?;
+    header.sent_ns = monotonic_ns();
+    *sample.user_header_mut() = header;
+    sample
+        .write_from_slice(values)
+        .send()
+        .map_err(|e| BusError::iceoryx("send (the reader is gone or stopped draining)", e))?;
+    Ok(())
+}
+
+/// What one inputs sample asks of a participant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Request<'a> {
+    /// Write the outputs without feedthrough of `tick` (the first sample of a run).
+    Publish { tick: u64 },
+    /// Read `inputs`, write the outputs with feedthrough of `tick` and advance one bus step;
+    /// then, unless this was the last tick, write the outputs without feedthrough of
+    /// `tick + 1`.
+    Step {
+        tick: u64,
+        inputs: &'a [f64],
+        last: bool,
+    },
+}
+
+/// How a participant joins a system run.
+#[derive(Debug, Clone)]
+pub struct SeatOptions {
+    pub run_id: RunId,
+    /// Its name in the system (and its services').
+    pub name: String,
+    /// Its port list (`kind name` per port) and fingerprint, declared when it joins.
+    pub ports: String,
+    pub fingerprint: u64,
+    pub input_len: usize,
+    /// Its output values before the first tick (the outputs' start values).
+    pub outputs_start: Vec<f64>,
+    /// How long to wait for the run's services and the verdict.
+    pub join_timeout: Duration,
+    pub wait: WaitSettings,
+    pub pacing: Pacing,
+    pub dt_ns: u64,
+}
+
+/// One admitted participant of a system run.
+pub struct SystemParticipant {
+    _node: Node<ipc::Service>,
+    waiter: Waiter,
+    dt_ns: u64,
+    pacing: Pacing,
+    inputs: SeatSubscriber,
+    outputs: SeatPublisher,
+    /// The participant's output values: what its model last wrote.
+    values: Vec<f64>,
+    orchestrator: OrchestratorWatch,
+    // Ports reference their services; keeping the factories makes the lifetime explicit.
+    _services: SeatServices,
+}
+
+impl SystemParticipant {
+    /// Opens the participant's services, creates its ports (so no sample sent after the
+    /// verdict can miss them), then declares its port list until the verdict arrives. A
+    /// refusal is [`BusError::Refused`] with the orchestrator's reason.
+    pub fn join(options: SeatOptions) -> Result<SystemParticipant, BusError> {
+        crate::init_iceoryx_logging();
+        crate::clock::request_precise_sleep();
+        let node = signals::create_node(&format!("imp-system-{}", options.name))?;
+        let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
+        let run = &options.run_id;
+        // The join services are created last, so once they exist the seat services do too.
+        let handshake = loop {
+            match JoinServices::new(&node, run, Access::Open) {
+                Ok(services) => break services,
+                Err(e) if monotonic_ns() >= deadline_ns => {
+                    return Err(BusError::Timeout(format!(
+                        "run {run} did not appear within {:?} ({e})",
+                        options.join_timeout
+                    )))
+                }
+                Err(_) => pause(Duration::from_millis(10))?,
+            }
+        };
+        let services = SeatServices::new(&node, run, &options.name, Access::Open)?;
+        let inputs = seat_subscriber(&services.inputs)?;
+        let outputs = seat_publisher(
+            &services.outputs,
+            options.outputs_start.len(),
+            ORCHESTRATOR_SILENCE_LIMIT,
+        )?;
+        let pid = std::process::id();
+        let join = SystemJoin::new(
+            &options.name,
+            pid,
+            monotonic_ns() ^ (u64::from(pid) << 40),
+            options.fingerprint,
+            (options.input_len as u32, options.outputs_start.len() as u32),
+            &options.ports,
+        );
+        let verdict = await_verdict(&handshake, join, deadline_ns, options.join_timeout)?;
+        if !verdict.is_accepted() {
+            return Err(BusError::Refused(verdict.message()));
+        }
+        Ok(SystemParticipant {
+            _node: node,
+            waiter: Waiter::new(options.wait, options.pacing, options.dt_ns),
+            dt_ns: options.dt_ns,
+            pacing: options.pacing,
+            inputs,
+            outputs,
+            values: options.outputs_start,
+            orchestrator: OrchestratorWatch::new(&services.inputs, monotonic_ns()),
+            _services: services,
+        })
+    }
+
+    /// Answers every inputs sample with `answer`, which writes into the output values, until
+    /// the orchestrator's Stop. An error of `answer` ends the participant with
+    /// [`BusError::Step`].
+    pub fn serve(
+        &mut self,
+        mut answer: impl FnMut(Request, &mut [f64]) -> Result<(), String>,
+    ) -> Result<(), BusError> {
+        loop {
+            let sample = self.next_inputs()?;
+            let received_ns = monotonic_ns();
+            let header = *sample.user_header();
+            if header.has(SYSTEM_FLAG_STOP) {
+                return Ok(());
+            }
+            let request = match header.has(SYSTEM_FLAG_PUBLISH) {
+                true => Request::Publish { tick: header.tick },
+                false => Request::Step {
+                    tick: header.tick,
+                    inputs: sample.payload(),
+                    last: header.has(SYSTEM_FLAG_FINAL),
+                },
+            };
+            answer(request, &mut self.values).map_err(BusError::Step)?;
+            drop(sample);
+            let reply = SystemHeader {
+                tick: header.tick,
+                step_ns: monotonic_ns() - received_ns,
+                ..SystemHeader::default()
+            };
+            send_values(&self.outputs, reply, &self.values)?;
+            if self.pacing == Pacing::Realtime {
+                // The next inputs come one bus step after these were sent.
+                self.waiter.nap_before(header.sent_ns + self.dt_ns);
+            }
+        }
+    }
+
+    /// Waits for the next inputs sample; watches for termination signals and, once it is
+    /// overdue, for the orchestrator's death (see [`crate::orchestrator_watch`]).
+    fn next_inputs(
+        &mut self,
+    ) -> Result<iceoryx2::sample::Sample<ipc::Service, [f64], SystemHeader>, BusError> {
+        let overdue_ns = monotonic_ns() + LIVENESS_CHECK_PERIOD.as_nanos() as u64;
+        let mut next_housekeeping_ns = 0;
+        let mut polls = 0;
+        loop {
+            if let Some(sample) = self
+                .inputs
+                .receive()
+                .map_err(|e| BusError::iceoryx("receive inputs", e))?
+            {
+                return Ok(sample);
+            }
+            let now = monotonic_ns();
+            if now >= next_housekeeping_ns {
+                next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
+                terminated()?;
+                if now >= overdue_ns {
+                    self.orchestrator.find_publisher(&self._services.inputs);
+                    self.orchestrator.check_alive(now)?;
+                }
+            }
+            self.waiter.backoff(polls);
+            polls = polls.saturating_add(1);
+        }
+    }
+}
+
+/// Sends `join` until the verdict for its nonce arrives; an orchestrator that dies meanwhile
+/// ends the wait at once.
+fn await_verdict(
+    services: &JoinServices,
+    join: SystemJoin,
+    deadline_ns: u64,
+    timeout: Duration,
+) -> Result<Verdict, BusError> {
+    let verdicts = services
+        .verdict
+        .subscriber_builder()
+        .create()
+        .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
+    let joins = services
+        .join
+        .publisher_builder()
+        .create()
+        .map_err(|e| BusError::iceoryx("join publisher", e))?;
+    let mut orchestrator = OrchestratorWatch::new(&services.verdict, monotonic_ns());
+    let mut next_join_ns = 0;
+    loop {
+        let now = monotonic_ns();
+        orchestrator.find_publisher(&services.verdict);
+        orchestrator.check_alive(now)?;
+        if now >= next_join_ns {
+            joins
+                .send_copy(join)
+                .map_err(|e| BusError::iceoryx("send join", e))?;
+            next_join_ns = now + HELLO_RETRY.as_nanos() as u64;
+        }
+        while let Some(verdict) = verdicts
+            .receive()
+            .map_err(|e| BusError::iceoryx("receive verdict", e))?
+        {
+            if verdict.magic == HELLO_MAGIC && verdict.nonce == join.nonce {
+                return Ok(*verdict);
+            }
+        }
+        if now >= deadline_ns {
+            return Err(BusError::Timeout(format!(
+                "no verdict from the orchestrator within {timeout:?}"
+            )));
+        }
+        pause(Duration::from_millis(1))?;
+    }
+}

@@ -1,0 +1,67 @@
+//! `orchestrator participant` (hidden): one participant of a system scenario in this process,
+//! as the orchestrator spawns it for a run on the bus (docs/systems.md, "On the bus"); also
+//! started by hand for a run with `--attach NAME`.
+
+use crate::error::CliError;
+use crate::run::{positive_number, with_overrides, Overrides};
+use imp_bus::{BusError, SpinMargin, WaitSettings, WaitStrategy};
+use imp_orchestrator::scenario::{Pacing, ScenarioSource};
+use imp_orchestrator::system::{serve_participant, ParticipantError};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(clap::Args, Debug)]
+pub struct ParticipantArgs {
+    /// The system scenario (TOML).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Which of its participants this process is.
+    #[arg(long)]
+    pub name: String,
+    /// The run to join (its services live under imp/<RUN_ID>/).
+    #[arg(long)]
+    pub run_id: String,
+    /// The run's overrides of the scenario, as `orchestrator run` takes them.
+    #[arg(long, value_enum)]
+    pub pacing: Option<Pacing>,
+    #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
+    pub rate_hz: Option<f64>,
+    #[arg(long, allow_negative_numbers = true, value_parser = positive_number)]
+    pub duration_s: Option<f64>,
+    /// How to wait for the next inputs [default: sleep-spin for realtime, spin-yield for afap].
+    #[arg(long)]
+    pub wait: Option<WaitStrategy>,
+    #[arg(long, default_value_t = SpinMargin::default())]
+    pub spin_margin_us: SpinMargin,
+    /// How long to wait for the run to appear and admit this participant [s].
+    #[arg(long, default_value_t = 60.0, value_parser = positive_number)]
+    pub join_timeout_s: f64,
+}
+
+pub fn participant(args: ParticipantArgs) -> Result<(), CliError> {
+    let source = ScenarioSource::read(&args.scenario).map_err(CliError::bad_input)?;
+    let overrides = Overrides {
+        pacing: args.pacing,
+        rate_hz: args.rate_hz,
+        duration_s: args.duration_s,
+    };
+    let scenario = with_overrides(&source, &overrides, None).map_err(CliError::bad_input)?;
+    let wait = WaitSettings {
+        strategy: args.wait,
+        spin_margin: args.spin_margin_us,
+    };
+    serve_participant(
+        &source,
+        &scenario,
+        &args.name,
+        &args.run_id,
+        wait,
+        Duration::from_secs_f64(args.join_timeout_s),
+    )
+    .map_err(|e| match e {
+        ParticipantError::BadInput(_) | ParticipantError::Bus(BusError::Refused(_)) => {
+            CliError::bad_input(e)
+        }
+        e => CliError::failed(e),
+    })
+}
