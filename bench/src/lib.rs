@@ -20,7 +20,7 @@ pub mod steps;
 pub mod wake_floor;
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
@@ -32,6 +32,7 @@ use imp_orchestrator::cosim::{
 use imp_orchestrator::progress::Progress;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
+use imp_orchestrator::system::{run_system_on_bus, SystemBusOptions, SystemTrace};
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{MachineInfo, Recorder};
@@ -72,6 +73,10 @@ pub struct BenchArgs {
     /// Skip the realtime runs (and the priority study).
     #[arg(long)]
     pub no_realtime: bool,
+    /// Only the system chains on the bus (2 to 5 participants, afap, --afap-ticks / 20 ticks
+    /// each), --repeats times.
+    #[arg(long)]
+    pub systems_only: bool,
     /// Abort a lock-step run when no tick completes for this long [s]
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
@@ -246,6 +251,7 @@ const PRIORITY: &str =
     "realtime priority, 1 kHz (each figure against the floor in the same conditions)";
 const RECORDING: &str = "recording (run.mcap)";
 const FMU: &str = "FMU participant (afap, default wait)";
+const SYSTEM_CHAINS: &str = "system chains on the bus (afap, spin-yield)";
 /// The machine floor's share of wake-ups later than one period.
 const LATE_WAKE_UPS: &str = "wake-ups later than one period";
 
@@ -598,6 +604,16 @@ fn measure(
     phase: &mut String,
 ) -> Result<(), FloorError> {
     let repeats = args.repeats.max(1);
+    if args.systems_only {
+        for repeat in 0..repeats {
+            enter(
+                phase,
+                format!("system chains, repeat {}/{repeats}", repeat + 1),
+            );
+            system_chains_afap(table, args, args.afap_ticks / 20)?;
+        }
+        return Ok(());
+    }
     let peer_exe = locate_binary(floor::PEER_BINARY, args.launch.bin_dir.as_deref())?;
     let plant_fmu = pack_plant_fmu(args.launch.bin_dir.as_deref())?;
 
@@ -695,6 +711,7 @@ fn measure(
         }
         recording_cost_afap(table, args, &afap_for(ticks), repeat)?;
         fmu_cost_afap(table, args, &afap_for(ticks), &plant_fmu, repeat)?;
+        system_chains_afap(table, args, ticks / 20)?;
     }
     std::fs::remove_file(&plant_fmu)?;
 
@@ -749,6 +766,79 @@ fn measure(
 
     if !args.no_realtime {
         priority_study(args, base, table, phase)?;
+    }
+    Ok(())
+}
+
+/// A system scenario of `participants` ≥ 2 in a chain: the loop of the default bench
+/// scenario (scenarios/pi.toml) with `participants - 2` pass-through sensors (T = 0, q = 0)
+/// between the plant's velocity and the controller.
+fn chain_scenario(participants: usize) -> String {
+    let mut text = format!(
+        "{DEFAULT_BENCH_SCENARIO}\n[[participant]]\nname = \"plant\"\nkind = \"imp-plant\"\n"
+    );
+    let mut source = "plant.velocity".to_string();
+    for i in 1..participants - 1 {
+        text.push_str(&format!(
+            "\n[[participant]]\nname = \"sensor{i}\"\nkind = \"sensor\"\ntime_constant_s = 0.0\n"
+        ));
+        text.push_str(&format!(
+            "\n[[connection]]\nfrom = \"{source}\"\nto = [\"sensor{i}.input\"]\n"
+        ));
+        source = format!("sensor{i}.output");
+    }
+    text.push_str("\n[[participant]]\nname = \"controller\"\nkind = \"controller\"\n");
+    for (from, to) in [
+        (source.as_str(), "controller.velocity"),
+        ("plant.reference", "controller.reference"),
+        ("controller.command", "plant.command"),
+    ] {
+        text.push_str(&format!(
+            "\n[[connection]]\nfrom = \"{from}\"\nto = [\"{to}\"]\n"
+        ));
+    }
+    text
+}
+
+/// Chains of 2 to 5 participants, each its own process, afap: ticks/s and its inverse.
+fn system_chains_afap(table: &mut Table, args: &BenchArgs, ticks: u64) -> Result<(), FloorError> {
+    let dir = tempfile::tempdir()?;
+    for participants in 2..=5 {
+        let path = dir.path().join(format!("chain-{participants}.toml"));
+        std::fs::write(&path, chain_scenario(participants))?;
+        let source = ScenarioSource::read(&path)?;
+        let mut scenario = source.parse()?;
+        scenario.bus.pacing = Pacing::Afap;
+        scenario.duration_s = ticks as f64 * scenario.dt_s();
+        let (system, plan) = source.planned_system(&scenario)?;
+        let mut trace = SystemTrace::create(&dir.path().join("trace.csv"), &system)?;
+        let options = SystemBusOptions {
+            wait: imp_bus::WaitSettings {
+                strategy: Some(WaitStrategy::SpinYield),
+                spin_margin: args.spin_margin_us,
+            },
+            bin_dir: args.launch.bin_dir.clone(),
+            stall_timeout: args.stall_timeout_s.map(Duration::from_secs_f64),
+            attach_timeout: Duration::from_secs(60),
+            participant_args: [
+                "--scenario",
+                &path.display().to_string(),
+                "--pacing",
+                "afap",
+                "--duration-s",
+                &format!("{:?}", scenario.duration_s),
+                "--wait",
+                "spin-yield",
+            ]
+            .map(String::from)
+            .to_vec(),
+            ..SystemBusOptions::default()
+        };
+        let report = run_system_on_bus(&scenario, &system, &plan, &options, &mut trace)
+            .map_err(|failure| failure.error)?;
+        let name = |what: &str| format!("{participants} participants: {what}");
+        table.record(SYSTEM_CHAINS, &name("rate"), "ticks/s", report.ticks_per_s);
+        table.record(SYSTEM_CHAINS, &name("tick"), "µs", 1e6 / report.ticks_per_s);
     }
     Ok(())
 }

@@ -4,7 +4,9 @@
 use core::mem::{offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
-use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
+use imp_schemas::{
+    CommandSample, ControlSample, Hello, StateSample, SystemHeader, SystemJoin, Verdict,
+};
 
 /// (offset, size, field, type) of one documented field.
 type Field = (usize, usize, String, String);
@@ -148,7 +150,35 @@ fn command_sample_matches_the_protocol_doc() {
 }
 
 #[test]
+fn system_header_matches_the_protocol_doc() {
+    check::<SystemHeader>(layout!(SystemHeader {
+        tick: u64,
+        sent_ns: u64,
+        step_ns: u64,
+        flags: u32,
+        reserved: u32,
+    }));
+}
+
+#[test]
+fn system_join_matches_the_protocol_doc() {
+    check::<SystemJoin>(layout!(SystemJoin {
+        magic: u64,
+        nonce: u64,
+        fingerprint: u64,
+        pid: u32,
+        input_len: u32,
+        output_len: u32,
+        reserved: u32,
+        name: [u8; 32],
+        ports: [u8; 960],
+    }));
+}
+
+#[test]
 fn magic_is_documented() {
     assert!(protocol_doc()
         .contains(&format!("`{:#018X}`", imp_schemas::HELLO_MAGIC).replace("0X", "0x")));
+    assert!(protocol_doc()
+        .contains(&format!("`{:#018X}`", imp_schemas::SYSTEM_JOIN_MAGIC).replace("0X", "0x")));
 }

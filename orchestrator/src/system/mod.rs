@@ -327,7 +327,7 @@ impl Scenario {
 
 impl Scenario {
     /// The scenario, when it is the loop of plant and controller: the commands that know only
-    /// the loop (bus runs, sweeps, rate studies, replays, benchmarks) refuse a system scenario
+    /// the loop (sweeps, rate studies, replays, benchmarks) refuse a system scenario
     /// here, before anything starts.
     pub fn loop_only(self, origin: &str) -> Result<Scenario, ScenarioError> {
         match self.is_system() {
@@ -337,8 +337,8 @@ impl Scenario {
                 key: "participant".into(),
                 line: None,
                 message: "this scenario declares its own participants ([[participant]]); \
-                          such a system runs in one process only, with `orchestrator run \
-                          --in-process`, and `orchestrator system` prints it"
+                          such a system runs with `orchestrator run` only (on the bus, or \
+                          with --in-process), and `orchestrator system` prints it"
                     .into(),
             }),
         }

@@ -99,6 +99,8 @@ impl OrchestratorRun {
 pub struct Outputs {
     pub summary: serde_json::Value,
     pub trace_rows: u64,
+    /// trace.csv as written (empty when there is none).
+    pub trace: String,
     /// run.mcap, when there is one that reads.
     pub recording: Option<imp_recording::Recording>,
 }
@@ -108,12 +110,12 @@ impl Outputs {
         let summary = std::fs::read_to_string(out.join("summary.json"))
             .map(|text| serde_json::from_str(&text).unwrap())
             .unwrap_or(serde_json::Value::Null);
-        let trace_rows = std::fs::read_to_string(out.join("trace.csv"))
-            .map(|text| text.lines().count().saturating_sub(1) as u64)
-            .unwrap_or(0);
+        let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap_or_default();
+        let trace_rows = trace.lines().count().saturating_sub(1) as u64;
         Outputs {
             summary,
             trace_rows,
+            trace,
             recording: imp_recording::Recording::read(&out.join("run.mcap")).ok(),
         }
     }

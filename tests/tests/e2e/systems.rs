@@ -1,11 +1,14 @@
 //! System scenarios end to end: `orchestrator system` prints the expanded system, a system
-//! runs in one process with a column per signal, and every way a system can fail to fit
+//! runs in one process and on the bus (one process per participant, byte for byte the same
+//! trace) with a column per signal, a participant with other ports is refused, a killed one
+//! ends the run naming it, and every way a system can fail to fit
 //! together is bad input (exit 2) naming the file and line, with nothing written.
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-use crate::support::{binaries_dir, columns, workspace_root};
+use crate::fault_support::{children, random_between, send, wait_gone, OrchestratorRun, PATIENCE};
+use crate::support::{binaries_dir, columns, exclusive, unique_run_id, workspace_root};
 
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(binaries_dir().join("orchestrator"))
@@ -192,27 +195,278 @@ fn the_algebraic_loop_is_named_link_by_link() {
 }
 
 #[test]
-fn a_system_scenario_on_the_bus_is_refused_before_anything_starts() {
+fn what_a_system_run_does_not_have_is_refused_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let scenario = workspace_root().join("scenarios/systems/sensor.toml");
-    let output = orchestrator(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("runs in one process only; run it with --in-process"),
-        "{stderr}"
-    );
-    assert!(!out.exists());
+    for extra in [
+        &["--plot"][..],
+        &["--attach", "observer"],
+        &["--trace-every", "2"],
+    ] {
+        let mut args = vec![
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let output = orchestrator(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(stderr.contains("declares its own participants"), "{stderr}");
+        assert!(!out.exists(), "{extra:?}");
+    }
     // The loop-only commands refuse it too.
     let output = orchestrator(&["rates", scenario.to_str().unwrap()]);
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("declares its own participants"));
+}
+
+/// `scenarios/systems/<name>` with `[bus] master = "<master>"`, written into `dir`.
+fn with_master(dir: &Path, name: &str, master: &str) -> std::path::PathBuf {
+    let text: String = shipped(&format!("systems/{name}.toml"))
+        .lines()
+        .filter(|line| !line.starts_with("master = "))
+        .map(|line| match line {
+            "[bus]" => format!("[bus]\nmaster = \"{master}\"\n"),
+            line => format!("{line}\n"),
+        })
+        .collect();
+    let path = dir.join(format!("{name}-{master}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let output = orchestrator(args);
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+#[test]
+fn systems_on_the_bus_give_the_in_process_trace_byte_for_byte() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["valve-split", "sensor"] {
+        for master in ["gauss-seidel", "jacobi"] {
+            let scenario = with_master(dir.path(), name, master);
+            let scenario = scenario.to_str().unwrap();
+            let (bus, local) = (
+                dir.path().join(format!("{name}-{master}-bus")),
+                dir.path().join(format!("{name}-{master}-in")),
+            );
+            let stdout = run_ok(&[
+                "run",
+                scenario,
+                "--pacing",
+                "afap",
+                "--out",
+                bus.to_str().unwrap(),
+            ]);
+            assert!(
+                stdout.contains(&format!("(afap, {master}, 3 participants)")),
+                "{stdout}"
+            );
+            assert!(stdout.contains("round trip p50"), "{stdout}");
+            run_ok(&[
+                "run",
+                scenario,
+                "--in-process",
+                "--out",
+                local.to_str().unwrap(),
+            ]);
+            let (bus_trace, local_trace) = (
+                std::fs::read(bus.join("trace.csv")).unwrap(),
+                std::fs::read(local.join("trace.csv")).unwrap(),
+            );
+            assert!(
+                bus_trace == local_trace,
+                "{name} {master}: the traces differ"
+            );
+            assert_eq!(trace(&bus).1.len(), 625, "{name} {master}");
+            let summary: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(bus.join("summary.json")).unwrap())
+                    .unwrap();
+            assert_eq!(summary["mode"], "afap");
+            assert_eq!(summary["status"], "completed");
+            let participants = summary["participants"].as_array().unwrap();
+            assert_eq!(participants.len(), 3, "{summary}");
+            for seat in participants {
+                let p50 = seat["round_trip_ns"]["p50"].as_u64().unwrap();
+                let p99 = seat["round_trip_ns"]["p99"].as_u64().unwrap();
+                assert!(0 < p50 && p50 <= p99, "{seat}");
+                assert!(seat["step_ns"]["p99"].as_u64().unwrap() > 0, "{seat}");
+            }
+            assert!(summary["ticks_per_s"].as_f64().unwrap() > 0.0);
+        }
+    }
+    // Realtime, paced by the orchestrator at the bus rate: the same values, and 0.2 s of
+    // ticks take at least 0.2 s.
+    let scenario = workspace_root().join("scenarios/systems/sensor.toml");
+    let (paced, local) = (dir.path().join("paced"), dir.path().join("paced-in"));
+    let started = std::time::Instant::now();
+    run_ok(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--pacing",
+        "realtime",
+        "--duration-s",
+        "0.2",
+        "--out",
+        paced.to_str().unwrap(),
+    ]);
+    assert!(started.elapsed() >= std::time::Duration::from_millis(200));
+    run_ok(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--duration-s",
+        "0.2",
+        "--in-process",
+        "--out",
+        local.to_str().unwrap(),
+    ]);
+    assert!(
+        std::fs::read(paced.join("trace.csv")).unwrap()
+            == std::fs::read(local.join("trace.csv")).unwrap()
+    );
+    let summary = std::fs::read_to_string(paced.join("summary.json")).unwrap();
+    assert!(summary.contains("\"mode\": \"realtime\""), "{summary}");
+}
+
+#[test]
+fn a_participant_with_other_ports_is_refused_naming_both_lists_and_nothing_runs() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run_id = unique_run_id("ports");
+    let root = workspace_root().join("scenarios/systems");
+    // The run expects valve-split's plant (input valve_opening); the participant started by
+    // hand is sensor.toml's plant (input command).
+    let run = Command::new(binaries_dir().join("orchestrator"))
+        .arg("run")
+        .arg(root.join("valve-split.toml"))
+        .args([
+            "--attach",
+            "plant",
+            "--attach-timeout-s",
+            "30",
+            "--run-id",
+            &run_id,
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let participant = orchestrator(&[
+        "participant",
+        "--scenario",
+        root.join("sensor.toml").to_str().unwrap(),
+        "--name",
+        "plant",
+        "--run-id",
+        &run_id,
+        "--join-timeout-s",
+        "30",
+    ]);
+    let run = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    let theirs = "declares the ports [input command, output reference,";
+    let ours = "but the system's `plant` has [input valve_opening, output reference,";
+    assert!(stderr.contains(theirs) && stderr.contains(ours), "{stderr}");
+    assert!(stderr.contains("nothing was run"), "{stderr}");
+    assert!(!out.join("trace.csv").exists() && !out.join("summary.json").exists());
+    let refused = String::from_utf8_lossy(&participant.stderr);
+    assert_eq!(participant.status.code(), Some(2), "{refused}");
+    assert!(refused.contains("refused by the orchestrator"), "{refused}");
+}
+
+/// The pid of the participant `name` the orchestrator `parent` spawned, once it runs.
+fn spawned_participant(parent: u32, name: &str) -> u32 {
+    let give_up = std::time::Instant::now() + PATIENCE;
+    let wanted = format!("\0--name\0{name}\0");
+    loop {
+        let found = children(parent).into_iter().find(|(pid, _)| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|cmdline| String::from_utf8_lossy(&cmdline).contains(&wanted))
+        });
+        if let Some((pid, _)) = found {
+            return pid;
+        }
+        assert!(std::time::Instant::now() < give_up, "no participant {name}");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_killed_participant_ends_the_system_run_naming_it_with_whole_rows() {
+    let _one_at_a_time = exclusive();
+    let run = OrchestratorRun::start(
+        "systems/sensor.toml",
+        &["--pacing", "realtime", "--duration-s", "3"],
+    );
+    let victim = spawned_participant(run.pid(), "sensor");
+    let survivors = [
+        spawned_participant(run.pid(), "plant"),
+        spawned_participant(run.pid(), "controller"),
+    ];
+    std::thread::sleep(random_between(
+        std::time::Duration::from_millis(300),
+        std::time::Duration::from_millis(1500),
+    ));
+    let killed_at = send("KILL", victim);
+    let (ended, outputs) = run.wait(killed_at);
+    eprintln!(
+        "sensor SIGKILL -> orchestrator exited after {:?}",
+        ended.elapsed
+    );
+    assert_eq!(ended.status.code(), Some(1), "{}", ended.stderr);
+    assert!(
+        ended
+            .stderr
+            .contains("participant lost: participant `sensor`"),
+        "{}",
+        ended.stderr
+    );
+    // docs/reliability.md: within 1 ms of housekeeping plus the 1 s exit grace of a failed
+    // run at most; measured far below.
+    assert!(
+        ended.elapsed < std::time::Duration::from_secs(2),
+        "{:?}",
+        ended.elapsed
+    );
+    let summary = &outputs.summary;
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert!(
+        summary["reason"].as_str().unwrap().contains("`sensor`"),
+        "{summary}"
+    );
+    assert!(
+        outputs.trace_rows > 0 && outputs.trace_rows < 3000,
+        "{}",
+        outputs.trace_rows
+    );
+    assert_eq!(
+        summary["last_completed_tick"].as_u64(),
+        Some(outputs.trace_rows - 1),
+        "{summary}"
+    );
+    let (header, rows) = columns(&outputs.trace);
+    assert!(
+        rows.iter().all(|row| row.len() == header.len()),
+        "a torn row"
+    );
+    for pid in survivors {
+        wait_gone(pid, killed_at);
+    }
 }
 
 fn trace(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
