@@ -974,7 +974,7 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
                 {
                     machine_floor_of(table, &f.section, &f.name)
                 }
-                (PRIORITY, _) => None,
+                (PRIORITY, _) | (SYSTEM_CHAINS, _) => None,
                 (_, "%") | (_, "cores") | (RECORDING, _) | (FMU, "ratio") => None,
                 (FLOOR, "rounds/s") | (AFAP, "ticks/s") => {
                     let (mean, name) = floor_mean(table, strategy.unwrap_or(default_afap));
@@ -1008,6 +1008,10 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
         }
     }
 
+    if args.systems_only {
+        // The targets are those of the phases left out.
+        return Vec::new();
+    }
     let get = |name: &str, section: &str| table.median_of(section, name);
     let mut targets = Vec::new();
     let rate = get(&format!("{default_afap}: rate"), AFAP);

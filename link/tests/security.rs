@@ -276,11 +276,19 @@ fn mutual_tls_carries_the_link_and_refuses_a_host_of_another_ca() {
     let out = dir.path().join("lab");
     lab(&out);
     let endpoint = format!("tls/127.0.0.1:{}", free_port());
-    let a = settings(&[endpoint.clone()], &[], Some(&out.join("host-a")));
+    let a = settings(
+        std::slice::from_ref(&endpoint),
+        &[],
+        Some(&out.join("host-a")),
+    );
     let prepared = a.prepare().unwrap();
     assert!(matches!(prepared.security, Security::MutualTls { .. }));
     let mut near = LinkSession::open(Side::Near, &a, prepared.config, Some("run-1")).unwrap();
-    let b = settings(&[], &[endpoint.clone()], Some(&out.join("host-b")));
+    let b = settings(
+        &[],
+        std::slice::from_ref(&endpoint),
+        Some(&out.join("host-b")),
+    );
     let mut far = open(Side::Far, &b, None).unwrap();
     far.send(&LinkMessage::Ready).unwrap();
     poll(&mut [&mut near, &mut far], |links| {
@@ -292,7 +300,11 @@ fn mutual_tls_carries_the_link_and_refuses_a_host_of_another_ca() {
     // `exit_on_failure` opening the session gives up after the connect timeout.
     let other = dir.path().join("other");
     lab(&other);
-    let intruder = settings(&[], &[endpoint.clone()], Some(&other.join("host-b")));
+    let intruder = settings(
+        &[],
+        std::slice::from_ref(&endpoint),
+        Some(&other.join("host-b")),
+    );
     // It tries for the connect timeout, while the link keeps itself alive.
     let trying = std::thread::spawn(move || open(Side::Far, &intruder, None).map(|_| ()));
     poll(&mut [&mut near, &mut far], |links| {
@@ -315,8 +327,8 @@ fn mutual_tls_carries_the_link_and_refuses_a_host_of_another_ca() {
 #[test]
 fn a_second_far_side_is_refused_and_a_stray_publisher_never_heard() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let a = settings(&[endpoint.clone()], &[], None);
-    let b = settings(&[], &[endpoint.clone()], None);
+    let a = settings(std::slice::from_ref(&endpoint), &[], None);
+    let b = settings(&[], std::slice::from_ref(&endpoint), None);
     let mut near = open(Side::Near, &a, Some("run-2")).unwrap();
     let mut far = open(Side::Far, &b, None).unwrap();
     poll(&mut [&mut near, &mut far], |links| {

@@ -80,7 +80,10 @@ fn halving_the_internal_step_changes_every_shipped_scenario_by_under_1e_6() {
         } else {
             TOLERANCE
         };
-        if row.iter().any(|d| !(*d < tolerance)) {
+        if row
+            .iter()
+            .any(|d| d.partial_cmp(&tolerance) != Some(std::cmp::Ordering::Less))
+        {
             failures.push(format!("{name}: {row:?}"));
         }
     }
