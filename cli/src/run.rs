@@ -317,6 +317,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     if scenario.is_system() {
         return run_system_scenario(&args, &recorded.source, &scenario);
     }
+    if args.attach.is_some() {
+        return Err(CliError::bad_input(format!(
+            "{}: --attach names a participant of a system scenario ([[participant]]); the \
+             loop's external controller attaches with --external-controller",
+            recorded.source.origin
+        )));
+    }
     if let Some(remote) = args.remote() {
         check_link(&remote, args.launch.bin_dir.as_deref())?;
     }

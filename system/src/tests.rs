@@ -371,3 +371,41 @@ fn arrays_travel_whole() {
     executor.tick(2).unwrap();
     assert_eq!(executor.outputs(), [2.0, 10.0, 100.0, 112.0]);
 }
+
+#[test]
+fn wiring_splits_each_participants_outputs_by_feedthrough() {
+    let mut system = imp_loop();
+    system.participants[0]
+        .ports
+        .push(Port::state_output("pressure", Some("Pa")).array(2));
+    let plan = system.plan().unwrap();
+    let wiring = Wiring::new(&system, &plan);
+    let (plant, controller) = (&wiring.seats[0], &wiring.seats[1]);
+    assert_eq!(plant.outputs, 0..3);
+    assert_eq!(plant.state, vec![0..1, 1..3]);
+    assert!(plant.feedthrough.is_empty());
+    assert_eq!(controller.outputs, 3..4);
+    assert_eq!(controller.feedthrough, vec![0..1]);
+    assert!(controller.state.is_empty());
+    // plant.command reads controller.command; controller.velocity reads plant.velocity.
+    let outputs = [0.5, 1.0, 2.0, 7.0];
+    let mut inputs = plant.inputs_start.clone();
+    plant.read(&outputs, &mut inputs);
+    assert_eq!(inputs, [7.0]);
+    let mut inputs = controller.inputs_start.clone();
+    controller.read(&outputs, &mut inputs);
+    assert_eq!(inputs, [0.5]);
+}
+
+#[test]
+fn the_port_list_names_kind_name_and_array_length() {
+    let ports = [
+        Port::input("command", None, 0.0),
+        Port::state_output("pressure", Some("Pa")).array(3),
+        Port::parameter("gain", None, 2.0),
+    ];
+    assert_eq!(
+        port_list(&ports),
+        "input command, output pressure: [f64; 3], parameter gain"
+    );
+}
