@@ -262,6 +262,14 @@ impl Conductor {
         let binary = locate_binary("orchestrator", options.bin_dir.as_deref())?;
         for seat in &mut self.seats {
             if options.attach.as_deref() == Some(seat.name.as_str()) {
+                eprintln!(
+                    "orchestrator: run {run_id}: waiting up to {:?} for participant `{}` \
+                     (orchestrator participant --name {} --run-id {run_id} {})",
+                    options.attach_timeout,
+                    seat.name,
+                    seat.name,
+                    options.participant_args.join(" ")
+                );
                 continue;
             }
             let mut args = vec![
