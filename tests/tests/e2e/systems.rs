@@ -539,3 +539,24 @@ fn shipped_systems_print_and_run_in_process() {
         "{summary}"
     );
 }
+
+#[test]
+fn the_participants_of_a_killed_orchestrator_exit_on_their_own() {
+    let _one_at_a_time = exclusive();
+    let run = OrchestratorRun::start(
+        "systems/valve-split.toml",
+        &["--pacing", "realtime", "--duration-s", "3"],
+    );
+    let participants = ["controller", "valve", "plant"].map(|n| spawned_participant(run.pid(), n));
+    std::thread::sleep(random_between(
+        std::time::Duration::from_millis(300),
+        std::time::Duration::from_millis(1500),
+    ));
+    let killed_at = send("KILL", run.pid());
+    for pid in participants {
+        let after = wait_gone(pid, killed_at);
+        eprintln!("orchestrator SIGKILL -> participant {pid} gone after {after:?}");
+    }
+    let (ended, _) = run.wait(killed_at);
+    assert_eq!(ended.status.code(), None, "killed by a signal");
+}
