@@ -819,7 +819,6 @@ fn system_chains_afap(table: &mut Table, args: &BenchArgs, ticks: u64) -> Result
             },
             bin_dir: args.launch.bin_dir.clone(),
             stall_timeout: args.stall_timeout_s.map(Duration::from_secs_f64),
-            attach_timeout: Duration::from_secs(60),
             participant_args: [
                 "--scenario",
                 &path.display().to_string(),

@@ -51,7 +51,7 @@ const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 const REALTIME_LEAD_NS: u64 = 20_000_000;
 
 /// Settings of a system run on the bus that are not part of the scenario.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SystemBusOptions {
     /// Services live under `imp/<run_id>/`; `None` = a fresh id.
     pub run_id: Option<String>,
@@ -70,6 +70,20 @@ pub struct SystemBusOptions {
     /// What follows `orchestrator participant --name NAME --run-id ID`: the scenario and the
     /// command-line overrides of this run.
     pub participant_args: Vec<String>,
+}
+
+impl Default for SystemBusOptions {
+    fn default() -> Self {
+        SystemBusOptions {
+            run_id: None,
+            wait: WaitSettings::default(),
+            bin_dir: None,
+            stall_timeout: None,
+            attach: None,
+            attach_timeout: Duration::from_secs(60),
+            participant_args: Vec::new(),
+        }
+    }
 }
 
 /// One participant's figures over the ticks it answered.
@@ -132,7 +146,7 @@ fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid histogram bounds")
 }
 
-struct Conductor {
+struct BusMaster {
     master: Master,
     order: Vec<usize>,
     seats: Vec<Seat>,
@@ -171,7 +185,7 @@ pub fn run_system_on_bus(
     };
     let node = signals::create_node("imp-orchestrator").map_err(|e| refused(e.into()))?;
     let mut master =
-        Conductor::new(scenario, system, plan, options, &node, &run_id).map_err(refused)?;
+        BusMaster::new(scenario, system, plan, options, &node, &run_id).map_err(refused)?;
     let join = JoinServices::new(&node, &run_id, Access::Create).map_err(|e| refused(e.into()))?;
     let outcome = master
         .spawn(options, &run_id)
@@ -202,7 +216,7 @@ pub fn run_system_on_bus(
     }
 }
 
-impl Conductor {
+impl BusMaster {
     fn new(
         scenario: &Scenario,
         system: &System,
@@ -210,7 +224,7 @@ impl Conductor {
         options: &SystemBusOptions,
         node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
         run_id: &RunId,
-    ) -> Result<Conductor, BusRunError> {
+    ) -> Result<BusMaster, BusRunError> {
         let stall_timeout = options
             .stall_timeout
             .unwrap_or_else(|| default_stall_timeout(scenario.dt_s()));
@@ -241,7 +255,7 @@ impl Conductor {
             });
         }
         let dt_ns = (scenario.dt_s() * 1e9).round() as u64;
-        Ok(Conductor {
+        Ok(BusMaster {
             master: plan.master,
             order: plan.order.clone(),
             seats,
