@@ -4,6 +4,7 @@
 
 mod error;
 mod figures;
+mod participant;
 mod participant_config;
 mod rates;
 mod replay;
@@ -30,7 +31,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Run a scenario and write its trace, summary, recording and latency into one directory (--out).
-    Run(run::RunArgs),
+    Run(Box<run::RunArgs>),
     /// Fit the §6.2 flow and torque coefficients to Appendix B and print them beside Table 6.1.
     Identify,
     /// Find the bus rate a scenario needs to reproduce its continuous-time response: runs it
@@ -59,11 +60,14 @@ enum Command {
     /// Print the `--config` JSON the orchestrator gives a spawned plant or controller, for
     /// starting it by hand on another host (docs/cross-host.md).
     ParticipantConfig(participant_config::ParticipantConfigArgs),
+    /// One participant of a system scenario, as `orchestrator run` spawns it (docs/systems.md).
+    #[command(hide = true)]
+    Participant(participant::ParticipantArgs),
 }
 
 fn main() -> ExitCode {
     let outcome = match Cli::parse().command {
-        Command::Run(args) => run::run(args),
+        Command::Run(args) => run::run(*args),
         Command::Identify => {
             println!("{}", imp_plant::identification::report());
             Ok(())
@@ -80,6 +84,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::replay(args),
         Command::System(args) => system::system(args),
         Command::ParticipantConfig(args) => participant_config::participant_config(args),
+        Command::Participant(args) => participant::participant(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,7 +2,7 @@
 //! system"): its FMUs as participants, stepped in this process.
 
 use crate::error::CliError;
-use crate::run::{claim_run_dir, write_system_run, RunArgs};
+use crate::run::{claim_run_dir, write_system_run, RunArgs, SystemRunOutcome};
 use crate::system::MasterArg;
 use imp_orchestrator::ssp_system::{check_ssp, CheckedSsp, SspOptions};
 use imp_orchestrator::summary::Summary;
@@ -92,11 +92,14 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
         run_dir,
         &system,
         &plan,
-        |last_tick| Summary::of_ssp_system(&name, step_s, ticks, last_tick),
+        |_, last_tick| Summary::of_ssp_system(&name, step_s, ticks, last_tick),
         |trace| {
-            let run = instantiated.map_err(|e| e.to_string())?;
-            let mut executor = Executor::new(&run.system, &plan, run.models);
-            run_ticks(&mut executor, ticks, step_s, trace).map_err(|e| e.to_string())
+            Ok(SystemRunOutcome::in_process(
+                instantiated.map_err(|e| e.to_string()).and_then(|run| {
+                    let mut executor = Executor::new(&run.system, &plan, run.models);
+                    run_ticks(&mut executor, ticks, step_s, trace).map_err(|e| e.to_string())
+                }),
+            ))
         },
     )
 }

@@ -7,10 +7,16 @@
 //! configurations; the system crate knows no IMP signal.
 
 mod models;
+mod on_bus;
+mod participant;
 mod run;
 #[cfg(test)]
 mod tests;
 
+pub use on_bus::{
+    run_system_on_bus, SeatFigures, SystemBusFailure, SystemBusOptions, SystemBusReport,
+};
+pub use participant::{serve_participant, ParticipantError};
 pub use run::{run_system, run_ticks, SystemRunError, SystemTrace};
 
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};
@@ -321,7 +327,7 @@ impl Scenario {
 
 impl Scenario {
     /// The scenario, when it is the loop of plant and controller: the commands that know only
-    /// the loop (bus runs, sweeps, rate studies, replays, benchmarks) refuse a system scenario
+    /// the loop (sweeps, rate studies, replays, benchmarks) refuse a system scenario
     /// here, before anything starts.
     pub fn loop_only(self, origin: &str) -> Result<Scenario, ScenarioError> {
         match self.is_system() {
@@ -331,8 +337,8 @@ impl Scenario {
                 key: "participant".into(),
                 line: None,
                 message: "this scenario declares its own participants ([[participant]]); \
-                          such a system runs in one process only, with `orchestrator run \
-                          --in-process`, and `orchestrator system` prints it"
+                          such a system runs with `orchestrator run` only (on the bus, or \
+                          with --in-process), and `orchestrator system` prints it"
                     .into(),
             }),
         }
