@@ -6,11 +6,13 @@
 #
 #   scripts/load-stall.sh                        # 20 tries of each, writes /tmp/imp-load-stall/
 #   TRIES=5 BURNERS=5 OUT=/tmp/l scripts/load-stall.sh
+#   KINDS=bench-quick scripts/load-stall.sh      # only some of the kinds of try below
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 TRIES=${TRIES:-20}
 BURNERS=${BURNERS:-5}
+KINDS=${KINDS:-realtime-default realtime-priority-0 bench-quick}
 OUT=${OUT:-/tmp/imp-load-stall}
 # Longest the burners may live [s], so a killed script leaves nothing spinning for long.
 BURN_LIMIT_S=${BURN_LIMIT_S:-3600}
@@ -49,7 +51,7 @@ try() {
     echo "$name: $outcome after $((SECONDS - started)) s at load $(load)"
 }
 
-for kind in realtime-default realtime-priority-0 bench-quick; do
+for kind in $KINDS; do
     stalled=0 failed=0 passed=0
     for i in $(seq "$TRIES"); do
         case $kind in
