@@ -403,41 +403,63 @@ fn say_hello(
             Err(_) => pause(Duration::from_millis(10))?,
         }
     };
-    let verdicts = services
-        .verdict
+    ask_until_verdict(
+        &services.hello,
+        &services.verdict,
+        hello,
+        hello.nonce,
+        deadline_ns,
+        || {
+            format!(
+                "no verdict from the orchestrator of run {run} within {:?}",
+                options.join_timeout
+            )
+        },
+    )
+}
+
+/// Sends `ask` on `asks` (a hello, a system participant's join) until the orchestrator's
+/// [`Verdict`] for `nonce` arrives on `verdicts`, or until `deadline_ns` (then a timeout saying
+/// `late()`). An orchestrator that dies meanwhile (its node, the verdict's publisher, is dead)
+/// ends the wait at once.
+pub(crate) fn ask_until_verdict<T: Debug + Copy + ZeroCopySend + 'static>(
+    asks: &PubSub<T>,
+    verdicts: &PubSub<Verdict>,
+    ask: T,
+    nonce: u64,
+    deadline_ns: u64,
+    late: impl FnOnce() -> String,
+) -> Result<Verdict, BusError> {
+    let subscriber = verdicts
         .subscriber_builder()
         .create()
         .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
-    let hellos = services
-        .hello
+    let publisher = asks
         .publisher_builder()
         .create()
-        .map_err(|e| BusError::iceoryx("hello publisher", e))?;
-    let mut orchestrator = OrchestratorWatch::new(&services.verdict, monotonic_ns());
-    let mut next_hello_ns = 0;
+        .map_err(|e| BusError::iceoryx("handshake publisher", e))?;
+    let mut orchestrator = OrchestratorWatch::new(verdicts, monotonic_ns());
+    let mut next_ask_ns = 0;
     loop {
         let now = monotonic_ns();
-        orchestrator.find_publisher(&services.verdict);
+        orchestrator.find_publisher(verdicts);
         orchestrator.check_alive(now)?;
-        if now >= next_hello_ns {
-            hellos
-                .send_copy(hello)
-                .map_err(|e| BusError::iceoryx("send hello", e))?;
-            next_hello_ns = now + HELLO_RETRY.as_nanos() as u64;
+        if now >= next_ask_ns {
+            publisher
+                .send_copy(ask)
+                .map_err(|e| BusError::iceoryx("send handshake", e))?;
+            next_ask_ns = now + HELLO_RETRY.as_nanos() as u64;
         }
-        while let Some(verdict) = verdicts
+        while let Some(verdict) = subscriber
             .receive()
             .map_err(|e| BusError::iceoryx("receive verdict", e))?
         {
-            if verdict.magic == HELLO_MAGIC && verdict.nonce == hello.nonce {
+            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
                 return Ok(*verdict);
             }
         }
         if now >= deadline_ns {
-            return Err(BusError::Timeout(format!(
-                "no verdict from the orchestrator of run {run} within {:?}",
-                options.join_timeout
-            )));
+            return Err(BusError::Timeout(late()));
         }
         pause(Duration::from_millis(1))?;
     }

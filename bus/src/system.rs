@@ -18,13 +18,13 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError;
 use iceoryx2::service::port_factory::publish_subscribe;
 use imp_schemas::{
-    Pacing, SystemHeader, SystemJoin, Verdict, HELLO_MAGIC, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH,
+    Pacing, SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH,
     SYSTEM_FLAG_STOP,
 };
 
 use crate::clock::monotonic_ns;
 use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
-use crate::participant::{pause, terminated, HELLO_RETRY, HOUSEKEEPING_PERIOD_NS};
+use crate::participant::{ask_until_verdict, pause, terminated, HOUSEKEEPING_PERIOD_NS};
 use crate::services::{pubsub, run_id_in_use, Access, PubSub, PubSubQos};
 use crate::wait::{WaitSettings, Waiter};
 use crate::{signals, BusError, Channel, RunId, SeatDirection, ORCHESTRATOR_SILENCE_LIMIT};
@@ -346,41 +346,12 @@ fn await_verdict(
     deadline_ns: u64,
     timeout: Duration,
 ) -> Result<Verdict, BusError> {
-    let verdicts = services
-        .verdict
-        .subscriber_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
-    let joins = services
-        .join
-        .publisher_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("join publisher", e))?;
-    let mut orchestrator = OrchestratorWatch::new(&services.verdict, monotonic_ns());
-    let mut next_join_ns = 0;
-    loop {
-        let now = monotonic_ns();
-        orchestrator.find_publisher(&services.verdict);
-        orchestrator.check_alive(now)?;
-        if now >= next_join_ns {
-            joins
-                .send_copy(join)
-                .map_err(|e| BusError::iceoryx("send join", e))?;
-            next_join_ns = now + HELLO_RETRY.as_nanos() as u64;
-        }
-        while let Some(verdict) = verdicts
-            .receive()
-            .map_err(|e| BusError::iceoryx("receive verdict", e))?
-        {
-            if verdict.magic == HELLO_MAGIC && verdict.nonce == join.nonce {
-                return Ok(*verdict);
-            }
-        }
-        if now >= deadline_ns {
-            return Err(BusError::Timeout(format!(
-                "no verdict from the orchestrator within {timeout:?}"
-            )));
-        }
-        pause(Duration::from_millis(1))?;
-    }
+    ask_until_verdict(
+        &services.join,
+        &services.verdict,
+        join,
+        join.nonce,
+        deadline_ns,
+        || format!("no verdict from the orchestrator within {timeout:?}"),
+    )
 }
