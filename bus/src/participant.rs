@@ -391,18 +391,9 @@ fn say_hello(
 ) -> Result<Verdict, BusError> {
     let run = &options.run_id;
     let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
-    let services = loop {
-        match HandshakeServices::new(node, run, Access::Open) {
-            Ok(services) => break services,
-            Err(e) if monotonic_ns() >= deadline_ns => {
-                return Err(BusError::Timeout(format!(
-                    "run {run} did not appear within {:?} ({e})",
-                    options.join_timeout
-                )))
-            }
-            Err(_) => pause(Duration::from_millis(10))?,
-        }
-    };
+    let services = open_when_run_appears(run, deadline_ns, options.join_timeout, || {
+        HandshakeServices::new(node, run, Access::Open)
+    })?;
     ask_until_verdict(
         &services.hello,
         &services.verdict,
@@ -416,6 +407,27 @@ fn say_hello(
             )
         },
     )
+}
+
+/// Tries `open` every 10 ms until the services of `run` exist, or until `deadline_ns` (then a
+/// timeout naming `timeout` and the last error).
+pub(crate) fn open_when_run_appears<T>(
+    run: &RunId,
+    deadline_ns: u64,
+    timeout: Duration,
+    mut open: impl FnMut() -> Result<T, BusError>,
+) -> Result<T, BusError> {
+    loop {
+        match open() {
+            Ok(services) => return Ok(services),
+            Err(e) if monotonic_ns() >= deadline_ns => {
+                return Err(BusError::Timeout(format!(
+                    "run {run} did not appear within {timeout:?} ({e})"
+                )))
+            }
+            Err(_) => pause(Duration::from_millis(10))?,
+        }
+    }
 }
 
 /// Sends `ask` on `asks` (a hello, a system participant's join) until the orchestrator's

@@ -24,7 +24,9 @@ use imp_schemas::{
 
 use crate::clock::monotonic_ns;
 use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
-use crate::participant::{ask_until_verdict, pause, terminated, HOUSEKEEPING_PERIOD_NS};
+use crate::participant::{
+    ask_until_verdict, open_when_run_appears, terminated, HOUSEKEEPING_PERIOD_NS,
+};
 use crate::services::{pubsub, run_id_in_use, Access, PubSub, PubSubQos};
 use crate::wait::{WaitSettings, Waiter};
 use crate::{signals, BusError, Channel, RunId, SeatDirection, ORCHESTRATOR_SILENCE_LIMIT};
@@ -225,18 +227,9 @@ impl SystemParticipant {
         let deadline_ns = monotonic_ns() + options.join_timeout.as_nanos() as u64;
         let run = &options.run_id;
         // The join services are created last, so once they exist the seat services do too.
-        let handshake = loop {
-            match JoinServices::new(&node, run, Access::Open) {
-                Ok(services) => break services,
-                Err(e) if monotonic_ns() >= deadline_ns => {
-                    return Err(BusError::Timeout(format!(
-                        "run {run} did not appear within {:?} ({e})",
-                        options.join_timeout
-                    )))
-                }
-                Err(_) => pause(Duration::from_millis(10))?,
-            }
-        };
+        let handshake = open_when_run_appears(run, deadline_ns, options.join_timeout, || {
+            JoinServices::new(&node, run, Access::Open)
+        })?;
         let services = SeatServices::new(&node, run, &options.name, Access::Open)?;
         let inputs = seat_subscriber(&services.inputs)?;
         let outputs = seat_publisher(
