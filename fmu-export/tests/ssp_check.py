@@ -16,6 +16,7 @@ libcosim runs in a child process (this script with --libcosim): it crashes the p
 bad input (an FMU it cannot load, an .ssd without a step size), which is reported here as such.
 """
 
+import os
 import subprocess
 import sys
 
@@ -94,5 +95,15 @@ def main():
     return 0
 
 
+def exit_now(status):
+    """Ends the process without running library destructors. A pythonfmu FMU loaded into a
+    Python process finalizes the interpreter again from its library destructor at exit, after
+    the host's own finalization, and corrupts the heap (glibc then aborts the process at
+    random). Everything this script writes is closed and flushed before this call."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_now(main())

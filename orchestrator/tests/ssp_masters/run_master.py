@@ -12,6 +12,7 @@ libcosim logs to stdout, so the trace goes to a file. Floats are written with re
 are read back exactly."""
 
 import json
+import os
 import sys
 
 STEP_SIZE_S = 0.015625
@@ -69,3 +70,9 @@ def main():
 
 if __name__ == "__main__":
     main()
+    # A pythonfmu FMU loaded into a Python process finalizes the interpreter again from its
+    # library destructor at exit, after the host's own finalization, and corrupts the heap
+    # (glibc then aborts at random). The trace is closed above, so the process ends here
+    # without running library destructors.
+    sys.stdout.flush()
+    os._exit(0)
