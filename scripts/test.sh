@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: installs what the tests need (the Python
 # iceoryx2 binding for the external-controller test, FMPy for the FMU tests, the PyPI mcap
-# reader and the npm @mcap/core + protobufjs reader for the recording test), builds all
-# binaries, runs the suite.
+# reader and the npm @mcap/core + protobufjs reader for the recording test, the Python SDK),
+# builds all binaries, runs the suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -35,6 +35,10 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 # End-to-end tests spawn the plant, controller and orchestrator binaries from target/release; the
 # FMU tests pack the cdylib that only a full (not `--bins`) build writes there.
 cargo build --workspace --release
+# The Python SDK (imp_cosim) into .venv, built by maturin from python/ against the crates just
+# built; its own tests, then the e2e tests run it on the bus (tests/tests/e2e/sdk.rs).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
+.venv/bin/python -m unittest discover --start-directory python/tests
 cargo test --workspace --release
 
 # Two hosts on one machine over zenoh (network namespaces, root): docs/cross-host.md.

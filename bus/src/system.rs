@@ -201,6 +201,97 @@ pub struct SeatOptions {
     pub dt_ns: u64,
 }
 
+/// What a program started for a system run learns from its environment: which run and seat it
+/// is, and how the run is paced (docs/sdk.md, "The environment of a participant"). The
+/// orchestrator sets these for the programs it starts and prints them for one it waits for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeatEnvironment {
+    pub run_id: String,
+    pub name: String,
+    /// The bus step [s]: tick k is at t = k · step_s.
+    pub step_s: f64,
+    pub pacing: Pacing,
+    pub wait: WaitSettings,
+}
+
+impl SeatEnvironment {
+    pub const RUN_ID: &'static str = "IMP_RUN_ID";
+    pub const NAME: &'static str = "IMP_PARTICIPANT";
+    pub const STEP_S: &'static str = "IMP_STEP_S";
+    pub const PACING: &'static str = "IMP_PACING";
+    /// Optional: the wait strategy (default: the pacing's).
+    pub const WAIT: &'static str = "IMP_WAIT";
+    /// Optional: the spin margin [µs] (`auto` or a number).
+    pub const SPIN_MARGIN_US: &'static str = "IMP_SPIN_MARGIN_US";
+
+    /// The variables, as `(name, value)`; `f64` printed shortest round-trip.
+    pub fn to_vars(&self) -> Vec<(&'static str, String)> {
+        let mut vars = vec![
+            (Self::RUN_ID, self.run_id.clone()),
+            (Self::NAME, self.name.clone()),
+            (Self::STEP_S, format!("{:?}", self.step_s)),
+            (Self::PACING, self.pacing.to_string()),
+            (Self::SPIN_MARGIN_US, self.wait.spin_margin.to_string()),
+        ];
+        if let Some(strategy) = self.wait.strategy {
+            vars.push((Self::WAIT, strategy.to_string()));
+        }
+        vars
+    }
+
+    /// Reads the variables with `var` (e.g. `|key| std::env::var(key).ok()`); the error names
+    /// the first one missing or malformed.
+    pub fn from_vars(var: impl Fn(&str) -> Option<String>) -> Result<Self, String> {
+        let required = |key: &str| {
+            var(key).ok_or_else(|| {
+                format!(
+                    "{key} is not set: the orchestrator sets it for the programs it starts, \
+                     and prints it for one started by hand"
+                )
+            })
+        };
+        let parsed = |key: &str, text: String, why: String| format!("{key}={text}: {why}");
+        let step_text = required(Self::STEP_S)?;
+        let step_s = match step_text.parse::<f64>() {
+            Ok(step) if step.is_finite() && step > 0.0 => step,
+            _ => {
+                return Err(parsed(
+                    Self::STEP_S,
+                    step_text,
+                    "not a positive number of seconds".into(),
+                ))
+            }
+        };
+        let pacing_text = required(Self::PACING)?;
+        let pacing = pacing_text
+            .parse()
+            .map_err(|e: String| parsed(Self::PACING, pacing_text, e))?;
+        let strategy = match var(Self::WAIT) {
+            Some(text) => Some(
+                text.parse()
+                    .map_err(|e: String| parsed(Self::WAIT, text, e))?,
+            ),
+            None => None,
+        };
+        let spin_margin = match var(Self::SPIN_MARGIN_US) {
+            Some(text) => text
+                .parse()
+                .map_err(|e: String| parsed(Self::SPIN_MARGIN_US, text, e))?,
+            None => Default::default(),
+        };
+        Ok(SeatEnvironment {
+            run_id: required(Self::RUN_ID)?,
+            name: required(Self::NAME)?,
+            step_s,
+            pacing,
+            wait: WaitSettings {
+                strategy,
+                spin_margin,
+            },
+        })
+    }
+}
+
 /// One admitted participant of a system run.
 pub struct SystemParticipant {
     _node: Node<ipc::Service>,

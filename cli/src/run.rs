@@ -16,7 +16,7 @@ use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource
 use imp_orchestrator::ssp_system::is_ssp_path;
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::system::{
-    run_system, run_system_on_bus, SystemBusOptions, SystemBusReport, SystemTrace,
+    run_system, run_system_on_bus, SystemBusOptions, SystemBusReport, SystemTrace, EXTERNAL_KIND,
 };
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
@@ -549,6 +549,19 @@ fn run_system_scenario(
     let (system, plan) = source
         .planned_system(scenario)
         .map_err(CliError::bad_input)?;
+    let external: Vec<&str> = system
+        .participants
+        .iter()
+        .filter(|p| p.kind == EXTERNAL_KIND)
+        .map(|p| p.name.as_str())
+        .collect();
+    if args.in_process && !external.is_empty() {
+        return Err(refuse(&format!(
+            "{} external: an external participant is a program of its own and runs on the \
+             bus only (without --in-process)",
+            external.join(", ")
+        )));
+    }
     if let Some(name) = &args.attach {
         if system.participant(name).is_none() {
             let known: Vec<&str> = system

@@ -173,6 +173,9 @@ pub enum BusRunError {
     /// A participant of a system declared other ports than the system has for it.
     #[error("{0}; nothing was run")]
     PortsMismatch(String),
+    /// An external participant's command names no program that can be found.
+    #[error("{0}; nothing was run")]
+    Command(String),
 }
 
 impl BusRunError {
@@ -193,6 +196,7 @@ impl BusRunError {
             self,
             BusRunError::SystemScenario
                 | BusRunError::PortsMismatch(_)
+                | BusRunError::Command(_)
                 | BusRunError::Bus(
                     imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
                 )

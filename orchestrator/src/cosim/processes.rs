@@ -26,17 +26,7 @@ pub const EXIT_GRACE_AFTER_STALL: Duration = Duration::from_millis(50);
 /// live: `dir`, or next to the running executable (also when that is a test harness or bench in
 /// `target/<profile>/deps/`).
 pub fn locate_binary(name: &str, dir: Option<&Path>) -> Result<PathBuf, BusRunError> {
-    let candidates: Vec<PathBuf> = match dir {
-        Some(dir) => vec![dir.join(name)],
-        None => {
-            let exe = std::env::current_exe().map_err(|e| BusRunError::Spawn(e.to_string()))?;
-            exe.ancestors()
-                .skip(1)
-                .take(2)
-                .map(|d| d.join(name))
-                .collect()
-        }
-    };
+    let candidates = beside_orchestrator(name, dir)?;
     candidates
         .iter()
         .find(|path| path.is_file())
@@ -46,6 +36,51 @@ pub fn locate_binary(name: &str, dir: Option<&Path>) -> Result<PathBuf, BusRunEr
                 "`{name}` binary not found (looked at {candidates:?}); build it with `cargo build --bins`"
             ))
         })
+}
+
+/// The program of an external participant's command: a path as it is (relative to the working
+/// directory), a bare name from beside our binaries (where `cargo build` puts a workspace's
+/// programs) or else from PATH. `Err` says where it was looked for.
+pub fn locate_program(program: &str, dir: Option<&Path>) -> Result<PathBuf, String> {
+    if program.contains('/') {
+        let path = PathBuf::from(program);
+        return match path.is_file() {
+            true => Ok(path),
+            false => Err(format!("program `{program}` is not a file")),
+        };
+    }
+    let beside = beside_orchestrator(program, dir).map_err(|e| e.to_string())?;
+    let on_path: Vec<PathBuf> = std::env::var_os("PATH")
+        .map(|path| {
+            std::env::split_paths(&path)
+                .map(|d| d.join(program))
+                .collect()
+        })
+        .unwrap_or_default();
+    beside
+        .iter()
+        .chain(&on_path)
+        .find(|path| path.is_file())
+        .cloned()
+        .ok_or_else(|| {
+            format!("program `{program}` found neither beside the orchestrator ({beside:?}) nor on PATH")
+        })
+}
+
+/// Where a binary named `name` of ours would be: in `dir`, or beside the running one (and one
+/// directory up, for a test binary in `target/*/deps`).
+fn beside_orchestrator(name: &str, dir: Option<&Path>) -> Result<Vec<PathBuf>, BusRunError> {
+    Ok(match dir {
+        Some(dir) => vec![dir.join(name)],
+        None => {
+            let exe = std::env::current_exe().map_err(|e| BusRunError::Spawn(e.to_string()))?;
+            exe.ancestors()
+                .skip(1)
+                .take(2)
+                .map(|d| d.join(name))
+                .collect()
+        }
+    })
 }
 
 /// One participant: spawned by us (`child`) or attached from outside (only its pid is known).
@@ -88,18 +123,27 @@ impl ParticipantProcess {
     /// orchestrator, which then stops the run in order) with SIGTERM as its parent-death signal
     /// (an orchestrator killed outright still ends it within a millisecond or two).
     pub fn spawn(role: Role, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
-        let mut process = Self::spawn_named(role.as_str(), binary, args)?;
+        let mut process = Self::spawn_named(role.as_str(), binary, args, &[])?;
         process.role = Some(role);
         Ok(process)
     }
 
     /// [`ParticipantProcess::spawn`] for a participant named `name` that plays no side of the
-    /// loop (a participant of a system).
-    pub fn spawn_named(name: &str, binary: &Path, args: &[String]) -> Result<Self, BusRunError> {
+    /// loop (a participant of a system), with `env` added to its environment.
+    pub fn spawn_named(
+        name: &str,
+        binary: &Path,
+        args: &[String],
+        env: &[(&str, String)],
+    ) -> Result<Self, BusRunError> {
         // SAFETY: getpid has no preconditions.
         let parent = unsafe { libc::getpid() };
         let mut command = Command::new(binary);
-        command.args(args).process_group(0).stderr(Stdio::piped());
+        command
+            .args(args)
+            .envs(env.iter().map(|(key, value)| (key, value)))
+            .process_group(0)
+            .stderr(Stdio::piped());
         // SAFETY: the closure runs between fork and exec and only makes async-signal-safe calls.
         // The parent-death signal fires when the spawning *thread* ends; run_multi_process reaps
         // every child before it returns, so that is never before the run is over.
@@ -198,15 +242,30 @@ impl ParticipantProcess {
     }
 }
 
+/// How long a participant still running when its run is dropped has for SIGTERM before SIGKILL.
+const TERMINATE_GRACE: Duration = Duration::from_millis(200);
+
 impl Drop for ParticipantProcess {
-    /// Never leave a spawned participant behind, whatever path ended the run.
+    /// Never leave a spawned participant behind, whatever path ended the run. SIGTERM first:
+    /// a participant killed while it creates or removes its ports leaves half-made shared
+    /// memory behind (see `imp_bus::cleanup`); on SIGTERM it drops them whole and exits.
     fn drop(&mut self) {
-        if let Some(child) = self.child.as_mut() {
-            if let Ok(None) = child.try_wait() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
+        let Some(child) = self.child.as_mut() else {
+            return;
+        };
+        if !matches!(child.try_wait(), Ok(None)) {
+            return;
         }
+        // SAFETY: kill has no memory-safety preconditions; the pid is our unreaped child.
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+        let give_up = Instant::now() + TERMINATE_GRACE;
+        while matches!(child.try_wait(), Ok(None)) && Instant::now() < give_up {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if matches!(child.try_wait(), Ok(None)) {
+            let _ = child.kill();
+        }
+        let _ = child.wait();
     }
 }
 

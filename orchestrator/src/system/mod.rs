@@ -59,7 +59,58 @@ pub enum ParticipantTable {
         #[serde(default)]
         channels: Option<usize>,
     },
+    /// A program of the user's (the SDKs of docs/sdk.md, or any client of docs/protocol.md)
+    /// that declares these ports when it joins.
+    External {
+        name: String,
+        /// The program and its arguments, started by the orchestrator for each run on the bus
+        /// in its working directory, the run's settings in the environment (docs/sdk.md). A
+        /// bare program name is looked for beside the orchestrator's binary, then on PATH.
+        /// Without it the program is started by hand.
+        #[serde(default)]
+        command: Option<Vec<String>>,
+        #[serde(default)]
+        inputs: Vec<PortTable>,
+        #[serde(default)]
+        outputs: Vec<PortTable>,
+    },
 }
+
+/// One port of an external participant: `{ name = "...", unit = "...", start = 0.0 }`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PortTable {
+    pub name: String,
+    #[serde(default)]
+    pub unit: Option<String>,
+    /// An input's value until its source sends one (for the whole run when unconnected); an
+    /// output's value before the participant's first answer.
+    #[serde(default)]
+    pub start: f64,
+    /// An array of this many f64 values; without it a scalar.
+    #[serde(default)]
+    pub len: Option<usize>,
+    /// Outputs only: the value answers the same tick's inputs (direct feedthrough); without
+    /// it the output is the participant's state at the start of the tick.
+    #[serde(default)]
+    pub feedthrough: bool,
+}
+
+impl PortTable {
+    fn port(&self, kind: PortKind) -> Port {
+        let port = Port {
+            feedthrough: kind == PortKind::Output && self.feedthrough,
+            ..Port::scalar(&self.name, kind, self.unit.as_deref(), self.start)
+        };
+        match self.len {
+            Some(len) => port.array(len),
+            None => port,
+        }
+    }
+}
+
+/// The participant kind of a program started apart from the orchestrator.
+pub const EXTERNAL_KIND: &str = "external";
 
 impl ParticipantTable {
     pub fn name(&self) -> &str {
@@ -67,7 +118,8 @@ impl ParticipantTable {
             ParticipantTable::ImpPlant { name, .. }
             | ParticipantTable::Valve { name }
             | ParticipantTable::Controller { name }
-            | ParticipantTable::Sensor { name, .. } => name,
+            | ParticipantTable::Sensor { name, .. }
+            | ParticipantTable::External { name, .. } => name,
         }
     }
 
@@ -77,6 +129,7 @@ impl ParticipantTable {
             ParticipantTable::Valve { .. } => "valve",
             ParticipantTable::Controller { .. } => "controller",
             ParticipantTable::Sensor { .. } => "sensor",
+            ParticipantTable::External { .. } => EXTERNAL_KIND,
         }
     }
 }
@@ -265,6 +318,20 @@ impl Scenario {
             };
         }
         for (i, table) in self.participants.iter().enumerate() {
+            if let ParticipantTable::External {
+                command: Some(command),
+                ..
+            } = table
+            {
+                if command.first().is_none_or(|program| program.is_empty()) {
+                    return Err((
+                        format!("participant.{i}.command"),
+                        "names no program: give [\"program\", \"argument\", ...], or leave \
+                         it out to start the program by hand"
+                            .into(),
+                    ));
+                }
+            }
             if let ParticipantTable::Sensor {
                 time_constant_s,
                 resolution,
@@ -288,7 +355,7 @@ impl Scenario {
             return Err((
                 "plant.kind".into(),
                 "an FMU plant is not a participant kind of a system scenario \
-                 (kinds: imp-plant, valve, controller, sensor)"
+                 (kinds: imp-plant, valve, controller, sensor, external)"
                     .into(),
             ));
         }
@@ -299,7 +366,9 @@ impl Scenario {
             )),
             ControllerTable::Law(imp_controller::ControllerConfig::External(_)) => Err((
                 "controller.kind".into(),
-                "an external controller is not a participant kind of a system scenario".into(),
+                "an external controller is not a participant kind of a system scenario: \
+                 declare it as a [[participant]] of kind = \"external\" with its ports"
+                    .into(),
             )),
             ControllerTable::Law(_) => Ok(()),
         }
@@ -386,6 +455,21 @@ impl ScenarioSource {
                     unit.as_deref(),
                     *channels,
                 ),
+                ParticipantTable::External {
+                    inputs, outputs, ..
+                } => {
+                    if let Some(port) = inputs.iter().find(|port| port.feedthrough) {
+                        return Err(invalid(
+                            format!("participant.{i}.inputs"),
+                            location.line,
+                            format!("input `{}`: only an output has feedthrough", port.name),
+                        ));
+                    }
+                    let inputs = inputs.iter().map(|port| port.port(PortKind::Input));
+                    inputs
+                        .chain(outputs.iter().map(|port| port.port(PortKind::Output)))
+                        .collect()
+                }
             };
             participants.push(Participant {
                 name: table.name().to_string(),
@@ -445,7 +529,7 @@ impl ScenarioSource {
         };
         let controller_kind = match &scenario.controller {
             ControllerTable::Fmu(_) => "fmu",
-            ControllerTable::Law(imp_controller::ControllerConfig::External(_)) => "external",
+            ControllerTable::Law(imp_controller::ControllerConfig::External(_)) => EXTERNAL_KIND,
             ControllerTable::Law(_) => "controller",
         };
         let at = |table: &str| Location::new(&self.origin, self.line_of_key(table));

@@ -25,8 +25,8 @@ use hdrhistogram::Histogram;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
 use imp_bus::services::Access;
 use imp_bus::system::{
-    seat_publisher, seat_subscriber, send_values, JoinServices, SeatPublisher, SeatServices,
-    SeatSubscriber,
+    seat_publisher, seat_subscriber, send_values, JoinServices, SeatEnvironment, SeatPublisher,
+    SeatServices, SeatSubscriber,
 };
 use imp_bus::wait::Waiter;
 use imp_bus::{signals, RunId, WaitSettings};
@@ -37,10 +37,11 @@ use imp_schemas::{
 use imp_system::{fingerprint, port_list, Master, Plan, SeatWiring, System, Wiring};
 use serde::Serialize;
 
-use super::SystemTrace;
+use super::{ParticipantTable, SystemTrace};
 use crate::cosim::liveness::Watchdog;
 use crate::cosim::processes::{
-    cpu_s, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE, EXIT_GRACE_AFTER_STALL,
+    cpu_s, locate_program, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
+    EXIT_GRACE_AFTER_STALL,
 };
 use crate::cosim::{default_stall_timeout, locate_binary, BusRunError, Percentiles};
 use crate::scenario::Scenario;
@@ -188,7 +189,7 @@ pub fn run_system_on_bus(
         BusMaster::new(scenario, system, plan, options, &node, &run_id).map_err(refused)?;
     let join = JoinServices::new(&node, &run_id, Access::Create).map_err(|e| refused(e.into()))?;
     let outcome = master
-        .spawn(options, &run_id)
+        .spawn(scenario, options, &run_id)
         .and_then(|()| master.admit(&join, options));
     if let Err(error) = outcome {
         drop(master);
@@ -214,6 +215,14 @@ pub fn run_system_on_bus(
             started: true,
         }),
     }
+}
+
+/// How one participant of a system run comes to the bus.
+enum Launch {
+    /// Started by the orchestrator: label, program, arguments, environment.
+    Process(String, PathBuf, Vec<String>, Vec<(&'static str, String)>),
+    /// Started by hand: what to start, for the message.
+    ByHand(String),
 }
 
 impl BusMaster {
@@ -271,34 +280,82 @@ impl BusMaster {
         })
     }
 
-    /// Starts `orchestrator participant` for every participant but the attached one.
-    fn spawn(&mut self, options: &SystemBusOptions, run_id: &RunId) -> Result<(), BusRunError> {
+    /// Starts `orchestrator participant` for every built-in participant but the attached one,
+    /// and its command for every external one that has one; the others are waited for. Every
+    /// command's program is found before the first process starts.
+    fn spawn(
+        &mut self,
+        scenario: &Scenario,
+        options: &SystemBusOptions,
+        run_id: &RunId,
+    ) -> Result<(), BusRunError> {
         let binary = locate_binary("orchestrator", options.bin_dir.as_deref())?;
-        for seat in &mut self.seats {
-            if options.attach.as_deref() == Some(seat.name.as_str()) {
-                eprintln!(
-                    "orchestrator: run {run_id}: waiting up to {:?} for participant `{}` \
-                     (orchestrator participant --name {} --run-id {run_id} {})",
-                    options.attach_timeout,
-                    seat.name,
-                    seat.name,
-                    options.participant_args.join(" ")
-                );
-                continue;
+        let tables = scenario.participant_tables();
+        let launches = self
+            .seats
+            .iter()
+            .map(|seat| {
+                let label = format!("participant `{}`", seat.name);
+                let attached = options.attach.as_deref() == Some(seat.name.as_str());
+                let table = tables.iter().find(|table| table.name() == seat.name);
+                let Some(ParticipantTable::External { command, .. }) = table else {
+                    let mut args = vec![
+                        "participant".to_string(),
+                        "--name".into(),
+                        seat.name.clone(),
+                        "--run-id".into(),
+                        run_id.to_string(),
+                    ];
+                    args.extend(options.participant_args.iter().cloned());
+                    return Ok(match attached {
+                        true => {
+                            Launch::ByHand(format!("{label} (orchestrator {})", args.join(" ")))
+                        }
+                        false => Launch::Process(label, binary.clone(), args, Vec::new()),
+                    });
+                };
+                let environment = SeatEnvironment {
+                    run_id: run_id.to_string(),
+                    name: seat.name.clone(),
+                    step_s: scenario.dt_s(),
+                    pacing: scenario.bus.pacing,
+                    wait: options.wait,
+                }
+                .to_vars();
+                match command.as_deref() {
+                    Some([program, args @ ..]) if !attached => {
+                        let program = locate_program(program, options.bin_dir.as_deref())
+                            .map_err(|e| BusRunError::Command(format!("{label}: command: {e}")))?;
+                        Ok(Launch::Process(label, program, args.to_vec(), environment))
+                    }
+                    _ => {
+                        let vars: Vec<String> = environment
+                            .iter()
+                            .map(|(key, value)| format!("{key}={value}"))
+                            .collect();
+                        Ok(Launch::ByHand(format!(
+                            "external {label}, started with this environment: {}",
+                            vars.join(" ")
+                        )))
+                    }
+                }
+            })
+            .collect::<Result<Vec<_>, BusRunError>>()?;
+        for (seat, launch) in self.seats.iter_mut().zip(launches) {
+            match launch {
+                Launch::Process(label, program, args, environment) => {
+                    seat.process = Some(ParticipantProcess::spawn_named(
+                        &label,
+                        &program,
+                        &args,
+                        &environment,
+                    )?);
+                }
+                Launch::ByHand(what) => eprintln!(
+                    "orchestrator: run {run_id}: waiting up to {:?} for {what}",
+                    options.attach_timeout
+                ),
             }
-            let mut args = vec![
-                "participant".to_string(),
-                "--name".into(),
-                seat.name.clone(),
-                "--run-id".into(),
-                run_id.to_string(),
-            ];
-            args.extend(options.participant_args.iter().cloned());
-            seat.process = Some(ParticipantProcess::spawn_named(
-                &format!("participant `{}`", seat.name),
-                &binary,
-                &args,
-            )?);
         }
         Ok(())
     }

@@ -10,6 +10,7 @@ use imp_plant::Plant;
 use imp_system::{fingerprint, port_list, PortKind};
 
 use super::run::{model, SystemRunError};
+use super::ParticipantTable;
 use crate::scenario::{Scenario, ScenarioError, ScenarioSource};
 
 /// Why a participant process could not serve its run.
@@ -54,6 +55,16 @@ pub fn serve_participant(
         )));
     };
     let participant = &system.participants[index];
+    if let ParticipantTable::External { command, .. } = &tables[index] {
+        let how = match command {
+            Some(command) => format!("the orchestrator starts `{}`", command.join(" ")),
+            None => "start its own program (docs/sdk.md)".to_string(),
+        };
+        return Err(ParticipantError::BadInput(format!(
+            "{}: participant `{name}` is external: {how}",
+            source.origin
+        )));
+    }
     let nominal = Plant::new(&scenario.plant_config(), scenario.dt_s());
     let mut model = model(scenario, &tables[index], &nominal)?;
     let outputs_start: Vec<f64> = participant

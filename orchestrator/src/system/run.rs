@@ -128,6 +128,13 @@ pub(crate) fn model(
             channels.unwrap_or(1),
             dt_s,
         )),
+        ParticipantTable::External { .. } => {
+            return Err(failed(
+                "an external participant is a program of its own: it runs on the bus only \
+                 (without --in-process)"
+                    .into(),
+            ))
+        }
     };
     Ok(model)
 }

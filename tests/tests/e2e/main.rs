@@ -18,6 +18,7 @@ mod recording;
 mod run_dir;
 mod scenario_physics;
 mod scheduling;
+mod sdk;
 mod ssp;
 mod support;
 mod systems;

@@ -1,0 +1,78 @@
+"""Write a participant of a co-simulation system on the IMP bus (docs/sdk.md)."""
+
+from typing import Mapping, Optional, Protocol, Sequence
+
+class Port:
+    """One port, made by `input` or `output`."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> str:
+        """`"input"` or `"output"`."""
+    @property
+    def unit(self) -> Optional[str]: ...
+    @property
+    def start(self) -> list[float]: ...
+    @property
+    def len(self) -> int:
+        """The number of f64 values: 1 for a scalar."""
+    @property
+    def feedthrough(self) -> bool: ...
+
+def input(name: str, unit: Optional[str] = None, start: float = 0.0, len: Optional[int] = None) -> Port:
+    """An input: `start` until its source sends a value (the whole run when unconnected)."""
+
+def output(
+    name: str,
+    unit: Optional[str] = None,
+    start: float = 0.0,
+    len: Optional[int] = None,
+    feedthrough: bool = False,
+) -> Port:
+    """An output: with `feedthrough` it answers the same tick's inputs; without, it is the
+    participant's state at the start of the tick (`start` before the first step)."""
+
+class Run:
+    """The run's settings, as `setup(run)` sees them."""
+
+    run_id: str
+    name: str
+    step_s: float
+    """The bus step [s]: tick k is at t = k * step_s."""
+    pacing: str
+    """`"realtime"` or `"afap"`."""
+
+class Participant(Protocol):
+    """What `run` serves: any object with these (setup is optional)."""
+
+    ports: Sequence[Port]
+    def setup(self, run: Run) -> None: ...
+    def step(self, t: float, inputs: list[float], outputs: list[float]) -> None:
+        """Tick k at t = k * step_s [s]: read `inputs`, write into `outputs` (same lists every
+        tick, one float per slot, an array port taking `len` slots): outputs with feedthrough
+        of tick k, the others (the state) of tick k+1."""
+
+class Error(Exception):
+    """What ended a run early, other than the step's own exception."""
+
+class RefusedError(Error):
+    """Bad input, nothing ran: ports, settings, or a port list the run refused."""
+
+class BusError(Error):
+    """The run failed on the bus: orchestrator gone, time-out, shared-memory error."""
+
+class OutputError(Error):
+    """The step wrote an output the bus cannot carry: not a number, not finite, list resized."""
+
+class Terminated(Error):
+    """SIGTERM ended the participant; SIGINT raises KeyboardInterrupt instead."""
+
+    signal: int
+
+def run(participant: Participant, env: Optional[Mapping[str, str]] = None) -> None:
+    """Serve `participant` in the run its IMP_* environment (or `env`) names, until the run ends."""
+
+def main(participant: Participant) -> None:
+    """`run`, then SystemExit with 2 for bad input, 130 for SIGINT, 128 + signal for SIGTERM,
+    1 otherwise; returns when the run completed."""

@@ -1,0 +1,422 @@
+//! `imp_cosim`: a participant of a system on the bus written in Python (docs/sdk.md). A
+//! participant is any object with a `ports` list and a `step(t, inputs, outputs)` method (and
+//! optionally `setup(run)`); [`run`] serves it on the Rust SDK's runtime (`imp_sdk`), so it
+//! has every fault path of a built-in participant. The interpreter lock is released while the
+//! participant waits for its next tick, and taken for each step.
+//!
+//! `inputs` and `outputs` are Python lists of floats, the same two list objects for the whole
+//! run: tick after tick their values are replaced in place, so a step allocates only the float
+//! objects it creates. The values are copied in and out (one f64 each) rather than lent as a
+//! view of the shared memory, because a view kept past its tick would read the next tick's
+//! sample or freed memory.
+
+use std::collections::HashMap;
+
+use imp_sdk::{Participant, Port, PortKind, PortType, SdkError, SeatEnvironment, StepError};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PySystemExit, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+
+create_exception!(
+    imp_cosim,
+    Error,
+    PyException,
+    "What ended a participant's run early, other than its own step's exception."
+);
+create_exception!(
+    imp_cosim,
+    RefusedError,
+    Error,
+    "Bad input, nothing ran: the ports, the run's settings, or the port list the run refused."
+);
+create_exception!(
+    imp_cosim,
+    BusError,
+    Error,
+    "The run failed on the bus: the orchestrator gone, a time-out, a shared-memory error."
+);
+create_exception!(
+    imp_cosim,
+    OutputError,
+    Error,
+    "The step wrote an output the bus cannot carry: not a number, not finite, or the list resized."
+);
+create_exception!(
+    imp_cosim,
+    Terminated,
+    Error,
+    "SIGTERM ended the participant (SIGINT raises KeyboardInterrupt); `signal` holds the number."
+);
+
+/// One port: made by [`input`] or [`output`].
+#[pyclass(frozen, name = "Port", module = "imp_cosim")]
+#[derive(Clone)]
+struct PyPort {
+    port: Port,
+}
+
+#[pymethods]
+impl PyPort {
+    #[getter]
+    fn name(&self) -> &str {
+        &self.port.name
+    }
+
+    /// `"input"` or `"output"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.port.kind.as_str()
+    }
+
+    #[getter]
+    fn unit(&self) -> Option<&str> {
+        self.port.unit.as_deref()
+    }
+
+    #[getter]
+    fn start(&self) -> Vec<f64> {
+        self.port.start.clone()
+    }
+
+    /// The number of f64 values: 1 for a scalar.
+    #[getter]
+    fn len(&self) -> usize {
+        self.port.ty.len()
+    }
+
+    #[getter]
+    fn feedthrough(&self) -> bool {
+        self.port.feedthrough
+    }
+
+    fn __repr__(&self) -> String {
+        let mut text = format!("{}({:?}", self.kind(), self.port.name);
+        if let Some(unit) = &self.port.unit {
+            text += &format!(", unit={unit:?}");
+        }
+        if let PortType::Array(len) = self.port.ty {
+            text += &format!(", len={len}");
+        }
+        if self.port.feedthrough {
+            text += ", feedthrough=True";
+        }
+        text + ")"
+    }
+}
+
+fn port(mut port: Port, start: f64, len: Option<usize>, feedthrough: bool) -> PyResult<PyPort> {
+    if port.name.is_empty() {
+        return Err(PyValueError::new_err("a port needs a name"));
+    }
+    if !start.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "port `{}`: start is {start}; the bus takes finite values only",
+            port.name
+        )));
+    }
+    port.start = vec![start];
+    port.feedthrough = feedthrough;
+    if let Some(len) = len {
+        if len == 0 {
+            return Err(PyValueError::new_err(format!(
+                "port `{}`: an array needs len ≥ 1",
+                port.name
+            )));
+        }
+        port = port.array(len);
+    }
+    Ok(PyPort { port })
+}
+
+/// An input: its value `start` until its source sends one (for the whole run when it is not
+/// connected); `len` makes it an array of that many values.
+#[pyfunction]
+#[pyo3(signature = (name, unit = None, start = 0.0, len = None))]
+fn input(name: &str, unit: Option<&str>, start: f64, len: Option<usize>) -> PyResult<PyPort> {
+    port(Port::input(name, unit, start), start, len, false)
+}
+
+/// An output: `start` before the first step; with `feedthrough` its value answers the same
+/// tick's inputs, without it the value is the participant's state at the start of the tick.
+#[pyfunction]
+#[pyo3(signature = (name, unit = None, start = 0.0, len = None, feedthrough = false))]
+fn output(
+    name: &str,
+    unit: Option<&str>,
+    start: f64,
+    len: Option<usize>,
+    feedthrough: bool,
+) -> PyResult<PyPort> {
+    port(Port::state_output(name, unit), start, len, feedthrough)
+}
+
+/// The run's settings as `setup(run)` sees them.
+#[pyclass(frozen, name = "Run", module = "imp_cosim")]
+struct PyRun {
+    #[pyo3(get)]
+    run_id: String,
+    /// The participant's name in the system.
+    #[pyo3(get)]
+    name: String,
+    /// The bus step [s]: tick k is at t = k · step_s.
+    #[pyo3(get)]
+    step_s: f64,
+    /// `"realtime"` or `"afap"`.
+    #[pyo3(get)]
+    pacing: String,
+}
+
+/// A Python participant as an `imp_sdk::Participant`: its calls take the interpreter lock,
+/// and the first Python exception is kept, to be raised again when the run has ended.
+struct Bridge {
+    object: Py<PyAny>,
+    ports: Vec<Port>,
+    output_names: Vec<String>,
+    inputs: Py<PyList>,
+    outputs: Py<PyList>,
+    raised: Option<PyErr>,
+}
+
+impl Bridge {
+    fn keep(&mut self, py: Python<'_>, error: PyErr) -> StepError {
+        let text = match error.value(py).str() {
+            Ok(message) if !message.to_string_lossy().is_empty() => format!(
+                "{}: {}",
+                error
+                    .get_type(py)
+                    .name()
+                    .map_or_else(|_| "exception".into(), |n| n.to_string()),
+                message.to_string_lossy()
+            ),
+            _ => error
+                .get_type(py)
+                .name()
+                .map_or_else(|_| "exception".into(), |n| n.to_string()),
+        };
+        self.raised = Some(error);
+        text.into()
+    }
+}
+
+impl Participant for Bridge {
+    fn ports(&self) -> Vec<Port> {
+        self.ports.clone()
+    }
+
+    fn setup(&mut self, environment: &SeatEnvironment) -> Result<(), StepError> {
+        Python::attach(|py| {
+            let object = self.object.bind(py);
+            let outcome = match object.hasattr("setup") {
+                Ok(false) => return Ok(()),
+                Ok(true) => PyRun {
+                    run_id: environment.run_id.clone(),
+                    name: environment.name.clone(),
+                    step_s: environment.step_s,
+                    pacing: environment.pacing.to_string(),
+                }
+                .into_pyobject(py)
+                .and_then(|run| object.call_method1("setup", (run,))),
+                Err(error) => Err(error),
+            };
+            outcome.map(drop).map_err(|error| self.keep(py, error))
+        })
+    }
+
+    fn step(&mut self, t_s: f64, inputs: &[f64], outputs: &mut [f64]) -> Result<(), StepError> {
+        Python::attach(|py| {
+            let (input_list, output_list) = (self.inputs.bind(py), self.outputs.bind(py));
+            let called = inputs
+                .iter()
+                .enumerate()
+                .try_for_each(|(i, value)| input_list.set_item(i, value))
+                .and_then(|()| {
+                    self.object
+                        .bind(py)
+                        .call_method1("step", (t_s, input_list, output_list))
+                });
+            if let Err(error) = called {
+                return Err(self.keep(py, error));
+            }
+            if output_list.len() != outputs.len() {
+                return Err(format!(
+                    "the outputs list has {} values, the ports {}: write into it, keep its length",
+                    output_list.len(),
+                    outputs.len()
+                )
+                .into());
+            }
+            for (slot, value) in outputs.iter_mut().enumerate() {
+                *value = output_list
+                    .get_item(slot)
+                    .and_then(|item| item.extract::<f64>())
+                    .map_err(|_| {
+                        format!(
+                            "output `{}` is not a number: {}",
+                            self.output_names[slot],
+                            output_list
+                                .get_item(slot)
+                                .and_then(|item| item.repr())
+                                .map_or_else(|_| "?".into(), |r| r.to_string())
+                        )
+                    })?;
+            }
+            Ok(())
+        })
+    }
+}
+
+/// The ports of `participant.ports` (a list, or a method returning one).
+fn declared_ports(participant: &Bound<'_, PyAny>) -> PyResult<Vec<Port>> {
+    let ports = participant.getattr("ports").map_err(|_| {
+        PyTypeError::new_err(
+            "a participant needs `ports`: a list of imp_cosim.input(...) and imp_cosim.output(...)",
+        )
+    })?;
+    let ports = match ports.is_callable() {
+        true => ports.call0()?,
+        false => ports,
+    };
+    ports
+        .try_iter()?
+        .map(|item| {
+            let item = item?;
+            item.cast::<PyPort>()
+                .map(|port| port.get().port.clone())
+                .map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "ports: {} is not an imp_cosim.input(...) or imp_cosim.output(...)",
+                        item.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+                    ))
+                })
+        })
+        .collect()
+}
+
+/// The Python exception for an SDK error that is not the participant's own.
+fn exception(py: Python<'_>, error: &SdkError) -> PyErr {
+    match error {
+        SdkError::Bus(imp_sdk::BusError::Terminated(signal)) if *signal == libc::SIGINT => {
+            PyKeyboardInterrupt::new_err(error.to_string())
+        }
+        SdkError::Bus(imp_sdk::BusError::Terminated(signal)) => {
+            let raised = Terminated::new_err(error.to_string());
+            let _ = raised.value(py).setattr("signal", *signal);
+            raised
+        }
+        SdkError::Ports(_)
+        | SdkError::Setup(_)
+        | SdkError::Environment(_)
+        | SdkError::Bus(imp_sdk::BusError::Refused(_)) => RefusedError::new_err(error.to_string()),
+        SdkError::Step { .. } => OutputError::new_err(error.to_string()),
+        SdkError::Bus(_) => BusError::new_err(error.to_string()),
+    }
+}
+
+/// Serves `participant` in the run its environment names (the `IMP_*` variables the
+/// orchestrator sets, or `env` in their place), tick by tick, until the run ends. Raises the
+/// participant's own exception if its step raised one (with a note naming the tick),
+/// `RefusedError` for bad input (an exception of `setup` its cause), `BusError` for a failed run, `KeyboardInterrupt` for SIGINT
+/// and `Terminated` for SIGTERM.
+#[pyfunction]
+#[pyo3(signature = (participant, env = None))]
+fn run(
+    py: Python<'_>,
+    participant: Bound<'_, PyAny>,
+    env: Option<HashMap<String, String>>,
+) -> PyResult<()> {
+    let ports = declared_ports(&participant)?;
+    let environment = SeatEnvironment::from_vars(|key| match &env {
+        Some(env) => env.get(key).cloned(),
+        None => std::env::var(key).ok(),
+    })
+    .map_err(|e| RefusedError::new_err(format!("environment: {e}")))?;
+    let slots = |kind| {
+        ports
+            .iter()
+            .filter(move |p| p.kind == kind)
+            .flat_map(|p| match p.ty {
+                PortType::Scalar => vec![(p.name.clone(), p.start[0])],
+                PortType::Array(len) => (0..len)
+                    .map(|i| (format!("{}[{i}]", p.name), p.start[i]))
+                    .collect(),
+            })
+            .collect::<Vec<_>>()
+    };
+    let (input_slots, output_slots) = (slots(PortKind::Input), slots(PortKind::Output));
+    let mut bridge = Bridge {
+        object: participant.unbind(),
+        ports,
+        inputs: PyList::new(py, input_slots.iter().map(|(_, start)| *start))?.unbind(),
+        outputs: PyList::new(py, output_slots.iter().map(|(_, start)| *start))?.unbind(),
+        output_names: output_slots.into_iter().map(|(name, _)| name).collect(),
+        raised: None,
+    };
+    let outcome = py.detach(|| imp_sdk::run(&mut bridge, &environment));
+    match (outcome, bridge.raised.take()) {
+        (Ok(()), _) => Ok(()),
+        (Err(error @ SdkError::Setup(_)), Some(raised)) => {
+            // The participant refused the run's settings: bad input, with its reason as cause.
+            let refused = RefusedError::new_err(error.to_string());
+            refused.set_cause(py, Some(raised));
+            Err(refused)
+        }
+        (Err(error), Some(raised)) => {
+            // Python 3.11 and later show notes under the traceback; older ones have none.
+            let _ = raised
+                .value(py)
+                .call_method1("add_note", (error.to_string(),));
+            Err(raised)
+        }
+        (Err(error), None) => Err(exception(py, &error)),
+    }
+}
+
+/// [`run`], then the exit status a shell expects: returns on a completed run; otherwise
+/// prints what ended it on stderr and raises `SystemExit` with 2 for bad input, 130 for
+/// SIGINT, 128 + the signal for SIGTERM, 1 for anything else.
+#[pyfunction]
+fn main(py: Python<'_>, participant: Bound<'_, PyAny>) -> PyResult<()> {
+    let Err(error) = run(py, participant, None) else {
+        return Ok(());
+    };
+    let code: i32 = if error.is_instance_of::<RefusedError>(py) {
+        imp_sdk::EXIT_BAD_INPUT.into()
+    } else if error.is_instance_of::<PyKeyboardInterrupt>(py) {
+        128 + libc::SIGINT
+    } else if error.is_instance_of::<Terminated>(py) {
+        error
+            .value(py)
+            .getattr("signal")
+            .and_then(|signal| signal.extract::<i32>())
+            .map_or(1, |signal| 128 + signal)
+    } else {
+        1
+    };
+    if error.is_instance_of::<PyKeyboardInterrupt>(py) {
+        // Raised by the bus's wait or by Python inside a step: the same one line either way.
+        eprintln!("error: {}", imp_sdk::BusError::Terminated(libc::SIGINT));
+    } else if error.is_instance_of::<Error>(py) {
+        eprintln!("error: {}", error.value(py));
+    } else {
+        error.print(py);
+    }
+    Err(PySystemExit::new_err(code))
+}
+
+#[pymodule]
+fn imp_cosim(module: &Bound<'_, PyModule>) -> PyResult<()> {
+    module.add_class::<PyPort>()?;
+    module.add_class::<PyRun>()?;
+    module.add_function(wrap_pyfunction!(input, module)?)?;
+    module.add_function(wrap_pyfunction!(output, module)?)?;
+    module.add_function(wrap_pyfunction!(run, module)?)?;
+    module.add_function(wrap_pyfunction!(main, module)?)?;
+    let py = module.py();
+    module.add("Error", py.get_type::<Error>())?;
+    module.add("RefusedError", py.get_type::<RefusedError>())?;
+    module.add("BusError", py.get_type::<BusError>())?;
+    module.add("OutputError", py.get_type::<OutputError>())?;
+    module.add("Terminated", py.get_type::<Terminated>())?;
+    Ok(())
+}

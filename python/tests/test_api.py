@@ -1,0 +1,96 @@
+"""The imp_cosim module's checks that need no run: ports, settings, and what a bad participant
+is told before it joins. The runs on the bus are tested end to end in tests/tests/e2e/sdk.rs."""
+
+import math
+import unittest
+
+import imp_cosim
+
+SETTINGS = {
+    "IMP_RUN_ID": "unit-test",
+    "IMP_PARTICIPANT": "p",
+    "IMP_STEP_S": "0.001",
+    "IMP_PACING": "afap",
+}
+
+
+class Participant:
+    def __init__(self, ports):
+        self.ports = ports
+
+    def step(self, t, inputs, outputs):
+        pass
+
+
+class Ports(unittest.TestCase):
+    def test_a_port_carries_what_it_was_declared_with(self):
+        port = imp_cosim.output("force", unit="N", start=2.5, len=3, feedthrough=True)
+        self.assertEqual(
+            (port.name, port.kind, port.unit, port.start, port.len, port.feedthrough),
+            ("force", "output", "N", [2.5, 2.5, 2.5], 3, True),
+        )
+        self.assertEqual(repr(port), 'output("force", unit="N", len=3, feedthrough=True)')
+        self.assertEqual(imp_cosim.input("u").kind, "input")
+        self.assertEqual(imp_cosim.input("u").len, 1)
+
+    def test_a_nameless_empty_or_non_finite_port_is_a_value_error(self):
+        with self.assertRaisesRegex(ValueError, "needs a name"):
+            imp_cosim.input("")
+        with self.assertRaisesRegex(ValueError, "len ≥ 1"):
+            imp_cosim.input("u", len=0)
+        for start in (math.nan, math.inf):
+            with self.assertRaisesRegex(ValueError, "finite values only"):
+                imp_cosim.output("y", start=start)
+
+
+class BeforeJoining(unittest.TestCase):
+    def test_missing_settings_are_refused_naming_the_variable(self):
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "IMP_STEP_S is not set"):
+            imp_cosim.run(Participant([imp_cosim.input("u")]), env={})
+        bad = dict(SETTINGS, IMP_PACING="sometimes")
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "IMP_PACING=sometimes"):
+            imp_cosim.run(Participant([imp_cosim.input("u")]), env=bad)
+
+    def test_a_port_declared_twice_is_refused(self):
+        twice = [imp_cosim.input("u"), imp_cosim.output("u")]
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "`u` twice"):
+            imp_cosim.run(Participant(twice), env=SETTINGS)
+
+    def test_ports_that_are_not_ports_are_a_type_error(self):
+        with self.assertRaisesRegex(TypeError, "needs `ports`"):
+            imp_cosim.run(object(), env=SETTINGS)
+        with self.assertRaisesRegex(TypeError, "'u' is not an imp_cosim.input"):
+            imp_cosim.run(Participant(["u"]), env=SETTINGS)
+
+    def test_ports_may_be_a_method(self):
+        class Twice:
+            def ports(self):
+                return [imp_cosim.input("u"), imp_cosim.input("u")]
+
+            def step(self, t, inputs, outputs):
+                pass
+
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "`u` twice"):
+            imp_cosim.run(Twice(), env=SETTINGS)
+
+    def test_an_exception_of_setup_refuses_the_run_before_joining(self):
+        class Fussy(Participant):
+            def setup(self, run):
+                self.seen = (run.run_id, run.name, run.step_s, run.pacing)
+                raise RuntimeError("step too coarse")
+
+        fussy = Fussy([imp_cosim.input("u")])
+        with self.assertRaisesRegex(
+            imp_cosim.RefusedError, "setup: RuntimeError: step too coarse"
+        ) as raised:
+            imp_cosim.run(fussy, env=SETTINGS)
+        self.assertEqual(fussy.seen, ("unit-test", "p", 0.001, "afap"))
+        self.assertIsInstance(raised.exception.__cause__, RuntimeError)
+
+    def test_the_exceptions_are_one_family(self):
+        for name in ("RefusedError", "BusError", "OutputError", "Terminated"):
+            self.assertTrue(issubclass(getattr(imp_cosim, name), imp_cosim.Error), name)
+
+
+if __name__ == "__main__":
+    unittest.main()
