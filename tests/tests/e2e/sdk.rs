@@ -79,6 +79,41 @@ fn built_in_sensor_trace(dir: &Path, master: &str) -> (Vec<String>, Vec<Vec<f64>
     (header, rows)
 }
 
+/// `orchestrator run SCENARIO --pacing afap --out OUT`.
+fn run_afap(scenario: &Path, out: &Path) -> Output {
+    orchestrator_command()
+        .arg("run")
+        .arg(scenario)
+        .args(["--pacing", "afap", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// A run that ended early: `summary.json` says failed, naming `participant`, and the trace
+/// has whole rows only; the number of rows.
+fn failed_with_whole_rows(out: &Path, participant: &str) -> usize {
+    let summary = summary(out);
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert!(
+        summary["reason"]
+            .as_str()
+            .unwrap()
+            .contains(&format!("`{participant}`")),
+        "{summary}"
+    );
+    let (header, rows) = trace(out);
+    assert!(
+        rows.iter().all(|row| row.len() == header.len()),
+        "a torn row"
+    );
+    rows.len()
+}
+
 fn trace(out: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     columns(&std::fs::read_to_string(out.join("trace.csv")).unwrap())
 }
@@ -97,14 +132,7 @@ fn the_rust_and_python_sdk_sensors_give_the_built_in_sensors_trace_under_both_ma
             text.replace("[bus]\n", &format!("[bus]\nmaster = \"{master}\"\n"))
         });
         let out = dir.path().join(format!("{sdk}-{master}"));
-        let run = orchestrator(&[
-            "run",
-            scenario.to_str().unwrap(),
-            "--pacing",
-            "afap",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let run = run_afap(&scenario, &out);
         succeeded(&run);
         let stdout = String::from_utf8_lossy(&run.stdout);
         assert!(
@@ -117,9 +145,7 @@ fn the_rust_and_python_sdk_sensors_give_the_built_in_sensors_trace_under_both_ma
         assert_eq!(rows.len(), 625, "{sdk} {master}");
         // Bit for bit: f64 equality of every value the trace printed shortest round-trip.
         assert!(rows == built_in_rows, "{sdk} {master}: the traces differ");
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                .unwrap();
+        let summary = summary(&out);
         assert_eq!(summary["status"], "completed", "{summary}");
         let sensor = summary["participants"]
             .as_array()
@@ -254,12 +280,8 @@ fn ctrl_c_ends_a_python_participant_with_130_and_the_run_names_it() {
         rest.contains("participant lost: participant `sensor`"),
         "{rest}"
     );
-    let (header, rows) = trace(&out);
-    assert!(!rows.is_empty() && rows.len() < 625, "{} rows", rows.len());
-    assert!(
-        rows.iter().all(|row| row.len() == header.len()),
-        "a torn row"
-    );
+    let rows = failed_with_whole_rows(&out, "sensor");
+    assert!(rows > 0 && rows < 625, "{rows} rows");
 }
 
 #[test]
@@ -272,14 +294,7 @@ fn an_sdk_program_with_other_ports_is_refused_naming_both_lists() {
             .replace("sensor.measured", "sensor.speed")
     });
     let out = dir.path().join("out");
-    let run = orchestrator(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--pacing",
-        "afap",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = run_afap(&scenario, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(2), "{stderr}");
     assert!(
@@ -303,32 +318,14 @@ fn a_non_finite_sdk_output_ends_the_run_naming_participant_tick_and_port() {
         text.replace("\"0.002\", \"0.001\"", "\"0.002\", \"NaN\"")
     });
     let out = dir.path().join("out");
-    let run = orchestrator(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--pacing",
-        "afap",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = run_afap(&scenario, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(1), "{stderr}");
     assert!(
         stderr.contains("participant `sensor` at tick 0: output `filtered` is NaN"),
         "{stderr}"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed", "{summary}");
-    assert!(
-        summary["reason"].as_str().unwrap().contains("`sensor`"),
-        "{summary}"
-    );
-    let (header, rows) = trace(&out);
-    assert!(
-        rows.iter().all(|row| row.len() == header.len()),
-        "a torn row"
-    );
+    assert_eq!(failed_with_whole_rows(&out, "sensor"), 0);
 }
 
 #[test]
@@ -352,14 +349,7 @@ fn an_external_participant_is_refused_in_one_process_and_a_missing_program_is_na
         text.replace("[\"sdk-sensor\"", "[\"no-such-sdk-program\"")
     });
     let out = dir.path().join("missing");
-    let run = orchestrator(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--pacing",
-        "afap",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = run_afap(&scenario, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(2), "{stderr}");
     assert!(
@@ -406,14 +396,7 @@ imp_cosim.main(Failing())
         )
     });
     let out = dir.path().join("out");
-    let run = orchestrator(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--pacing",
-        "afap",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = run_afap(&scenario, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(1), "{stderr}");
     // The participant's own traceback, forwarded, and the orchestrator's one line.
@@ -425,14 +408,6 @@ imp_cosim.main(Failing())
         stderr.contains("participant `sensor` at tick 11: ZeroDivisionError: the sensor broke"),
         "{stderr}"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed", "{summary}");
-    assert_eq!(summary["last_completed_tick"], 10, "{summary}");
-    let (header, rows) = trace(&out);
-    assert_eq!(rows.len(), 11);
-    assert!(
-        rows.iter().all(|row| row.len() == header.len()),
-        "a torn row"
-    );
+    assert_eq!(failed_with_whole_rows(&out, "sensor"), 11);
+    assert_eq!(summary(&out)["last_completed_tick"], 10);
 }
