@@ -1,6 +1,11 @@
 """Write a participant of a co-simulation system on the IMP bus (docs/sdk.md)."""
 
-from typing import Mapping, Optional, Protocol, Sequence
+from typing import Any, Callable, Mapping, Optional, Protocol, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+Values = npt.NDArray[np.float64]
 
 class Port:
     """One port, made by `input` or `output`."""
@@ -48,10 +53,22 @@ class Participant(Protocol):
 
     ports: Sequence[Port]
     def setup(self, run: Run) -> None: ...
-    def step(self, t: float, inputs: list[float], outputs: list[float]) -> None:
-        """Tick k at t = k * step_s [s]: read `inputs`, write into `outputs` (same lists every
-        tick, one float per slot, an array port taking `len` slots): outputs with feedthrough
-        of tick k, the others (the state) of tick k+1."""
+    def step(self, t: float, inputs: Values, outputs: Values) -> None:
+        """Tick k at t = k * step_s [s]: read `inputs`, write into `outputs` (the same two
+        float64 arrays every tick, one slot per value, an array port taking `len` slots):
+        outputs with feedthrough of tick k, the others (the state) of tick k+1."""
+
+class FunctionParticipant:
+    """A step function with its ports, made by `@participant(ports)`; still callable."""
+
+    ports: Sequence[Port]
+    def step(self, t: float, inputs: Values, outputs: Values) -> None: ...
+    def __call__(self, *args: Any, **kwargs: Any) -> Any: ...
+
+def participant(
+    ports: Sequence[Port],
+) -> Callable[[Callable[[float, Values, Values], None]], FunctionParticipant]:
+    """Decorates `def step(t, inputs, outputs)` into a participant with these ports."""
 
 class Error(Exception):
     """What ended a run early, other than the step's own exception."""
@@ -63,7 +80,7 @@ class BusError(Error):
     """The run failed on the bus: orchestrator gone, time-out, shared-memory error."""
 
 class OutputError(Error):
-    """The step wrote an output the bus cannot carry: not a number, not finite, list resized."""
+    """The step wrote an output the bus cannot carry: NaN or infinite."""
 
 class Terminated(Error):
     """SIGTERM ended the participant; SIGINT raises KeyboardInterrupt instead."""

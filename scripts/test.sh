@@ -36,9 +36,12 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 # FMU tests pack the cdylib that only a full (not `--bins`) build writes there.
 cargo build --workspace --release
 # The Python SDK (imp_cosim) into .venv, built by maturin from python/ against the crates just
-# built; its own tests, then the e2e tests run it on the bus (tests/tests/e2e/sdk.rs).
+# built (rebuilt each time: the version does not change with the code; its one dependency, numpy,
+# came with scripts/requirements.txt); its own tests, then the e2e tests run it on the bus
+# (tests/tests/e2e/sdk.rs).
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
-.venv/bin/python -m unittest discover --start-directory python/tests
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r python/tests/requirements.txt
+.venv/bin/python -m pytest --quiet python/tests
 cargo test --workspace --release
 
 # Two hosts on one machine over zenoh (network namespaces, root): docs/cross-host.md.

@@ -4,19 +4,19 @@
 //! has every fault path of a built-in participant. The interpreter lock is released while the
 //! participant waits for its next tick, and taken for each step.
 //!
-//! `inputs` and `outputs` are Python lists of floats, the same two list objects for the whole
-//! run: tick after tick their values are replaced in place, so a step allocates only the float
-//! objects it creates. The values are copied in and out (one f64 each) rather than lent as a
-//! view of the shared memory, because a view kept past its tick would read the next tick's
-//! sample or freed memory.
+//! `inputs` and `outputs` are numpy float64 arrays, the same two arrays for the whole run: tick
+//! after tick their values are replaced in place, so the SDK allocates nothing per tick. The
+//! values are copied in and out (a memcpy of the slots) rather than lent as a view of the
+//! loaned sample, because an array kept past its tick (appended to a list, say) would then
+//! read the next tick's sample or memory given back to the bus.
 
 use std::collections::HashMap;
 
 use imp_sdk::{Participant, Port, PortKind, PortType, SdkError, SeatEnvironment, StepError};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PySystemExit, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyList;
 
 create_exception!(
     imp_cosim,
@@ -40,7 +40,7 @@ create_exception!(
     imp_cosim,
     OutputError,
     Error,
-    "The step wrote an output the bus cannot carry: not a number, not finite, or the list resized."
+    "The step wrote an output the bus cannot carry: NaN or infinite."
 );
 create_exception!(
     imp_cosim,
@@ -151,6 +151,73 @@ fn output(
     port(Port::state_output(name, unit), start, len, feedthrough)
 }
 
+/// A step function with its ports: what `@participant(ports)` makes of a function.
+#[pyclass(frozen, name = "FunctionParticipant", module = "imp_cosim")]
+struct FunctionParticipant {
+    #[pyo3(get)]
+    ports: Py<PyAny>,
+    function: Py<PyAny>,
+}
+
+#[pymethods]
+impl FunctionParticipant {
+    fn step(
+        &self,
+        py: Python<'_>,
+        t: f64,
+        inputs: Bound<'_, PyAny>,
+        outputs: Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        self.function.bind(py).call1((t, inputs, outputs)).map(drop)
+    }
+
+    /// The decorated function stays callable as it was.
+    #[pyo3(signature = (*args, **kwargs))]
+    fn __call__<'py>(
+        &self,
+        py: Python<'py>,
+        args: &Bound<'py, pyo3::types::PyTuple>,
+        kwargs: Option<&Bound<'py, pyo3::types::PyDict>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.function.bind(py).call(args, kwargs)
+    }
+}
+
+/// `@participant(ports)` over `def step(t, inputs, outputs)`: a participant without state of
+/// its own beyond what the function closes over.
+#[pyclass(frozen, name = "ParticipantDecorator", module = "imp_cosim")]
+struct ParticipantDecorator {
+    ports: Py<PyAny>,
+}
+
+#[pymethods]
+impl ParticipantDecorator {
+    fn __call__(
+        &self,
+        py: Python<'_>,
+        function: Bound<'_, PyAny>,
+    ) -> PyResult<FunctionParticipant> {
+        if !function.is_callable() {
+            return Err(PyTypeError::new_err(
+                "@participant(ports) decorates a function step(t, inputs, outputs)",
+            ));
+        }
+        Ok(FunctionParticipant {
+            ports: self.ports.clone_ref(py),
+            function: function.unbind(),
+        })
+    }
+}
+
+/// Makes a participant of a step function: `@imp_cosim.participant([input(...), output(...)])`.
+#[pyfunction]
+fn participant(ports: Bound<'_, PyAny>) -> PyResult<ParticipantDecorator> {
+    port_list(&ports)?;
+    Ok(ParticipantDecorator {
+        ports: ports.unbind(),
+    })
+}
+
 /// The run's settings as `setup(run)` sees them.
 #[pyclass(frozen, name = "Run", module = "imp_cosim")]
 struct PyRun {
@@ -172,9 +239,8 @@ struct PyRun {
 struct Bridge {
     object: Py<PyAny>,
     ports: Vec<Port>,
-    output_names: Vec<String>,
-    inputs: Py<PyList>,
-    outputs: Py<PyList>,
+    inputs: Py<PyArray1<f64>>,
+    outputs: Py<PyArray1<f64>>,
     raised: Option<PyErr>,
 }
 
@@ -225,42 +291,27 @@ impl Participant for Bridge {
 
     fn step(&mut self, t_s: f64, inputs: &[f64], outputs: &mut [f64]) -> Result<(), StepError> {
         Python::attach(|py| {
-            let (input_list, output_list) = (self.inputs.bind(py), self.outputs.bind(py));
-            let called = inputs
-                .iter()
-                .enumerate()
-                .try_for_each(|(i, value)| input_list.set_item(i, value))
-                .and_then(|()| {
-                    self.object
-                        .bind(py)
-                        .call_method1("step", (t_s, input_list, output_list))
-                });
+            let (input_array, output_array) = (self.inputs.bind(py), self.outputs.bind(py));
+            input_array
+                .try_readwrite()
+                .map_err(|e| format!("the inputs array is in use: {e}"))?
+                .as_slice_mut()
+                .map_err(|e| e.to_string())?
+                .copy_from_slice(inputs);
+            let called = self
+                .object
+                .bind(py)
+                .call_method1("step", (t_s, input_array, output_array));
             if let Err(error) = called {
                 return Err(self.keep(py, error));
             }
-            if output_list.len() != outputs.len() {
-                return Err(format!(
-                    "the outputs list has {} values, the ports {}: write into it, keep its length",
-                    output_list.len(),
-                    outputs.len()
-                )
-                .into());
-            }
-            for (slot, value) in outputs.iter_mut().enumerate() {
-                *value = output_list
-                    .get_item(slot)
-                    .and_then(|item| item.extract::<f64>())
-                    .map_err(|_| {
-                        format!(
-                            "output `{}` is not a number: {}",
-                            self.output_names[slot],
-                            output_list
-                                .get_item(slot)
-                                .and_then(|item| item.repr())
-                                .map_or_else(|_| "?".into(), |r| r.to_string())
-                        )
-                    })?;
-            }
+            outputs.copy_from_slice(
+                output_array
+                    .try_readonly()
+                    .map_err(|e| format!("the outputs array is in use: {e}"))?
+                    .as_slice()
+                    .map_err(|e| e.to_string())?,
+            );
             Ok(())
         })
     }
@@ -277,6 +328,11 @@ fn declared_ports(participant: &Bound<'_, PyAny>) -> PyResult<Vec<Port>> {
         true => ports.call0()?,
         false => ports,
     };
+    port_list(&ports)
+}
+
+/// The ports of a list of `input(...)` and `output(...)`.
+fn port_list(ports: &Bound<'_, PyAny>) -> PyResult<Vec<Port>> {
     ports
         .try_iter()?
         .map(|item| {
@@ -331,25 +387,19 @@ fn run(
         None => std::env::var(key).ok(),
     })
     .map_err(|e| RefusedError::new_err(format!("environment: {e}")))?;
-    let slots = |kind| {
+    // One slot per value, an array port's elements in order, each at its start value.
+    let starts = |kind| {
+        let ports = ports.iter().filter(move |p| p.kind == kind);
         ports
-            .iter()
-            .filter(move |p| p.kind == kind)
-            .flat_map(|p| match p.ty {
-                PortType::Scalar => vec![(p.name.clone(), p.start[0])],
-                PortType::Array(len) => (0..len)
-                    .map(|i| (format!("{}[{i}]", p.name), p.start[i]))
-                    .collect(),
-            })
-            .collect::<Vec<_>>()
+            .flat_map(|p| p.start.iter().copied())
+            .collect::<Vec<f64>>()
     };
-    let (input_slots, output_slots) = (slots(PortKind::Input), slots(PortKind::Output));
+    let (inputs, outputs) = (starts(PortKind::Input), starts(PortKind::Output));
     let mut bridge = Bridge {
         object: participant.unbind(),
         ports,
-        inputs: PyList::new(py, input_slots.iter().map(|(_, start)| *start))?.unbind(),
-        outputs: PyList::new(py, output_slots.iter().map(|(_, start)| *start))?.unbind(),
-        output_names: output_slots.into_iter().map(|(name, _)| name).collect(),
+        inputs: PyArray1::from_vec(py, inputs).unbind(),
+        outputs: PyArray1::from_vec(py, outputs).unbind(),
         raised: None,
     };
     let outcome = py.detach(|| imp_sdk::run(&mut bridge, &environment));
@@ -408,6 +458,9 @@ fn main(py: Python<'_>, participant: Bound<'_, PyAny>) -> PyResult<()> {
 fn imp_cosim(module: &Bound<'_, PyModule>) -> PyResult<()> {
     module.add_class::<PyPort>()?;
     module.add_class::<PyRun>()?;
+    module.add_class::<FunctionParticipant>()?;
+    module.add_class::<ParticipantDecorator>()?;
+    module.add_function(wrap_pyfunction!(participant, module)?)?;
     module.add_function(wrap_pyfunction!(input, module)?)?;
     module.add_function(wrap_pyfunction!(output, module)?)?;
     module.add_function(wrap_pyfunction!(run, module)?)?;

@@ -2,7 +2,14 @@
 is told before it joins. The runs on the bus are tested end to end in tests/tests/e2e/sdk.rs."""
 
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 import unittest
+
+import numpy as np
 
 import imp_cosim
 
@@ -90,6 +97,70 @@ class BeforeJoining(unittest.TestCase):
     def test_the_exceptions_are_one_family(self):
         for name in ("RefusedError", "BusError", "OutputError", "Terminated"):
             self.assertTrue(issubclass(getattr(imp_cosim, name), imp_cosim.Error), name)
+
+
+class Decorated(unittest.TestCase):
+    def test_a_decorated_function_is_a_participant_and_still_a_function(self):
+        @imp_cosim.participant([imp_cosim.input("u"), imp_cosim.output("y", feedthrough=True)])
+        def double(t, inputs, outputs):
+            outputs[0] = 2.0 * inputs[0]
+
+        self.assertEqual([port.name for port in double.ports], ["u", "y"])
+        outputs = np.zeros(1)
+        double.step(0.0, np.array([1.5]), outputs)
+        self.assertEqual(outputs[0], 3.0)
+        double(0.0, np.array([2.5]), outputs)
+        self.assertEqual(outputs[0], 5.0)
+
+    def test_a_decorator_of_bad_ports_fails_where_it_is_written(self):
+        with self.assertRaisesRegex(TypeError, "'u' is not an imp_cosim.input"):
+            imp_cosim.participant(["u"])
+        with self.assertRaisesRegex(TypeError, "decorates a function"):
+            imp_cosim.participant([imp_cosim.input("u")])(3)
+
+
+WAITING = """
+import imp_cosim
+
+@imp_cosim.participant([imp_cosim.input("u")])
+def idle(t, inputs, outputs):
+    pass
+
+print("joining", flush=True)
+imp_cosim.main(idle)
+"""
+
+
+class Signals(unittest.TestCase):
+    """A participant waiting to join a run that is not there (yet) ends on a signal at once."""
+
+    def ended_by(self, sig):
+        env = {**os.environ, **SETTINGS, "IMP_RUN_ID": f"unit-test-{os.getpid()}-{int(sig)}"}
+        child = subprocess.Popen(
+            [sys.executable, "-c", WAITING],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.assertEqual(child.stdout.readline(), "joining\n")
+        time.sleep(0.3)
+        sent = time.monotonic()
+        child.send_signal(sig)
+        _, stderr = child.communicate(timeout=10)
+        return child.returncode, stderr, time.monotonic() - sent
+
+    def test_ctrl_c_ends_it_with_130(self):
+        code, stderr, after = self.ended_by(signal.SIGINT)
+        self.assertEqual(code, 130, stderr)
+        self.assertIn("error: terminated by SIGINT", stderr)
+        self.assertLess(after, 2.0)
+
+    def test_sigterm_ends_it_with_143(self):
+        code, stderr, after = self.ended_by(signal.SIGTERM)
+        self.assertEqual(code, 143, stderr)
+        self.assertIn("error: terminated by SIGTERM", stderr)
+        self.assertLess(after, 2.0)
 
 
 if __name__ == "__main__":

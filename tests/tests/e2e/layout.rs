@@ -92,3 +92,18 @@ fn every_documented_dependency_arrow_is_a_real_dependency() {
         "docs/architecture.md arrows: missing {missing:?}, not real {wrong:?}"
     );
 }
+
+#[test]
+fn the_python_pi_shown_in_the_docs_is_the_shipped_example() {
+    let example =
+        std::fs::read_to_string(workspace_root().join("examples/python-sdk/pi.py")).unwrap();
+    // The file after its docstring: what the docs show.
+    let code = &example[example.find("import sys").expect("pi.py imports sys")..];
+    for doc in ["README.md", "docs/sdk.md"] {
+        let text = std::fs::read_to_string(workspace_root().join(doc)).unwrap();
+        assert!(
+            text.contains(&format!("```python\n{code}```")),
+            "{doc} does not show examples/python-sdk/pi.py as it is"
+        );
+    }
+}

@@ -411,3 +411,86 @@ imp_cosim.main(Failing())
     assert_eq!(failed_with_whole_rows(&out, "sensor"), 11);
     assert_eq!(summary(&out)["last_completed_tick"], 10);
 }
+
+/// The trace of scenarios/pi.toml in one process, the loop's columns by name.
+fn loop_pi_trace(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let out = dir.join("loop-pi");
+    succeeded(&orchestrator(&[
+        "run",
+        "scenarios/pi.toml",
+        "--in-process",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    trace(&out)
+}
+
+#[test]
+fn the_rust_and_python_sdk_pi_give_the_built_in_pid_loop_bit_for_bit() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let (loop_header, loop_rows) = loop_pi_trace(dir.path());
+    let loop_column = |name: &str| loop_header.iter().position(|c| c == name).unwrap();
+    for sdk in ["rust-pi", "python-pi"] {
+        let out = dir.path().join(sdk);
+        let scenario = workspace_root().join(format!("scenarios/systems/{sdk}.toml"));
+        succeeded(&run_afap(&scenario, &out));
+        let (header, rows) = trace(&out);
+        assert_eq!(rows.len(), loop_rows.len(), "{sdk}");
+        let mut compared = 0;
+        for (system_name, loop_name) in [
+            ("plant.reference", "reference"),
+            ("plant.velocity", "velocity"),
+            ("plant.pressure", "pressure"),
+            ("plant.valve_area", "valve_area"),
+            ("plant.position", "position"),
+            ("controller.command", "command"),
+        ] {
+            let ours = header.iter().position(|c| c == system_name).unwrap();
+            let theirs = loop_column(loop_name);
+            for (tick, (row, loop_row)) in rows.iter().zip(&loop_rows).enumerate() {
+                assert!(
+                    row[ours].to_bits() == loop_row[theirs].to_bits(),
+                    "{sdk}: {system_name} at tick {tick}: {} against the loop's {}",
+                    row[ours],
+                    loop_row[theirs]
+                );
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 6 * 625);
+    }
+}
+
+#[test]
+fn an_sdk_participant_ends_on_its_own_when_the_orchestrator_is_killed() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("orphaned");
+    let (mut run, _stderr, environment) =
+        waiting_for_the_sensor(dir.path(), "python-sensor", "realtime", &out);
+    let mut sensor = Command::new(python())
+        .arg(workspace_root().join("examples/python-sdk/sensor.py"))
+        .args(["0.002", "0.001"])
+        .envs(environment)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let killed_at = crate::fault_support::send("KILL", run.id());
+    let _ = run.wait();
+    let mut said = String::new();
+    sensor
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut said)
+        .unwrap();
+    let status = sensor.wait().unwrap();
+    let after = killed_at.elapsed();
+    eprintln!("orchestrator SIGKILL -> Python SDK participant exited after {after:?}");
+    assert_eq!(status.code(), Some(1), "{said}");
+    assert!(said.contains("error: "), "{said}");
+    // docs/reliability.md: the built-in participants take 20-70 ms; far below this bound.
+    assert!(after < std::time::Duration::from_secs(2), "{after:?}");
+}
