@@ -32,7 +32,7 @@ class Sensor:
             self.smoothing = 1.0 - math.exp(-run.step_s / self.time_constant_s)
 
     def step(self, t, inputs, outputs):
-        self.filtered += self.smoothing * (inputs[0] - self.filtered)
+        self.filtered += self.smoothing * (float(inputs[0]) - self.filtered)
         q = self.resolution
         # Python's round() rounds half to even; the Rust models round half away from zero.
         outputs[0] = self.filtered if q == 0.0 else q * round_half_away(self.filtered / q)
