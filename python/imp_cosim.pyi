@@ -1,6 +1,7 @@
 """Write a participant of a co-simulation system on the IMP bus (docs/sdk.md)."""
 
-from typing import Any, Callable, Mapping, Optional, Protocol, Sequence
+from os import PathLike
+from typing import Any, Callable, Mapping, Optional, Protocol, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -93,3 +94,15 @@ def run(participant: Participant, env: Optional[Mapping[str, str]] = None) -> No
 def main(participant: Participant) -> None:
     """`run`, then SystemExit with 2 for bad input, 130 for SIGINT, 128 + signal for SIGTERM,
     1 otherwise; returns when the run completed."""
+
+def run_scenario(
+    scenario: Union[str, PathLike],
+    overrides: Optional[Mapping[str, Union[float, int, bool, str]]] = None,
+    out: Optional[Union[str, PathLike]] = None,
+    in_process: bool = False,
+    args: Optional[Sequence[str]] = None,
+    orchestrator: Optional[Union[str, PathLike]] = None,
+) -> dict[str, Any]:
+    """Run a scenario or system with `orchestrator run` (overrides as dotted keys, e.g.
+    {"controller.kp": 0.13}); returns {"summary": dict, "trace": {column: array} or a pandas
+    DataFrame, "out": path, "report": str}. RefusedError for bad input, Error for a failed run."""

@@ -10,6 +10,8 @@
 //! loaned sample, because an array kept past its tick (appended to a list, say) would then
 //! read the next tick's sample or memory given back to the bus.
 
+mod scenario;
+
 use std::collections::HashMap;
 
 use imp_sdk::{Participant, Port, PortKind, PortType, SdkError, SeatEnvironment, StepError};
@@ -465,6 +467,7 @@ fn imp_cosim(module: &Bound<'_, PyModule>) -> PyResult<()> {
     module.add_function(wrap_pyfunction!(output, module)?)?;
     module.add_function(wrap_pyfunction!(run, module)?)?;
     module.add_function(wrap_pyfunction!(main, module)?)?;
+    module.add_function(wrap_pyfunction!(scenario::run_scenario, module)?)?;
     let py = module.py();
     module.add("Error", py.get_type::<Error>())?;
     module.add("RefusedError", py.get_type::<RefusedError>())?;

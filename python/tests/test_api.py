@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 import unittest
+from pathlib import Path
 
 import numpy as np
 
@@ -129,6 +130,51 @@ def idle(t, inputs, outputs):
 print("joining", flush=True)
 imp_cosim.main(idle)
 """
+
+
+ROOT = Path(__file__).resolve().parents[2]
+ORCHESTRATOR = ROOT / "target/release/orchestrator"
+
+
+class RunScenario(unittest.TestCase):
+    """run_scenario drives the orchestrator binary (cargo build --release --workspace)."""
+
+    def run_pi(self, overrides=None):
+        return imp_cosim.run_scenario(
+            ROOT / "scenarios/pi.toml",
+            overrides=overrides,
+            in_process=True,
+            orchestrator=ORCHESTRATOR,
+        )
+
+    def test_overrides_reach_the_run_and_nothing_else_changes(self):
+        plain = self.run_pi()
+        same = self.run_pi({"controller.kp": 0.12})
+        other = self.run_pi({"controller.kp": 0.13, "duration_s": 0.25})
+        self.assertEqual(plain["summary"]["status"], "completed")
+        self.assertEqual(len(plain["trace"]["velocity"]), 625)
+        self.assertTrue(np.array_equal(plain["trace"]["velocity"], same["trace"]["velocity"]))
+        self.assertEqual(len(other["trace"]["velocity"]), 250)
+        self.assertFalse(np.array_equal(plain["trace"]["command"][:250], other["trace"]["command"]))
+        self.assertTrue(Path(plain["out"], "trace.csv").is_file())
+
+    def test_a_system_runs_on_the_bus_with_a_column_per_signal(self):
+        result = imp_cosim.run_scenario(
+            ROOT / "scenarios/systems/sensor.toml",
+            args=["--pacing", "afap"],
+            orchestrator=ORCHESTRATOR,
+        )
+        self.assertEqual(len(result["summary"]["participants"]), 3)
+        self.assertIn("sensor.output", list(result["trace"]))
+        self.assertIn("3 participants", result["report"])
+
+    def test_a_bad_override_is_refused_naming_it_and_leaves_no_file(self):
+        before = set(os.listdir(ROOT / "scenarios"))
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "cannot set `controller.kpp`"):
+            self.run_pi({"controller.kpp": 1.0})
+        with self.assertRaisesRegex(imp_cosim.RefusedError, "must be"):
+            self.run_pi({"duration_s": -1.0})
+        self.assertEqual(set(os.listdir(ROOT / "scenarios")), before)
 
 
 class Signals(unittest.TestCase):

@@ -10,7 +10,7 @@ mod stability;
 mod table;
 
 pub use grid::{grid, Axis, AxisError};
-pub use overrides::{apply_overrides, Override, OverrideError};
+pub use overrides::{apply_overrides, overridden_text, parse_value, Override, OverrideError};
 pub use stability::is_stable;
 pub use table::{tolerances, write_csv, SweepRow, Tolerance, OVERSHOOT_LIMIT_PCT};
 

@@ -74,6 +74,24 @@ pub fn apply_overrides(
     origin: &str,
     overrides: &[Override],
 ) -> Result<Scenario, OverrideError> {
+    overridden(text, origin, overrides).map(|(scenario, _)| scenario)
+}
+
+/// [`apply_overrides`], and the scenario file it makes: for a run whose participants read the
+/// scenario themselves.
+pub fn overridden_text(
+    text: &str,
+    origin: &str,
+    overrides: &[Override],
+) -> Result<String, OverrideError> {
+    overridden(text, origin, overrides).map(|(_, text)| text)
+}
+
+fn overridden(
+    text: &str,
+    origin: &str,
+    overrides: &[Override],
+) -> Result<(Scenario, String), OverrideError> {
     Scenario::parse(text, origin)?;
     let mut tree: toml::Table =
         text.parse()
@@ -98,16 +116,18 @@ pub fn apply_overrides(
         .collect::<Vec<_>>()
         .join(", ");
     let text = toml::to_string(&tree).expect("a TOML table serialises");
-    Scenario::parse(&text, &format!("{origin} with {described}")).map_err(|e| match e {
-        ScenarioError::Invalid {
-            path, key, message, ..
-        } => OverrideError::Invalid {
-            origin: path,
-            key,
-            message,
-        },
-        other => other.into(),
-    })
+    let scenario =
+        Scenario::parse(&text, &format!("{origin} with {described}")).map_err(|e| match e {
+            ScenarioError::Invalid {
+                path, key, message, ..
+            } => OverrideError::Invalid {
+                origin: path,
+                key,
+                message,
+            },
+            other => other.into(),
+        })?;
+    Ok((scenario, text))
 }
 
 /// Sets `dotted_key` in `tree`, creating the tables on the way.

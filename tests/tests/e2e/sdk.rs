@@ -90,6 +90,16 @@ fn run_afap(scenario: &Path, out: &Path) -> Output {
         .unwrap()
 }
 
+/// [`run_afap`] of a run that must exit with `code`, its stderr saying each of `expected`.
+fn run_afap_ending(scenario: &Path, out: &Path, code: i32, expected: &[&str]) {
+    let run = run_afap(scenario, out);
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(run.status.code(), Some(code), "{stderr}");
+    for text in expected {
+        assert!(stderr.contains(text), "{text:?} in {stderr}");
+    }
+}
+
 fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
@@ -247,6 +257,17 @@ fn an_sdk_program_started_by_hand_joins_with_the_environment_the_orchestrator_pr
     assert!(rows == built_in_rows, "the traces differ");
 }
 
+/// examples/python-sdk/sensor.py with the environment the orchestrator printed, its stderr piped.
+fn python_sensor_started_by_hand(environment: Vec<(String, String)>) -> std::process::Child {
+    Command::new(python())
+        .arg(workspace_root().join("examples/python-sdk/sensor.py"))
+        .args(["0.002", "0.001"])
+        .envs(environment)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn ctrl_c_ends_a_python_participant_with_130_and_the_run_names_it() {
     let _one_at_a_time = exclusive();
@@ -254,13 +275,7 @@ fn ctrl_c_ends_a_python_participant_with_130_and_the_run_names_it() {
     let out = dir.path().join("interrupted");
     let (mut run, mut stderr, environment) =
         waiting_for_the_sensor(dir.path(), "python-sensor", "realtime", &out);
-    let mut sensor = Command::new(python())
-        .arg(workspace_root().join("examples/python-sdk/sensor.py"))
-        .args(["0.002", "0.001"])
-        .envs(environment)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut sensor = python_sensor_started_by_hand(environment);
     // Realtime: 0.625 s of ticks; interrupt it on the way.
     std::thread::sleep(std::time::Duration::from_millis(300));
     crate::fault_support::send("INT", sensor.id());
@@ -294,18 +309,16 @@ fn an_sdk_program_with_other_ports_is_refused_naming_both_lists() {
             .replace("sensor.measured", "sensor.speed")
     });
     let out = dir.path().join("out");
-    let run = run_afap(&scenario, &out);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("declares the ports [input measured, output filtered]"),
-        "{stderr}"
+    run_afap_ending(
+        &scenario,
+        &out,
+        2,
+        &[
+            "declares the ports [input measured, output filtered]",
+            "but the system's `sensor` has [input speed, output filtered]",
+            "nothing was run",
+        ],
     );
-    assert!(
-        stderr.contains("but the system's `sensor` has [input speed, output filtered]"),
-        "{stderr}"
-    );
-    assert!(stderr.contains("nothing was run"), "{stderr}");
     assert!(!out.join("trace.csv").exists() && !out.join("summary.json").exists());
 }
 
@@ -318,12 +331,11 @@ fn a_non_finite_sdk_output_ends_the_run_naming_participant_tick_and_port() {
         text.replace("\"0.002\", \"0.001\"", "\"0.002\", \"NaN\"")
     });
     let out = dir.path().join("out");
-    let run = run_afap(&scenario, &out);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains("participant `sensor` at tick 0: output `filtered` is NaN"),
-        "{stderr}"
+    run_afap_ending(
+        &scenario,
+        &out,
+        1,
+        &["participant `sensor` at tick 0: output `filtered` is NaN"],
     );
     assert_eq!(failed_with_whole_rows(&out, "sensor"), 0);
 }
@@ -349,17 +361,11 @@ fn an_external_participant_is_refused_in_one_process_and_a_missing_program_is_na
         text.replace("[\"sdk-sensor\"", "[\"no-such-sdk-program\"")
     });
     let out = dir.path().join("missing");
-    let run = run_afap(&scenario, &out);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains(
-            "participant `sensor`: command: program `no-such-sdk-program` found neither beside \
-             the orchestrator"
-        ),
-        "{stderr}"
-    );
-    assert!(stderr.contains("nothing was run"), "{stderr}");
+    run_afap_ending(&scenario, &out, 2, &[
+        "participant `sensor`: command: program `no-such-sdk-program` found neither beside the \
+         orchestrator",
+        "nothing was run",
+    ]);
     assert!(!out.join("trace.csv").exists(), "a trace was written");
 }
 
@@ -396,17 +402,15 @@ imp_cosim.main(Failing())
         )
     });
     let out = dir.path().join("out");
-    let run = run_afap(&scenario, &out);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
     // The participant's own traceback, forwarded, and the orchestrator's one line.
-    assert!(
-        stderr.contains("failing.py\", line 12, in step"),
-        "{stderr}"
-    );
-    assert!(
-        stderr.contains("participant `sensor` at tick 11: ZeroDivisionError: the sensor broke"),
-        "{stderr}"
+    run_afap_ending(
+        &scenario,
+        &out,
+        1,
+        &[
+            "failing.py\", line 12, in step",
+            "participant `sensor` at tick 11: ZeroDivisionError: the sensor broke",
+        ],
     );
     assert_eq!(failed_with_whole_rows(&out, "sensor"), 11);
     assert_eq!(summary(&out)["last_completed_tick"], 10);
@@ -469,13 +473,7 @@ fn an_sdk_participant_ends_on_its_own_when_the_orchestrator_is_killed() {
     let out = dir.path().join("orphaned");
     let (mut run, _stderr, environment) =
         waiting_for_the_sensor(dir.path(), "python-sensor", "realtime", &out);
-    let mut sensor = Command::new(python())
-        .arg(workspace_root().join("examples/python-sdk/sensor.py"))
-        .args(["0.002", "0.001"])
-        .envs(environment)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut sensor = python_sensor_started_by_hand(environment);
     std::thread::sleep(std::time::Duration::from_millis(300));
     let killed_at = crate::fault_support::send("KILL", run.id());
     let _ = run.wait();
