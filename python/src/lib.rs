@@ -248,19 +248,15 @@ struct Bridge {
 
 impl Bridge {
     fn keep(&mut self, py: Python<'_>, error: PyErr) -> StepError {
+        let name = error
+            .get_type(py)
+            .name()
+            .map_or_else(|_| "exception".to_string(), |name| name.to_string());
         let text = match error.value(py).str() {
-            Ok(message) if !message.to_string_lossy().is_empty() => format!(
-                "{}: {}",
-                error
-                    .get_type(py)
-                    .name()
-                    .map_or_else(|_| "exception".into(), |n| n.to_string()),
-                message.to_string_lossy()
-            ),
-            _ => error
-                .get_type(py)
-                .name()
-                .map_or_else(|_| "exception".into(), |n| n.to_string()),
+            Ok(message) if !message.to_string_lossy().is_empty() => {
+                format!("{name}: {}", message.to_string_lossy())
+            }
+            _ => name,
         };
         self.raised = Some(error);
         text.into()
