@@ -257,15 +257,50 @@ fn an_sdk_program_started_by_hand_joins_with_the_environment_the_orchestrator_pr
     assert!(rows == built_in_rows, "the traces differ");
 }
 
-/// examples/python-sdk/sensor.py with the environment the orchestrator printed, its stderr piped.
-fn python_sensor_started_by_hand(environment: Vec<(String, String)>) -> std::process::Child {
-    Command::new(python())
-        .arg(workspace_root().join("examples/python-sdk/sensor.py"))
-        .args(["0.002", "0.001"])
+/// The sensor of examples/python-sdk/sensor.py started with the environment the orchestrator
+/// printed, its stderr piped, once it has answered its first tick (it says so on stdout).
+fn python_sensor_ticking(dir: &Path, environment: Vec<(String, String)>) -> std::process::Child {
+    use std::io::BufRead;
+
+    let script = dir.join("announcing_sensor.py");
+    let examples = workspace_root().join("examples/python-sdk");
+    std::fs::write(
+        &script,
+        format!(
+            r#"import sys
+sys.path.insert(0, {examples:?})
+import imp_cosim
+from sensor import Sensor
+
+
+class Announcing(Sensor):
+    announced = False
+
+    def step(self, t, inputs, outputs):
+        super().step(t, inputs, outputs)
+        if not self.announced:
+            self.announced = True
+            print("ticking", flush=True)
+
+
+imp_cosim.main(Announcing(0.002, 0.001))
+"#
+        ),
+    )
+    .unwrap();
+    let mut sensor = Command::new(python())
+        .arg(&script)
         .envs(environment)
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(sensor.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert_eq!(line, "ticking\n", "the sensor never ticked");
+    sensor
 }
 
 #[test]
@@ -275,9 +310,9 @@ fn ctrl_c_ends_a_python_participant_with_130_and_the_run_names_it() {
     let out = dir.path().join("interrupted");
     let (mut run, mut stderr, environment) =
         waiting_for_the_sensor(dir.path(), "python-sensor", "realtime", &out);
-    let mut sensor = python_sensor_started_by_hand(environment);
+    let mut sensor = python_sensor_ticking(dir.path(), environment);
     // Realtime: 0.625 s of ticks; interrupt it on the way.
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    std::thread::sleep(std::time::Duration::from_millis(100));
     crate::fault_support::send("INT", sensor.id());
     let mut said = String::new();
     sensor
@@ -473,8 +508,8 @@ fn an_sdk_participant_ends_on_its_own_when_the_orchestrator_is_killed() {
     let out = dir.path().join("orphaned");
     let (mut run, _stderr, environment) =
         waiting_for_the_sensor(dir.path(), "python-sensor", "realtime", &out);
-    let mut sensor = python_sensor_started_by_hand(environment);
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    let mut sensor = python_sensor_ticking(dir.path(), environment);
+    std::thread::sleep(std::time::Duration::from_millis(100));
     let killed_at = crate::fault_support::send("KILL", run.id());
     let _ = run.wait();
     let mut said = String::new();
