@@ -39,6 +39,10 @@ pub type SeatSubscriber = Subscriber<ipc::Service, [f64], SystemHeader>;
 /// At most this many participants may join one system run (refused ones included).
 pub const MAX_SYSTEM_PARTICIPANTS: usize = 16;
 
+/// The fewest processes that poll while a participant waits for its inputs, in a system of two
+/// participants: both and the orchestrator (a participant does not learn the system's size).
+const POLLING_PROCESSES_AT_LEAST: usize = 3;
+
 /// Depth of every seat buffer: lock-step keeps at most one sample in flight each way, plus a
 /// Stop behind the last inputs sample.
 const SEAT_BUFFER_SAMPLES: usize = 4;
@@ -343,7 +347,8 @@ impl SystemParticipant {
         }
         Ok(SystemParticipant {
             _node: node,
-            waiter: Waiter::new(options.wait, options.pacing, options.dt_ns),
+            waiter: Waiter::new(options.wait, options.pacing, options.dt_ns)
+                .sharing_cores_with(POLLING_PROCESSES_AT_LEAST),
             dt_ns: options.dt_ns,
             pacing: options.pacing,
             inputs,

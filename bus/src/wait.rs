@@ -24,7 +24,8 @@ pub enum WaitStrategy {
     Event,
 }
 
-/// Polls before a spin-yield wait starts yielding the core (~10-20 µs of spinning).
+/// Polls before a spin-yield wait starts yielding the core (~10-20 µs of spinning), unless
+/// [`Waiter::sharing_cores_with`] says the run has more pollers than cores.
 pub const SPIN_POLLS: u32 = 200;
 
 /// Under a realtime policy an input wait sleeps this long between polls once its
@@ -237,6 +238,8 @@ pub struct Waiter {
     /// Present for [`SpinMargin::Auto`].
     auto: Option<OvershootHistogram>,
     cpu_at_start_s: f64,
+    /// Unsuccessful polls of one wait that spin before [`Waiter::backoff`] yields or sleeps.
+    spin_polls: u32,
 }
 
 impl Waiter {
@@ -265,6 +268,7 @@ impl Waiter {
             spin_margin_ns: spin_margin_us * 1000,
             auto,
             cpu_at_start_s: process_cpu_s(),
+            spin_polls: SPIN_POLLS,
         }
     }
 
@@ -313,16 +317,33 @@ impl Waiter {
     }
 
     /// One pause between two unsuccessful polls; `polls` counts them in the current wait.
-    /// After [`SPIN_POLLS`] polls: `sched_yield`, or under a realtime policy a
+    /// After the wait's spin polls ([`SPIN_POLLS`], none once [`Waiter::sharing_cores_with`]
+    /// found more pollers than cores): `sched_yield`, or under a realtime policy a
     /// [`REALTIME_POLL_SLEEP`], so that the spin of a realtime thread stays bounded. `spin`
     /// spins on, as asked (a realtime priority is never its default).
     pub fn backoff(&self, polls: u32) {
         match self.strategy {
             WaitStrategy::Spin => core::hint::spin_loop(),
-            _ if polls < SPIN_POLLS => core::hint::spin_loop(),
+            _ if polls < self.spin_polls => core::hint::spin_loop(),
             _ if self.realtime_policy => std::thread::sleep(REALTIME_POLL_SLEEP),
             _ => std::thread::yield_now(),
         }
+    }
+
+    /// For a wait among `processes` that poll at the same time, e.g. a system run's
+    /// participants and its orchestrator: where they outnumber the cores, a wait yields at its
+    /// first unsuccessful poll instead of spinning first. A spinner then holds a core that the
+    /// process with the run's next move is queued for; `sched_yield` hands it over at once.
+    /// Measured on 2 cores (docs/performance.md, "Systems on the bus"): a system of two
+    /// participants went from ~55 to ~10 µs a tick, while the loop (two pollers, the
+    /// orchestrator asleep) keeps spinning first, which is 20-30 % faster there. Under a realtime
+    /// policy the spin stays: a yield would hand the core to realtime threads only.
+    pub fn sharing_cores_with(mut self, processes: usize) -> Waiter {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if processes > cores && !self.realtime_policy {
+            self.spin_polls = 0;
+        }
+        self
     }
 
     /// The margin in force [µs].
@@ -346,6 +367,15 @@ impl Waiter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_wait_among_more_pollers_than_cores_yields_at_its_first_miss() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let waiter = || Waiter::new(WaitSettings::default(), Pacing::Afap, 0);
+        assert_eq!(waiter().spin_polls, SPIN_POLLS);
+        assert_eq!(waiter().sharing_cores_with(cores).spin_polls, SPIN_POLLS);
+        assert_eq!(waiter().sharing_cores_with(cores + 1).spin_polls, 0);
+    }
 
     #[test]
     fn names_round_trip() {

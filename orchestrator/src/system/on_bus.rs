@@ -264,12 +264,15 @@ impl BusMaster {
             });
         }
         let dt_ns = (scenario.dt_s() * 1e9).round() as u64;
+        // Every participant and the orchestrator poll.
+        let waiter = Waiter::new(options.wait, scenario.bus.pacing, dt_ns)
+            .sharing_cores_with(seats.len() + 1);
         Ok(BusMaster {
             master: plan.master,
             order: plan.order.clone(),
             seats,
             outputs: outputs_start,
-            waiter: Waiter::new(options.wait, scenario.bus.pacing, dt_ns),
+            waiter,
             watchdog: Watchdog::new(stall_timeout, 0, monotonic_ns()),
             stall_timeout,
             rows: 0,
