@@ -8,7 +8,9 @@ Every case is the PI of scenarios/pi.toml (linear plant, slow valve) with the co
 own process, run afap for --afap-s of simulated time; the cases take turns, repeat by repeat,
 so that a change of the machine's load hits all of them alike. Then, paced at 1 kHz for
 --realtime-s, the built-in system controller and the Python SDK PI, for the ticks that started
-late. Prints medians (and ranges) and writes every figure as JSON. Run it from the repository
+late, each right after the machine's own wake floor for as long (`orchestrator bench
+--wake-floor-only`: one thread sleeping to the same deadlines, docs/performance.md). Prints
+medians (and ranges) and writes every figure as JSON. Run it from the repository
 root after `cargo build --release --workspace` and `pip install ./python` into the venv whose
 Python runs it.
 """
@@ -74,6 +76,16 @@ def run(scenario, out, pacing, duration_s, client=None, run_id=None):
     return {"ticks_per_s": summary["ticks_per_s"], "late_ticks": summary.get("late_ticks")}
 
 
+def wake_floor_late(duration_s, out):
+    """Wake-ups of the machine's 1 kHz wake floor later than one period, of duration_s · 1000."""
+    args = [str(ORCHESTRATOR), "bench", "--wake-floor-only", "--repeats", "1"]
+    args += ["--realtime-1khz-s", str(duration_s), "--out", str(out)]
+    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    figures = json.loads(Path(out).read_text())["figures"]
+    late_pct = next(f["median"] for f in figures if f["name"] == "1 kHz floor: wake-ups later than one period")
+    return round(late_pct / 100 * duration_s * 1000)
+
+
 def cases(dir):
     built_in_system = system_with_built_in_controller(dir)
     loop = external_loop(dir)
@@ -121,16 +133,20 @@ def main():
             ("system, Python SDK PI", ROOT / "scenarios/systems/python-pi.toml"),
         ]:
             out = Path(dir) / f"realtime-{len(realtime)}"
-            realtime[name] = run(scenario, out, "realtime", args.realtime_s)["late_ticks"]
+            floor = wake_floor_late(args.realtime_s, Path(dir) / f"floor-{len(realtime)}.json")
+            late = run(scenario, out, "realtime", args.realtime_s)["late_ticks"]
+            realtime[name] = {"late_ticks": late, "wake_floor_late": floor}
     print(f"afap ticks/s, median (range) of {args.repeats}, {args.afap_s} s of simulated time each:")
     for name, values in figures.items():
         print(f"  {name:44} {spread(values)}")
     ticks = round(args.realtime_s * 1000)
-    print(f"1 kHz realtime, {ticks} ticks, ticks started late:")
-    for name, late in realtime.items():
-        print(f"  {name:44} {late}")
+    print(f"1 kHz realtime, {ticks} ticks, ticks started late (the wake floor right before: late wake-ups):")
+    for name, paced in realtime.items():
+        late, floor = paced["late_ticks"], paced["wake_floor_late"]
+        ratio = f"{late / floor:.1f}× the floor" if floor else "the floor had none"
+        print(f"  {name:44} {late:5}  (floor {floor}: {ratio})")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"afap_ticks_per_s": figures, "realtime_late_ticks": realtime}, indent=2))
+    Path(args.out).write_text(json.dumps({"afap_ticks_per_s": figures, "realtime": realtime}, indent=2))
     print(f"wrote {args.out}")
 
 

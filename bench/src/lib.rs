@@ -77,6 +77,10 @@ pub struct BenchArgs {
     /// each), --repeats times.
     #[arg(long)]
     pub systems_only: bool,
+    /// Only the machine's wake floor at 1 kHz for --realtime-1khz-s, --repeats times: the
+    /// reference for a paced run measured elsewhere (scripts/sdk_bench.py).
+    #[arg(long, conflicts_with = "systems_only")]
+    pub wake_floor_only: bool,
     /// Abort a lock-step run when no tick completes for this long [s]
     /// [default: max(0.1, 100·dt); docs/reliability.md].
     #[arg(long)]
@@ -614,6 +618,17 @@ fn measure(
         }
         return Ok(());
     }
+    if args.wake_floor_only {
+        for repeat in 0..repeats {
+            enter(
+                phase,
+                format!("1 kHz wake floor, repeat {}/{repeats}", repeat + 1),
+            );
+            let machine = wake_floor::measure(1000.0, args.realtime_1khz_s, args.spin_margin_us);
+            record_wake_floor(table, REALTIME, "1 kHz floor", &machine);
+        }
+        return Ok(());
+    }
     let peer_exe = locate_binary(floor::PEER_BINARY, args.launch.bin_dir.as_deref())?;
     let plant_fmu = pack_plant_fmu(args.launch.bin_dir.as_deref())?;
 
@@ -1007,7 +1022,7 @@ fn finish(table: &mut Table, args: &BenchArgs) -> Vec<Target> {
         }
     }
 
-    if args.systems_only {
+    if args.systems_only || args.wake_floor_only {
         // The targets are those of the phases left out.
         return Vec::new();
     }
