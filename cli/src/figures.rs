@@ -4,7 +4,7 @@
 use crate::error::CliError;
 use imp_plant::identification::RowSelection;
 use imp_plant::pump::ReferenceConditions;
-use imp_plots::{latency_plot_from_run, overlay, run_plot, PlotError};
+use imp_plots::{latency_plot_from_run, overlay, run_plot, signals_plot, PlotError};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -16,9 +16,14 @@ pub struct PlotArgs {
     #[arg(required = true, value_name = "RUN_DIR")]
     pub run_dirs: Vec<PathBuf>,
     /// Image to write, .png or .svg [default: one run: RUN_DIR/plot.png and plot.svg; several:
-    /// overlay.png next to the first RUN_DIR].
+    /// overlay.png next to the first RUN_DIR; --signals: RUN_DIR/signals.png and .svg].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Instead, these trace columns of one run over time, one panel each, e.g.
+    /// `--signals plant.velocity,controller.command` (a system run's columns are
+    /// `participant.port`; a loop run's `velocity`, `command`, ...).
+    #[arg(long, value_delimiter = ',', value_name = "COLUMN")]
+    pub signals: Vec<String>,
 }
 
 /// Which Appendix B rows the fitted curves of the pump maps use (Table 6.1 curves are drawn
@@ -67,6 +72,22 @@ pub fn plot_run(run_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
 }
 
 pub fn plot(args: PlotArgs) -> Result<(), CliError> {
+    if !args.signals.is_empty() {
+        let [run_dir] = &args.run_dirs[..] else {
+            return Err(CliError::bad_input(
+                "--signals plots the signals of one run: give one RUN_DIR",
+            ));
+        };
+        let outs = match &args.out {
+            Some(out) => vec![out.clone()],
+            None => vec![run_dir.join("signals.png"), run_dir.join("signals.svg")],
+        };
+        let written = outs
+            .iter()
+            .try_for_each(|out| signals_plot(run_dir, &args.signals, out))
+            .map(|()| outs.clone());
+        return report(written);
+    }
     let written = match (&args.run_dirs[..], &args.out) {
         ([run_dir], None) => plot_run(run_dir),
         (run_dirs, out) => {

@@ -100,7 +100,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_record: bool,
     /// After the run, write plot.png and plot.svg (and latency.png/.svg for multi-process runs)
-    /// into the output directory, as `orchestrator plot` does.
+    /// into the output directory, as `orchestrator plot` does: the IMP loop's panels, or for a
+    /// system every signal over time.
     #[arg(long)]
     pub plot: bool,
     /// Run this participant on another host behind `imp-link far` (docs/cross-host.md):
@@ -491,11 +492,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         println!("  wrote {}", out_dir.join("latency.csv").display());
     }
     if args.plot {
-        let files = crate::figures::plot_run(&out_dir)
-            .map_err(|e| CliError::failed(format!("plot: {e}")))?;
-        files
-            .iter()
-            .for_each(|f| println!("  wrote {}", f.display()));
+        write_plots(&out_dir).map_err(CliError::Failed)?;
     }
     report_removed(
         &out_dir,
@@ -529,10 +526,10 @@ fn run_system_scenario(
             source.origin
         ))
     };
-    if args.plot || args.trace_every != 1 || args.external_controller || args.remote.is_some() {
+    if args.trace_every != 1 || args.external_controller || args.remote.is_some() {
         return Err(refuse(
-            "its run writes trace.csv and summary.json, without --plot, --trace-every, \
-             --external-controller or --remote",
+            "its run writes trace.csv and summary.json (and plots with --plot), without \
+             --trace-every, --external-controller or --remote",
         ));
     }
     if !(args.launch.plant().is_empty() && args.launch.controller().is_empty()) {
@@ -583,8 +580,8 @@ fn run_system_scenario(
     write_system_run(
         &out_dir,
         run_dir,
-        &system,
-        &plan,
+        (&system, &plan),
+        args.plot,
         |mode, last_tick| Summary::of_system(&source.name, scenario, mode, last_tick),
         |trace| {
             if args.in_process {
@@ -666,13 +663,14 @@ impl SystemRunOutcome {
 
 /// A system run into the claimed `out_dir`: `step` writes its rows into trace.csv (a column
 /// per output value), then summary.json says how it ended (`summary` of the mode and the last
-/// tick done), and one line what ran. A run refused before its first tick (`step`'s error)
-/// leaves the directory as it was; a failure after it is exit 1 and the rows done stay.
+/// tick done), and one line what ran; with `plot`, plot.png and plot.svg of every signal. A run
+/// refused before its first tick (`step`'s error) leaves the directory as it was; a failure
+/// after it is exit 1 and the rows done stay.
 pub(crate) fn write_system_run(
     out_dir: &Path,
     mut run_dir: RunDir,
-    system: &System,
-    plan: &Plan,
+    (system, plan): (&System, &Plan),
+    plot: bool,
     summary: impl FnOnce(&str, Option<u64>) -> Summary,
     step: impl FnOnce(&mut SystemTrace) -> Result<SystemRunOutcome, CliError>,
 ) -> Result<(), CliError> {
@@ -715,6 +713,14 @@ pub(crate) fn write_system_run(
         print_system_bus_report(report);
     }
     println!("  wrote {}/trace.csv and summary.json", out_dir.display());
+    if plot {
+        match (write_plots(out_dir), &result) {
+            (Err(message), Ok(())) => return Err(CliError::Failed(message)),
+            // The run's own failure is the error; the plot's (no rows, say) only a line.
+            (Err(message), Err(_)) => eprintln!("error: {message}"),
+            (Ok(()), _) => {}
+        }
+    }
     report_removed(
         out_dir,
         run_dir.remove_earlier_run().map_err(CliError::failed)?,
@@ -723,6 +729,16 @@ pub(crate) fn write_system_run(
         Some(signal) => CliError::Signal { signal, message },
         None => CliError::Failed(message),
     })
+}
+
+/// The figures of the run in `out_dir` (`orchestrator plot`), each file named on stdout; the
+/// error is a failure's message.
+fn write_plots(out_dir: &Path) -> Result<(), String> {
+    let files = crate::figures::plot_run(out_dir).map_err(|e| format!("plot: {e}"))?;
+    files
+        .iter()
+        .for_each(|f| println!("  wrote {}", f.display()));
+    Ok(())
 }
 
 /// What each `orchestrator participant` of a system run gets after its name and run id: the

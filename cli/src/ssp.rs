@@ -50,7 +50,6 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
     let not_applicable: Vec<&str> = [
         (args.pacing.is_some(), "--pacing"),
         (args.rate_hz.is_some(), "--rate-hz"),
-        (args.plot, "--plot"),
         (args.trace_every != 1, "--trace-every"),
         (args.external_controller, "--external-controller"),
         (args.remote.is_some(), "--remote"),
@@ -90,8 +89,8 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
     write_system_run(
         &out_dir,
         run_dir,
-        &system,
-        &plan,
+        (&system, &plan),
+        args.plot,
         |_, last_tick| Summary::of_ssp_system(&name, step_s, ticks, last_tick),
         |trace| {
             Ok(SystemRunOutcome::in_process(

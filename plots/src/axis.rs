@@ -1,10 +1,30 @@
-//! Axes shared by every figure: ranges that fit the data, the mesh and the legend box.
+//! Axes shared by every figure: ranges that fit the data, the panel's chart, the mesh and the
+//! legend box.
 
 use super::style::{FONT, LABEL_SIZE, TICK_SIZE};
 use super::PlotError;
 use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
+
+/// The chart of one panel of a stacked figure: the figures' margins, and room for the x axis's
+/// description on the bottom panel only.
+pub fn panel_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    x_range: Range<f64>,
+    y_range: Range<f64>,
+    is_bottom: bool,
+) -> Result<ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, PlotError> {
+    Ok(ChartBuilder::on(area)
+        .margin_right(20)
+        .margin_left(12)
+        .margin_top(8)
+        .x_label_area_size(if is_bottom { 48 } else { 28 })
+        .y_label_area_size(80)
+        .build_cartesian_2d(x_range, y_range)?)
+}
 
 /// Range covering the finite `values` plus 5 % on each side; a flat signal gets a band around
 /// it so it is still drawn inside the panel. `None` if no value is finite.

@@ -8,6 +8,7 @@ pub mod axis;
 pub mod figure;
 mod latency;
 mod run;
+mod signals;
 pub mod style;
 mod sweep;
 mod time_panels;
@@ -21,6 +22,7 @@ pub use sweep::{sweep_plot, SweepPoint};
 
 use plotters::drawing::DrawingAreaErrorKind;
 use run::Run;
+use signals::SignalPanels;
 use std::path::{Path, PathBuf};
 use time_panels::TimePanels;
 
@@ -49,6 +51,12 @@ pub enum PlotError {
     UnsupportedFormat(PathBuf),
     #[error("nothing to plot: {0}")]
     Empty(String),
+    #[error("{path} has no signal `{signal}`; its signals: {available}")]
+    UnknownSignal {
+        signal: String,
+        path: PathBuf,
+        available: String,
+    },
     #[error("cannot overlay a {0} run with a {1} run: their channels have different units")]
     MixedFidelity(&'static str, &'static str),
     #[error("drawing failed: {0}")]
@@ -65,6 +73,7 @@ impl PlotError {
                 | PlotError::Parse { .. }
                 | PlotError::UnsupportedFormat(_)
                 | PlotError::Empty(_)
+                | PlotError::UnknownSignal { .. }
                 | PlotError::MixedFidelity(..)
         )
     }
@@ -76,13 +85,26 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotE
     }
 }
 
-/// Writes `plot.png` and `plot.svg` into `run_dir`: velocity against reference, pressure, valve
-/// area and command over time (Figs. 6.17-6.27), read from its `trace.csv` and `summary.json`.
+/// Writes `plot.png` and `plot.svg` into `run_dir`, read from its `trace.csv` and
+/// `summary.json`: for the IMP loop, velocity against reference, pressure, valve area and
+/// command over time (Figs. 6.17-6.27); for a trace without the loop's `velocity` (a system's
+/// `participant.port` columns), every signal over time, one panel each.
 pub fn run_plot(run_dir: &Path) -> Result<(), PlotError> {
+    let header = run::read_header(&run_dir.join("trace.csv"))?;
+    if !header.iter().any(|column| column == "velocity") {
+        signals_plot(run_dir, &[], &run_dir.join("plot.png"))?;
+        return signals_plot(run_dir, &[], &run_dir.join("plot.svg"));
+    }
     let run = Run::load(run_dir)?;
     let figure = TimePanels::single(&run);
     figure::render(&figure, &run_dir.join("plot.png"))?;
     figure::render(&figure, &run_dir.join("plot.svg"))
+}
+
+/// Writes `out` (.png or .svg): the `signals` of `run_dir/trace.csv` (its column names, e.g.
+/// `plant.velocity`; every signal when empty) over time, one panel each.
+pub fn signals_plot(run_dir: &Path, signals: &[String], out: &Path) -> Result<(), PlotError> {
+    figure::render(&SignalPanels::load(run_dir, signals)?, out)
 }
 
 /// Overlays several runs on the same panels, one colour per run named in the legend (e.g. PI vs
@@ -174,6 +196,68 @@ mod tests {
             error,
             PlotError::MixedFidelity("linear", "nonlinear")
         ));
+    }
+
+    /// A system run's trace: `participant.port` columns, one with a NaN.
+    fn write_system_run(dir: &Path) -> PathBuf {
+        let run = dir.join("sensor-run");
+        std::fs::create_dir_all(&run).unwrap();
+        let mut csv = String::from("tick,t_s,plant.velocity,sensor.measured,controller.command\n");
+        for tick in 0..400 {
+            let t = tick as f64 * 1e-3;
+            let command = if tick == 7 { f64::NAN } else { 0.5 };
+            csv += &format!("{tick},{t},{},{},{command}\n", t.sin(), (t * 2.0).sin());
+        }
+        std::fs::write(run.join("trace.csv"), csv).unwrap();
+        let summary = serde_json::json!({ "scenario": "sensor", "status": "completed" });
+        std::fs::write(run.join("summary.json"), summary.to_string()).unwrap();
+        run
+    }
+
+    #[test]
+    fn a_system_run_plots_every_signal_in_a_panel_of_its_own() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = write_system_run(dir.path());
+        run_plot(&run).unwrap();
+        assert_svg_shows(
+            &run.join("plot.svg"),
+            &[
+                "sensor",
+                "plant.velocity",
+                "sensor.measured",
+                "controller.command",
+                "time t [s]",
+            ],
+        );
+        assert_eq!(png_size(&run.join("plot.png")), (1000, 60 + 3 * 230));
+    }
+
+    #[test]
+    fn chosen_signals_are_plotted_in_their_order_and_unknown_ones_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = write_system_run(dir.path());
+        let chosen = [
+            "controller.command".to_string(),
+            "plant.velocity".to_string(),
+        ];
+        let png = dir.path().join("chosen.png");
+        signals_plot(&run, &chosen, &png).unwrap();
+        assert_eq!(png_size(&png), (1000, 60 + 2 * 230));
+        let svg = dir.path().join("chosen.svg");
+        signals_plot(&run, &chosen, &svg).unwrap();
+        let texts = test_support::svg_texts(&svg);
+        assert!(!texts.iter().any(|t| t == "sensor.measured"), "{texts:?}");
+        let at = |name: &str| texts.iter().position(|t| t == name).unwrap();
+        assert!(at("controller.command") < at("plant.velocity"), "{texts:?}");
+
+        let error = signals_plot(&run, &["plant.speed".to_string()], &svg).unwrap_err();
+        assert!(error.is_bad_input());
+        let message = error.to_string();
+        assert!(
+            message.contains("no signal `plant.speed`")
+                && message.contains("plant.velocity, sensor.measured, controller.command"),
+            "{message}"
+        );
     }
 
     #[test]

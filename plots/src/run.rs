@@ -132,15 +132,37 @@ fn read_summary(path: &Path) -> Result<SummaryInfo, PlotError> {
 
 /// Parses a JSON file (`summary.json`).
 pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value, PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_text(path)?;
     serde_json::from_str(&text).map_err(|e| PlotError::Parse {
         path: path.to_path_buf(),
         line: e.line(),
         message: e.to_string(),
     })
+}
+
+/// The title of a figure that names no controller: the run's scenario (or its directory's
+/// name) and, for a run that ended early, how.
+pub(crate) fn run_title(dir: &Path) -> Result<String, PlotError> {
+    let summary = read_summary(&dir.join("summary.json"))?;
+    let label = summary.scenario.unwrap_or_else(|| directory_name(dir));
+    Ok(match summary.interruption {
+        Some(interruption) => format!("{label} — {interruption}"),
+        None => label,
+    })
+}
+
+fn read_text(path: &Path) -> Result<String, PlotError> {
+    std::fs::read_to_string(path).map_err(|source| PlotError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The column names of a CSV file's header row.
+pub(crate) fn read_header(path: &Path) -> Result<Vec<String>, PlotError> {
+    let text = read_text(path)?;
+    let header = text.lines().next().unwrap_or_default();
+    Ok(header.split(',').map(|h| h.trim().to_string()).collect())
 }
 
 /// Reads the named columns of a CSV file with a header row, in the order asked for.
@@ -149,10 +171,15 @@ pub(crate) fn read_columns<const N: usize>(
     path: &Path,
     names: &[&str; N],
 ) -> Result<[Vec<f64>; N], PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let columns = read_column_list(path, names)?;
+    Ok(columns
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("one column per name")))
+}
+
+/// [`read_columns`] for a number of names known at run time.
+pub(crate) fn read_column_list(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotError> {
+    let text = read_text(path)?;
     let parse_error = |line: usize, message: String| PlotError::Parse {
         path: PathBuf::from(path),
         line,
@@ -160,14 +187,16 @@ pub(crate) fn read_columns<const N: usize>(
     };
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let mut indices = [0; N];
-    for (index, name) in indices.iter_mut().zip(names) {
-        *index = header
-            .iter()
-            .position(|h| h.trim() == *name)
-            .ok_or_else(|| parse_error(1, format!("no column `{name}`")))?;
-    }
-    let mut columns: [Vec<f64>; N] = std::array::from_fn(|_| Vec::new());
+    let indices = names
+        .iter()
+        .map(|name| {
+            header
+                .iter()
+                .position(|h| h.trim() == *name)
+                .ok_or_else(|| parse_error(1, format!("no column `{name}`")))
+        })
+        .collect::<Result<Vec<usize>, PlotError>>()?;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
     for (number, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let fields: Vec<&str> = line.split(',').collect();
         for (column, &index) in columns.iter_mut().zip(&indices) {

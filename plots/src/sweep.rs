@@ -1,7 +1,7 @@
 //! Step-response metrics against a swept parameter: overshoot, settling time and IAE, one
 //! series per label (e.g. per controller).
 
-use super::axis::{draw_legend, draw_mesh, padded_range};
+use super::axis::{draw_legend, draw_mesh, padded_range, panel_chart};
 use super::figure::{self, Figure};
 use super::style::{self, FONT, TITLE_SIZE};
 use super::PlotError;
@@ -71,13 +71,7 @@ impl SweepFigure<'_> {
         let all = self.series.iter().flat_map(|(_, points)| points.iter());
         let x_range = padded_range(all.clone().map(|p| p.value)).unwrap_or(0.0..1.0);
         let y_range = padded_range(all.filter_map(|p| metric(p))).unwrap_or(0.0..1.0);
-        let mut chart = ChartBuilder::on(area)
-            .margin_right(20)
-            .margin_left(12)
-            .margin_top(8)
-            .x_label_area_size(if is_bottom { 48 } else { 28 })
-            .y_label_area_size(80)
-            .build_cartesian_2d(x_range, y_range)?;
+        let mut chart = panel_chart(area, x_range, y_range, is_bottom)?;
         draw_mesh(&mut chart, name, is_bottom.then_some(self.param_name))?;
         for (index, (label, points)) in self.series.iter().enumerate() {
             let colour = style::series_colour(index);

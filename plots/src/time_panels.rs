@@ -2,7 +2,7 @@
 //! area, command), for one run or several overlaid. The disturbance instant is a dotted
 //! vertical line in every panel.
 
-use super::axis::{draw_legend, draw_mesh, padded_range};
+use super::axis::{draw_legend, draw_mesh, padded_range, panel_chart};
 use super::figure::Figure;
 use super::run::{Fidelity, Run};
 use super::style::{self, FONT, TITLE_SIZE};
@@ -19,7 +19,7 @@ const MAX_LINE_POINTS: usize = 2000;
 /// `points` thinned by largest-triangle-three-buckets: one point per bucket, the one that spans
 /// the largest triangle with its neighbours, so peaks survive. (A min/max envelope would zigzag,
 /// and the bitmap backend draws sharp reversals of thick lines as long miter spikes.)
-fn thinned(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+pub(crate) fn thinned(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
     let points: Vec<(f64, f64)> = points.collect();
     let n = points.len();
     if n <= MAX_LINE_POINTS {
@@ -181,13 +181,7 @@ impl<'a> TimePanels<'a> {
             );
         }
         let y_range = padded_range(values).unwrap_or(-1.0..1.0);
-        let mut chart = ChartBuilder::on(area)
-            .margin_right(20)
-            .margin_left(12)
-            .margin_top(8)
-            .x_label_area_size(if is_bottom { 48 } else { 28 })
-            .y_label_area_size(80)
-            .build_cartesian_2d(self.time_range(), y_range.clone())?;
+        let mut chart = panel_chart(area, self.time_range(), y_range.clone(), is_bottom)?;
         draw_mesh(&mut chart, label, is_bottom.then_some("time t [s]"))?;
 
         if channel == Channel::Velocity {

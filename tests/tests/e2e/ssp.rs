@@ -305,11 +305,16 @@ fn bad_ssp_input_is_refused_with_exit_2_and_nothing_written() {
     );
     assert!(!out.exists());
     // What only a scenario's run has.
-    let output = run(&ssp, &out, &libpython, &["--rate-hz", "2000", "--plot"]);
+    let output = run(
+        &ssp,
+        &out,
+        &libpython,
+        &["--rate-hz", "2000", "--trace-every", "2"],
+    );
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("--rate-hz, --plot cannot be used with it"),
+        stderr.contains("--rate-hz, --trace-every cannot be used with it"),
         "{stderr}"
     );
     assert!(!out.exists());

@@ -199,11 +199,7 @@ fn what_a_system_run_does_not_have_is_refused_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let scenario = workspace_root().join("scenarios/systems/sensor.toml");
-    for extra in [
-        &["--plot"][..],
-        &["--attach", "observer"],
-        &["--trace-every", "2"],
-    ] {
+    for extra in [&["--attach", "observer"][..], &["--trace-every", "2"]] {
         let mut args = vec![
             "run",
             scenario.to_str().unwrap(),
@@ -221,6 +217,52 @@ fn what_a_system_run_does_not_have_is_refused_before_anything_starts() {
     let output = orchestrator(&["rates", scenario.to_str().unwrap()]);
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("declares its own participants"));
+}
+
+#[test]
+fn a_system_run_plots_its_signals_and_plot_picks_some_of_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sensor");
+    let scenario = workspace_root().join("scenarios/systems/sensor.toml");
+    let (scenario, out_text) = (scenario.to_str().unwrap(), out.to_str().unwrap());
+    let output = orchestrator(&["run", scenario, "--in-process", "--plot", "--out", out_text]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let header = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let signals: Vec<&str> = header.lines().next().unwrap().split(',').skip(2).collect();
+    assert!(signals.contains(&"sensor.output"), "{signals:?}");
+    let texts = imp_plots::test_support::svg_texts(&out.join("plot.svg"));
+    for signal in &signals {
+        assert!(
+            texts.iter().any(|t| t == signal),
+            "{signal} not in plot.svg"
+        );
+    }
+    assert!(out.join("plot.png").exists());
+
+    let output = orchestrator(&[
+        "plot",
+        out_text,
+        "--signals",
+        "controller.command,sensor.output",
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let texts = imp_plots::test_support::svg_texts(&out.join("signals.svg"));
+    let shown = |signal: &str| texts.iter().position(|t| t == signal);
+    assert!(shown("controller.command").unwrap() < shown("sensor.output").unwrap());
+    assert!(shown("plant.velocity").is_none());
+
+    let output = orchestrator(&["plot", out_text, "--signals", "sensor.speed"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no signal `sensor.speed`") && stderr.contains("sensor.output"),
+        "{stderr}"
+    );
 }
 
 /// `scenarios/systems/<name>` with `[bus] master = "<master>"`, written into `dir`.
