@@ -378,17 +378,32 @@ echo "{\"link\":$(summary "$OUT/link-realtime-insecure")}" >"$OUT/realtime-insec
 
 # ---- 4. faults (realtime default scenario, fault after 1 s) -----------------------------------
 # fault NAME WHAT: WHAT = participant (the one on host B, ROLE), near, far or network.
+# A run that ended on its own before the fault (seen once: the near side saw the far side's
+# zenoh liveliness token withdrawn at start while the far side ran on) is not this fault's
+# outcome: it is said, with the orchestrator's last line, kept in fault-NAME.early, and the fault
+# is tried again, up to 3 times.
 fault() {
   local name=$1 what=$2 role=${ROLE:-controller} local_role
   [ "$role" = plant ] && local_role=controller || local_role=plant
-  link_run "fault-$name" scenarios/default.toml
-  sleep 1.0
-  local t0 victim=
-  case $what in
-    participant) victim=$(descendant "$FAR" "$role") || true ;;
-    near) victim=$(descendant "$ORCH" imp-link) || true ;;
-    far) victim=$(descendant "$FAR" imp-link) || true ;;
-  esac
+  local t0 victim= try
+  rm -f "$OUT/fault-$name.early"
+  for try in 1 2 3; do
+    link_run "fault-$name" scenarios/default.toml
+    sleep 1.0
+    victim=
+    case $what in
+      participant) victim=$(descendant "$FAR" "$role") || true ;;
+      near) victim=$(descendant "$ORCH" imp-link) || true ;;
+      far) victim=$(descendant "$FAR" imp-link) || true ;;
+    esac
+    { [ "$what" = network ] || [ -n "$victim" ]; } && break
+    wait "$ORCH" || true
+    wait "$FAR" || true
+    # Its participants end on their own (docs/protocol.md, section 7): wait for them, bounded.
+    for _ in $(seq 100); do [ -z "$( (ip netns pids "$NS_A"; ip netns pids "$NS_B"))" ] && break; sleep 0.05; done
+    echo "fault $name, try $try: the run ended before the fault: $(tail -n 1 "$OUT/fault-$name.orchestrator.err" | cut -d' ' -f2-)" |
+      tee -a "$OUT/fault-$name.early"
+  done
   t0=$(now_ns)
   case $what in
     network) ip -n "$NS_A" link set "$VETH_A" down ;;
