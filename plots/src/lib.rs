@@ -92,8 +92,9 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotE
 pub fn run_plot(run_dir: &Path) -> Result<(), PlotError> {
     let header = run::read_header(&run_dir.join("trace.csv"))?;
     if !header.iter().any(|column| column == "velocity") {
-        signals_plot(run_dir, &[], &run_dir.join("plot.png"))?;
-        return signals_plot(run_dir, &[], &run_dir.join("plot.svg"));
+        let figure = SignalPanels::load(run_dir, &[])?;
+        figure::render(&figure, &run_dir.join("plot.png"))?;
+        return figure::render(&figure, &run_dir.join("plot.svg"));
     }
     let run = Run::load(run_dir)?;
     let figure = TimePanels::single(&run);

@@ -158,10 +158,18 @@ fn read_text(path: &Path) -> Result<String, PlotError> {
     })
 }
 
-/// The column names of a CSV file's header row.
+/// The column names of a CSV file's header row (only that line is read).
 pub(crate) fn read_header(path: &Path) -> Result<Vec<String>, PlotError> {
-    let text = read_text(path)?;
-    let header = text.lines().next().unwrap_or_default();
+    use std::io::BufRead;
+    let read_error = |source| PlotError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(read_error)?;
+    let mut header = String::new();
+    std::io::BufReader::new(file)
+        .read_line(&mut header)
+        .map_err(read_error)?;
     Ok(header.split(',').map(|h| h.trim().to_string()).collect())
 }
 
