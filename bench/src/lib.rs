@@ -32,7 +32,7 @@ use imp_orchestrator::cosim::{
 use imp_orchestrator::progress::Progress;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
-use imp_orchestrator::system::{run_system_on_bus, SystemBusOptions, SystemTrace};
+use imp_orchestrator::system::{run_system_on_bus, BusSchedule, SystemBusOptions, SystemTrace};
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{MachineInfo, Recorder};
@@ -848,8 +848,14 @@ fn system_chains_afap(table: &mut Table, args: &BenchArgs, ticks: u64) -> Result
             .to_vec(),
             ..SystemBusOptions::default()
         };
-        let report = run_system_on_bus(&scenario, &system, &plan, &options, &mut trace)
-            .map_err(|failure| failure.error)?;
+        let report = run_system_on_bus(
+            &BusSchedule::of_scenario(&scenario),
+            &system,
+            &plan,
+            &options,
+            &mut trace,
+        )
+        .map_err(|failure| failure.error)?;
         let name = |what: &str| format!("{participants} participants: {what}");
         table.record(SYSTEM_CHAINS, &name("rate"), "ticks/s", report.ticks_per_s);
         table.record(SYSTEM_CHAINS, &name("tick"), "µs", 1e6 / report.ticks_per_s);

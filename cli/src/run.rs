@@ -16,7 +16,8 @@ use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource
 use imp_orchestrator::ssp_system::is_ssp_path;
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::system::{
-    run_system, run_system_on_bus, SystemBusOptions, SystemBusReport, SystemTrace, EXTERNAL_KIND,
+    run_system, run_system_on_bus, BusSchedule, SystemBusOptions, SystemBusReport, SystemTrace,
+    EXTERNAL_KIND,
 };
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
@@ -196,6 +197,19 @@ impl RunArgs {
 }
 
 impl RunArgs {
+    /// The wait flags a participant process of this run gets.
+    pub(crate) fn wait_flags(&self) -> Vec<String> {
+        let mut flags = Vec::new();
+        if let Some(wait) = self.wait {
+            flags.extend(["--wait".to_string(), wait.to_string()]);
+        }
+        flags.extend([
+            "--spin-margin-us".to_string(),
+            self.spin_margin_us.to_string(),
+        ]);
+        flags
+    }
+
     fn trace_every(&self) -> TraceEvery {
         TraceEvery(NonZeroU64::new(self.trace_every).expect("clap refuses 0"))
     }
@@ -589,19 +603,25 @@ fn run_system_scenario(
                     run_system(scenario, &system, &plan, trace).map_err(|e| e.to_string()),
                 ));
             }
-            on_bus(args, source, scenario, &system, &plan, trace)
+            on_bus(
+                args,
+                &BusSchedule::of_scenario(scenario),
+                participant_args(args, source),
+                (&system, &plan),
+                trace,
+            )
         },
     )
 }
 
-/// A system scenario on the bus, one process per participant. A run refused before its first
-/// tick is the error (bad input or failure); a run that started is an outcome.
-fn on_bus(
+/// A system on the bus, one process per participant, each started with `participant_args`
+/// after its name and run id. A run refused before its first tick is the error (bad input or
+/// failure); a run that started is an outcome.
+pub(crate) fn on_bus(
     args: &RunArgs,
-    source: &ScenarioSource,
-    scenario: &Scenario,
-    system: &System,
-    plan: &Plan,
+    schedule: &BusSchedule,
+    participant_args: Vec<String>,
+    (system, plan): (&System, &Plan),
     trace: &mut SystemTrace,
 ) -> Result<SystemRunOutcome, CliError> {
     let options = SystemBusOptions {
@@ -614,10 +634,10 @@ fn on_bus(
         stall_timeout: args.stall_timeout_s.map(Duration::from_secs_f64),
         attach: args.attach.clone(),
         attach_timeout: Duration::from_secs_f64(args.attach_timeout_s),
-        participant_args: participant_args(args, source),
+        participant_args,
     };
-    let mode = scenario.bus.pacing.to_string();
-    match run_system_on_bus(scenario, system, plan, &options, trace) {
+    let mode = schedule.pacing.to_string();
+    match run_system_on_bus(schedule, system, plan, &options, trace) {
         Ok(report) => Ok(SystemRunOutcome {
             mode,
             result: Ok(()),
@@ -741,18 +761,12 @@ fn write_plots(out_dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// What each `orchestrator participant` of a system run gets after its name and run id: the
-/// scenario, this run's overrides and wait settings.
+/// What each `orchestrator participant` of a system scenario's run gets after its name and run
+/// id: the scenario, this run's overrides and wait settings.
 fn participant_args(args: &RunArgs, source: &ScenarioSource) -> Vec<String> {
     let mut flags = vec!["--scenario".to_string(), source.origin.clone()];
     flags.extend(args.overrides().as_flags());
-    if let Some(wait) = args.wait {
-        flags.extend(["--wait".to_string(), wait.to_string()]);
-    }
-    flags.extend([
-        "--spin-margin-us".to_string(),
-        args.spin_margin_us.to_string(),
-    ]);
+    flags.extend(args.wait_flags());
     flags
 }
 

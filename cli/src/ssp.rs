@@ -1,12 +1,13 @@
 //! `orchestrator system` and `orchestrator run` of an SSP system (docs/ssp.md, "Running an SSP
-//! system"): its FMUs as participants, stepped in this process.
+//! system"): its FMUs as participants, each in its own process on the bus or all in this one.
 
 use crate::error::CliError;
-use crate::run::{claim_run_dir, write_system_run, RunArgs, SystemRunOutcome};
+use crate::run::{claim_run_dir, on_bus, write_system_run, RunArgs, SystemRunOutcome};
 use crate::system::MasterArg;
+use imp_orchestrator::scenario::Pacing;
 use imp_orchestrator::ssp_system::{check_ssp, CheckedSsp, SspOptions};
 use imp_orchestrator::summary::Summary;
-use imp_orchestrator::system::{describe, run_ticks};
+use imp_orchestrator::system::{describe, run_ticks, BusSchedule};
 use imp_system::{Executor, Plan};
 use std::path::Path;
 
@@ -44,34 +45,81 @@ pub fn print_system(path: &Path, master: Option<MasterArg>) -> Result<(), CliErr
     Ok(())
 }
 
-/// `orchestrator run X.ssp`: every tick up to the stop time, in this process, into trace.csv
-/// (a column per output, `participant.port`) and summary.json.
+/// How an SSP system on the bus is paced unless `--pacing` says otherwise: as fast as
+/// possible, as the in-process run and the independent masters run it.
+pub const SSP_PACING: Pacing = Pacing::Afap;
+
+/// `orchestrator run X.ssp`: every tick up to the stop time into trace.csv (a column per
+/// output, `participant.port`) and summary.json; each FMU in a process of its own on the bus,
+/// or all in this process with `--in-process`.
 pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
     let not_applicable: Vec<&str> = [
-        (args.pacing.is_some(), "--pacing"),
         (args.rate_hz.is_some(), "--rate-hz"),
         (args.trace_every != 1, "--trace-every"),
         (args.external_controller, "--external-controller"),
         (args.remote.is_some(), "--remote"),
+        (
+            !(args.launch.plant().is_empty() && args.launch.controller().is_empty()),
+            "the realtime flags (--realtime-priority, --lock-memory, --plant-cpu, \
+             --controller-cpu)",
+        ),
+        (
+            args.in_process && args.pacing.is_some(),
+            "--pacing with --in-process",
+        ),
+        (
+            args.in_process && args.attach.is_some(),
+            "--attach with --in-process",
+        ),
     ]
     .into_iter()
     .filter_map(|(given, flag)| given.then_some(flag))
     .collect();
     if !not_applicable.is_empty() {
         return Err(CliError::bad_input(format!(
-            "{}: an SSP system runs in this process at the step size of its file, writing \
-             trace.csv and summary.json; {} cannot be used with it",
+            "{}: an SSP system runs at the step size of its file, writing trace.csv and \
+             summary.json; {} cannot be used with it",
             path.display(),
             not_applicable.join(", ")
         )));
     }
     let (ssp, plan) = checked(path, args.duration_s, args.master)?;
+    if let Some(name) = &args.attach {
+        if ssp.system.participant(name).is_none() {
+            let known: Vec<&str> = ssp
+                .system
+                .participants
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect();
+            return Err(CliError::bad_input(format!(
+                "{}: --attach {name}: there is no such component ({})",
+                path.display(),
+                known.join(", ")
+            )));
+        }
+    }
     let out_dir = args
         .out
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(&ssp.name));
     let (name, step_s, ticks) = (ssp.name.clone(), ssp.step_size_s, ssp.ticks());
     let system = ssp.system.clone();
+    let summary =
+        |mode: &str, last_tick| Summary::of_ssp_system(&name, mode, step_s, ticks, last_tick);
+    if !args.in_process {
+        let schedule = BusSchedule::of_ssp(&ssp, args.pacing.unwrap_or(SSP_PACING));
+        let participant_args = participant_args(args, path, schedule.pacing);
+        let run_dir = claim_run_dir(&out_dir)?;
+        return write_system_run(
+            &out_dir,
+            run_dir,
+            (&system, &plan),
+            args.plot,
+            summary,
+            |trace| on_bus(args, &schedule, participant_args, (&system, &plan), trace),
+        );
+    }
     // Instantiated before the output directory is claimed: a library the FMUs need but were
     // not given is bad input, refused with nothing written.
     let instantiated = ssp.instantiate(&args.preload);
@@ -82,16 +130,13 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
             )));
         }
     }
-    if !args.in_process {
-        eprintln!("note: an SSP system runs in this process (it has no multi-process form)");
-    }
     let run_dir = claim_run_dir(&out_dir)?;
     write_system_run(
         &out_dir,
         run_dir,
         (&system, &plan),
         args.plot,
-        |_, last_tick| Summary::of_ssp_system(&name, step_s, ticks, last_tick),
+        summary,
         |trace| {
             Ok(SystemRunOutcome::in_process(
                 instantiated.map_err(|e| e.to_string()).and_then(|run| {
@@ -101,4 +146,19 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
             ))
         },
     )
+}
+
+/// What each `orchestrator participant` of an SSP system's run gets after its name and run
+/// id: the file, the libraries to preload, the stop time, the pacing and the wait settings.
+fn participant_args(args: &RunArgs, path: &Path, pacing: Pacing) -> Vec<String> {
+    let mut flags = vec!["--ssp".to_string(), path.display().to_string()];
+    for library in &args.preload {
+        flags.extend(["--preload".to_string(), library.display().to_string()]);
+    }
+    if let Some(stop_time_s) = args.duration_s {
+        flags.extend(["--duration-s".to_string(), format!("{stop_time_s:?}")]);
+    }
+    flags.extend(["--pacing".to_string(), pacing.to_string()]);
+    flags.extend(args.wait_flags());
+    flags
 }

@@ -208,6 +208,25 @@ impl CheckedSsp {
             stop_time_s,
         })
     }
+
+    /// Instantiates and initialises the FMU of component `name` alone (one participant's
+    /// process of a run on the bus; its ports are `system.participant(name)`'s); `None` when
+    /// the system has no such component.
+    pub fn instantiate_one(
+        self,
+        name: &str,
+        preload: &[PathBuf],
+    ) -> Option<Result<Box<dyn Model>, FmuModelError>> {
+        let (step_size_s, stop_time_s) = (self.step_size_s, self.stop_time_s);
+        let fmu = self
+            .participants
+            .into_iter()
+            .find(|p| p.participant().name == name)?;
+        Some(
+            fmu.instantiate(step_size_s, stop_time_s, preload)
+                .map(|model| Box::new(model) as Box<dyn Model>),
+        )
+    }
 }
 
 /// Reads the SSP file at `path`, opens and checks every FMU against it, and instantiates and

@@ -70,9 +70,11 @@ impl Summary {
         Self::completed(name, scenario, mode, last_tick, None)
     }
 
-    /// Summary of a run of an SSP system (docs/ssp.md) named `name`, in steps of `dt_s`.
+    /// Summary of a run of an SSP system (docs/ssp.md) named `name`, in steps of `dt_s`;
+    /// `mode` as for a scenario's run.
     pub fn of_ssp_system(
         name: &str,
+        mode: &str,
         dt_s: f64,
         planned_ticks: u64,
         last_completed_tick: Option<u64>,
@@ -80,7 +82,7 @@ impl Summary {
         Self {
             scenario: name.to_string(),
             description: String::new(),
-            mode: "in_process".to_string(),
+            mode: mode.to_string(),
             fidelity: None,
             controller: None,
             dt_s,

@@ -176,6 +176,9 @@ pub enum BusRunError {
     /// An external participant's command names no program that can be found.
     #[error("{0}; nothing was run")]
     Command(String),
+    /// A participant exited with [`processes::BAD_INPUT_STATUS`] before it joined.
+    #[error("{0}; nothing was run")]
+    ParticipantRefusedInput(String),
 }
 
 impl BusRunError {
@@ -197,6 +200,7 @@ impl BusRunError {
             BusRunError::SystemScenario
                 | BusRunError::PortsMismatch(_)
                 | BusRunError::Command(_)
+                | BusRunError::ParticipantRefusedInput(_)
                 | BusRunError::Bus(
                     imp_bus::BusError::RunIdInUse { .. } | imp_bus::BusError::InvalidRunId(_)
                 )

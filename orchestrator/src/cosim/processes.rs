@@ -13,6 +13,11 @@ use super::BusRunError;
 
 /// A spawned participant that does not exit this long after the Stop of a completed run is
 /// killed (docs/protocol.md, section 7).
+/// The exit status of a participant that refused its input before it joined (a library its
+/// FMU needs not preloaded, a file it cannot read); `orchestrator` exits with it for bad
+/// input too. Such a run is refused as bad input.
+pub const BAD_INPUT_STATUS: i32 = 2;
+
 pub const EXIT_GRACE: Duration = Duration::from_secs(5);
 /// The same after a failed run: a healthy participant sees Stop within a millisecond, and one
 /// that is hung (the usual reason for the failure) never will.
@@ -183,6 +188,15 @@ impl ParticipantProcess {
 
     pub fn is_spawned(&self) -> bool {
         self.child.is_some()
+    }
+
+    /// Whether the process exited with [`BAD_INPUT_STATUS`]: it refused its own input.
+    pub fn refused_its_input(&mut self) -> bool {
+        let status = self
+            .child
+            .as_mut()
+            .and_then(|child| child.try_wait().ok().flatten());
+        status.and_then(|status| status.code()) == Some(BAD_INPUT_STATUS)
     }
 
     /// `Some(why)` once the process has ended.

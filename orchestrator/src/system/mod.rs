@@ -14,9 +14,10 @@ mod run;
 mod tests;
 
 pub use on_bus::{
-    run_system_on_bus, SeatFigures, SystemBusFailure, SystemBusOptions, SystemBusReport,
+    run_system_on_bus, BusSchedule, SeatFigures, SeatLaunch, SystemBusFailure, SystemBusOptions,
+    SystemBusReport,
 };
-pub use participant::{serve_participant, ParticipantError};
+pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
 pub use run::{run_system, run_ticks, SystemRunError, SystemTrace};
 
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};

@@ -1,4 +1,5 @@
-//! A system scenario with every participant in its own process (docs/systems.md, "On the bus").
+//! A system (of a scenario or an SSP file) with every participant in its own process
+//! (docs/systems.md, "On the bus").
 //!
 //! The orchestrator is the master and the only hop between participants: it holds every output
 //! value, sends each participant its inputs in the step order of the master algorithm and waits
@@ -45,13 +46,65 @@ use crate::cosim::processes::{
 };
 use crate::cosim::{default_stall_timeout, locate_binary, BusRunError, Percentiles};
 use crate::scenario::Scenario;
+use crate::ssp_system::CheckedSsp;
 
 /// Watch the participants and signals this often while waiting for an answer.
 const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 /// Realtime: tick 0 starts this long after the last participant was admitted.
 const REALTIME_LEAD_NS: u64 = 20_000_000;
 
-/// Settings of a system run on the bus that are not part of the scenario.
+/// What a system run on the bus takes from where the system came from: its step, length and
+/// pacing, and how each participant comes to the bus.
+#[derive(Debug, Clone)]
+pub struct BusSchedule {
+    /// The bus step [s].
+    pub dt_s: f64,
+    pub steps: u64,
+    pub pacing: Pacing,
+    /// `launch[i]` for `system.participants[i]`.
+    pub launch: Vec<SeatLaunch>,
+}
+
+/// Who starts a participant's process.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SeatLaunch {
+    /// `orchestrator participant --name NAME ...` builds it from the same file.
+    BuiltIn,
+    /// A program of the user's: this command (program, arguments) or, `None`, started by hand.
+    External(Option<Vec<String>>),
+}
+
+impl BusSchedule {
+    /// The schedule of a system scenario: its step, length, pacing and external participants.
+    pub fn of_scenario(scenario: &Scenario) -> BusSchedule {
+        let launch = scenario
+            .participant_tables()
+            .iter()
+            .map(|table| match table {
+                ParticipantTable::External { command, .. } => SeatLaunch::External(command.clone()),
+                _ => SeatLaunch::BuiltIn,
+            })
+            .collect();
+        BusSchedule {
+            dt_s: scenario.dt_s(),
+            steps: scenario.steps(),
+            pacing: scenario.bus.pacing,
+            launch,
+        }
+    }
+
+    /// The schedule of an SSP system: its step and stop time, every FMU built in.
+    pub fn of_ssp(ssp: &CheckedSsp, pacing: Pacing) -> BusSchedule {
+        BusSchedule {
+            dt_s: ssp.step_size_s,
+            steps: ssp.ticks(),
+            pacing,
+            launch: vec![SeatLaunch::BuiltIn; ssp.system.participants.len()],
+        }
+    }
+}
+
+/// Settings of a system run on the bus that are not part of the system's file.
 #[derive(Debug, Clone)]
 pub struct SystemBusOptions {
     /// Services live under `imp/<run_id>/`; `None` = a fresh id.
@@ -68,8 +121,8 @@ pub struct SystemBusOptions {
     pub attach: Option<String>,
     /// How long to wait for every participant to join.
     pub attach_timeout: Duration,
-    /// What follows `orchestrator participant --name NAME --run-id ID`: the scenario and the
-    /// command-line overrides of this run.
+    /// What follows `orchestrator participant --name NAME --run-id ID`: the system's file and
+    /// the command-line overrides of this run.
     pub participant_args: Vec<String>,
 }
 
@@ -166,7 +219,7 @@ struct BusMaster {
 
 /// Runs `system` with one process per participant; see the module documentation.
 pub fn run_system_on_bus(
-    scenario: &Scenario,
+    schedule: &BusSchedule,
     system: &System,
     plan: &Plan,
     options: &SystemBusOptions,
@@ -186,10 +239,10 @@ pub fn run_system_on_bus(
     };
     let node = signals::create_node("imp-orchestrator").map_err(|e| refused(e.into()))?;
     let mut master =
-        BusMaster::new(scenario, system, plan, options, &node, &run_id).map_err(refused)?;
+        BusMaster::new(schedule, system, plan, options, &node, &run_id).map_err(refused)?;
     let join = JoinServices::new(&node, &run_id, Access::Create).map_err(|e| refused(e.into()))?;
     let outcome = master
-        .spawn(scenario, options, &run_id)
+        .spawn(schedule, options, &run_id)
         .and_then(|()| master.admit(&join, options));
     if let Err(error) = outcome {
         drop(master);
@@ -197,7 +250,7 @@ pub fn run_system_on_bus(
         return Err(refused(error));
     }
     let orchestrator_cpu_at_start = process_cpu_s();
-    let result = master.run(scenario, trace);
+    let result = master.run(schedule, trace);
     let cpu = master.cpu();
     let stop_grace = match &result {
         Ok(()) => EXIT_GRACE,
@@ -227,7 +280,7 @@ enum Launch {
 
 impl BusMaster {
     fn new(
-        scenario: &Scenario,
+        schedule: &BusSchedule,
         system: &System,
         plan: &Plan,
         options: &SystemBusOptions,
@@ -236,7 +289,7 @@ impl BusMaster {
     ) -> Result<BusMaster, BusRunError> {
         let stall_timeout = options
             .stall_timeout
-            .unwrap_or_else(|| default_stall_timeout(scenario.dt_s()));
+            .unwrap_or_else(|| default_stall_timeout(schedule.dt_s));
         let Wiring {
             seats: wirings,
             outputs_start,
@@ -263,10 +316,10 @@ impl BusMaster {
                 _services: services,
             });
         }
-        let dt_ns = (scenario.dt_s() * 1e9).round() as u64;
+        let dt_ns = (schedule.dt_s * 1e9).round() as u64;
         // Every participant and the orchestrator poll.
-        let waiter = Waiter::new(options.wait, scenario.bus.pacing, dt_ns)
-            .sharing_cores_with(seats.len() + 1);
+        let waiter =
+            Waiter::new(options.wait, schedule.pacing, dt_ns).sharing_cores_with(seats.len() + 1);
         Ok(BusMaster {
             master: plan.master,
             order: plan.order.clone(),
@@ -288,20 +341,19 @@ impl BusMaster {
     /// command's program is found before the first process starts.
     fn spawn(
         &mut self,
-        scenario: &Scenario,
+        schedule: &BusSchedule,
         options: &SystemBusOptions,
         run_id: &RunId,
     ) -> Result<(), BusRunError> {
         let binary = locate_binary("orchestrator", options.bin_dir.as_deref())?;
-        let tables = scenario.participant_tables();
         let launches = self
             .seats
             .iter()
-            .map(|seat| {
+            .zip(&schedule.launch)
+            .map(|(seat, launch)| {
                 let label = format!("participant `{}`", seat.name);
                 let attached = options.attach.as_deref() == Some(seat.name.as_str());
-                let table = tables.iter().find(|table| table.name() == seat.name);
-                let Some(ParticipantTable::External { command, .. }) = table else {
+                let SeatLaunch::External(command) = launch else {
                     let mut args = vec![
                         "participant".to_string(),
                         "--name".into(),
@@ -320,8 +372,8 @@ impl BusMaster {
                 let environment = SeatEnvironment {
                     run_id: run_id.to_string(),
                     name: seat.name.clone(),
-                    step_s: scenario.dt_s(),
-                    pacing: scenario.bus.pacing,
+                    step_s: schedule.dt_s,
+                    pacing: schedule.pacing,
                     wait: options.wait,
                 }
                 .to_vars();
@@ -401,10 +453,15 @@ impl BusMaster {
                 return Err(BusRunError::Interrupted { signal });
             }
             for seat in &mut self.seats {
-                if let Some(why) = seat.process.as_mut().and_then(ParticipantProcess::ended) {
-                    return Err(BusRunError::ParticipantLost(format!(
-                        "{why} before it joined"
-                    )));
+                let Some(process) = seat.process.as_mut() else {
+                    continue;
+                };
+                if let Some(why) = process.ended() {
+                    let why = format!("{why} before it joined");
+                    return Err(match process.refused_its_input() {
+                        true => BusRunError::ParticipantRefusedInput(why),
+                        false => BusRunError::ParticipantLost(why),
+                    });
                 }
             }
             if monotonic_ns() >= deadline_ns {
@@ -493,12 +550,12 @@ impl BusMaster {
         (Verdict::new(join.nonce, true, "welcome"), Ok(()))
     }
 
-    /// Every tick of the scenario, one trace row each.
-    fn run(&mut self, scenario: &Scenario, trace: &mut SystemTrace) -> Result<(), BusRunError> {
-        let steps = scenario.steps();
-        let dt_s = scenario.dt_s();
+    /// Every tick of the schedule, one trace row each.
+    fn run(&mut self, schedule: &BusSchedule, trace: &mut SystemTrace) -> Result<(), BusRunError> {
+        let steps = schedule.steps;
+        let dt_s = schedule.dt_s;
         let dt_ns = (dt_s * 1e9).round() as u64;
-        let realtime = scenario.bus.pacing == Pacing::Realtime;
+        let realtime = schedule.pacing == Pacing::Realtime;
         let epoch_ns = monotonic_ns() + if realtime { REALTIME_LEAD_NS } else { 0 };
         self.watchdog = Watchdog::new(self.stall_timeout, 0, monotonic_ns());
         if realtime {

@@ -97,14 +97,18 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
         "{stdout}"
     );
 
-    // Without --in-process: it runs in this process, and says so.
+    // Without --in-process: each FMU in a process of its own, on the bus.
     let out = dir.path().join("out");
     let output = run(&ssp, &out, &libpython, &[]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(
-        stderr.contains("note: an SSP system runs in this process"),
-        "{stderr}"
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains("(afap, jacobi, 2 participants)") && stdout.contains("round trip p50"),
+        "{stdout}"
     );
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     let (header, ours) = columns(&trace);
@@ -119,7 +123,11 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed", "{summary}");
-    assert_eq!(summary["mode"], "in_process", "{summary}");
+    assert_eq!(summary["mode"], "afap", "{summary}");
+    assert_eq!(
+        summary["participants"][1]["name"], "controller",
+        "{summary}"
+    );
     assert_eq!(
         summary["last_completed_tick"],
         TICKS as u64 - 1,
@@ -178,39 +186,56 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
         .fold(f64::MAX, f64::min);
     assert!(dip < before_load - 0.01, "{dip} after {before_load}");
 
+    // In this process, and on the bus paced in real time, the same trace byte for byte
+    // (compared as text: equal bytes are equal values, NaN, the linear plant's torque, included).
+    for (how, flags) in [
+        ("in process", &["--in-process"][..]),
+        ("realtime", &["--pacing", "realtime"]),
+    ] {
+        let again = dir.path().join(how);
+        let output = run(&ssp, &again, &libpython, flags);
+        assert!(
+            output.status.success(),
+            "{how}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            std::fs::read_to_string(again.join("trace.csv")).unwrap() == trace,
+            "{how}: the trace differs from the afap run's on the bus"
+        );
+    }
+
     // No output has direct feedthrough, so Gauss-Seidel reads the same values as Jacobi; a
-    // shorter stop time keeps the first rows.
-    let short = dir.path().join("short");
-    let output = run(
-        &ssp,
-        &short,
-        &libpython,
-        &[
-            "--in-process",
-            "--master",
-            "gauss-seidel",
-            "--duration-s",
-            "0.05",
-        ],
-    );
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    assert!(
-        stdout.contains("(in_process, gauss-seidel, 2 participants)"),
-        "{stdout}"
-    );
-    // Compared as text: equal bytes are equal values, NaN (the linear plant's torque) included.
-    let short_trace = std::fs::read_to_string(short.join("trace.csv")).unwrap();
-    let short_lines: Vec<&str> = short_trace.lines().collect();
-    assert_eq!(short_lines.len(), 1 + 50);
-    assert_eq!(
-        short_lines[..],
-        trace.lines().take(1 + 50).collect::<Vec<_>>()[..]
-    );
+    // shorter stop time keeps the first rows, in process and on the bus.
+    for (how, mode, on_the_bus) in [
+        ("in process", "in_process", false),
+        ("on the bus", "afap", true),
+    ] {
+        let short = dir.path().join(format!("short {how}"));
+        let mut flags = vec!["--master", "gauss-seidel", "--duration-s", "0.05"];
+        if !on_the_bus {
+            flags.push("--in-process");
+        }
+        let output = run(&ssp, &short, &libpython, &flags);
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert!(
+            output.status.success(),
+            "{how}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            stdout.contains(&format!("({mode}, gauss-seidel, 2 participants)")),
+            "{how}: {stdout}"
+        );
+        let short_trace = std::fs::read_to_string(short.join("trace.csv")).unwrap();
+        let short_lines: Vec<&str> = short_trace.lines().collect();
+        assert_eq!(short_lines.len(), 1 + 50, "{how}");
+        assert_eq!(
+            short_lines[..],
+            trace.lines().take(1 + 50).collect::<Vec<_>>()[..],
+            "{how}"
+        );
+    }
 }
 
 /// A folder holding the example's SystemStructure.ssd edited by `edit` and its two FMUs (from
@@ -335,30 +360,37 @@ fn an_fmu_failing_mid_run_keeps_the_rows_done_and_names_participant_and_tick() {
             ),
         )
     });
-    let out = dir.path().join("out");
-    let output = run(&folder, &out, &libpython, &["--in-process"]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(1), "{stderr}");
-    let error = stderr
-        .lines()
-        .find(|l| l.starts_with("error:"))
-        .unwrap_or_default();
     let named = format!("participant `controller` at tick {tick}: FMU ");
-    assert!(
-        error.contains(&named) && error.contains("fmi2DoStep returned"),
-        "{stderr}"
-    );
-    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    let (header, rows) = columns(&trace);
-    assert_eq!(rows.len(), tick);
-    assert!(rows.iter().all(|row| row.len() == header.len()));
-    assert!(trace.ends_with('\n'));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed", "{summary}");
-    assert_eq!(summary["last_completed_tick"], tick as u64 - 1, "{summary}");
-    let reason = summary["reason"].as_str().unwrap_or_default();
-    assert!(reason.contains(&named), "{summary}");
+    for (how, flags) in [("in process", &["--in-process"][..]), ("on the bus", &[])] {
+        let out = dir.path().join(format!("out {how}"));
+        let output = run(&folder, &out, &libpython, flags);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{how}: {stderr}");
+        let error = stderr
+            .lines()
+            .find(|l| l.starts_with("error:"))
+            .unwrap_or_default();
+        assert!(
+            error.contains(&named) && error.contains("fmi2DoStep returned"),
+            "{how}: {stderr}"
+        );
+        let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+        let (header, rows) = columns(&trace);
+        assert_eq!(rows.len(), tick, "{how}");
+        assert!(rows.iter().all(|row| row.len() == header.len()));
+        assert!(trace.ends_with('\n'));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["status"], "failed", "{how}: {summary}");
+        assert_eq!(
+            summary["last_completed_tick"],
+            tick as u64 - 1,
+            "{how}: {summary}"
+        );
+        let reason = summary["reason"].as_str().unwrap_or_default();
+        assert!(reason.contains(&named), "{how}: {summary}");
+    }
 
     // `fail_at_start` = 1 fails fmi2ExitInitializationMode: the run stops before its first row.
     let folder = bare_example(dir.path(), &dir.path().join("failing-at-start"), |s| {
@@ -371,11 +403,11 @@ fn an_fmu_failing_mid_run_keeps_the_rows_done_and_names_participant_and_tick() {
     let output = run(&folder, &out, &libpython, &["--in-process"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
-    assert!(
+    let failed_to_start = |stderr: &str| {
         stderr.contains("participant `controller` while initialising: FMU ")
-            && stderr.contains("fmi2ExitInitializationMode returned"),
-        "{stderr}"
-    );
+            && stderr.contains("fmi2ExitInitializationMode returned")
+    };
+    assert!(failed_to_start(&stderr), "{stderr}");
     let (_, rows) = columns(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
     assert!(rows.is_empty());
     let summary: serde_json::Value =
@@ -386,4 +418,14 @@ fn an_fmu_failing_mid_run_keeps_the_rows_done_and_names_participant_and_tick() {
         serde_json::Value::Null,
         "{summary}"
     );
+    // On the bus its process ends before it joins: the run is refused, nothing written.
+    let out = dir.path().join("out-at-start-on-the-bus");
+    let output = run(&folder, &out, &libpython, &[]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(
+        failed_to_start(&stderr) && stderr.contains("before it joined"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "{}", out.display());
 }
