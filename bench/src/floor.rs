@@ -25,14 +25,14 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
-use imp_bus::services::{
-    publisher_blocking_on_full_buffer, Access, LoopServices, LOOP_BUFFER_SAMPLES,
-};
+use imp_bus::services::{publisher_blocking_on_full_buffer, Access};
 use imp_bus::wait::{WaitSettings, WaitStrategy, Waiter};
 use imp_bus::RunId;
 use imp_controller::{Controller, ControllerConfig, Measurement};
+use imp_loop_wire::services::{LoopServices, LOOP_BUFFER_SAMPLES};
+use imp_loop_wire::{CommandSample, StateSample, STATE_FLAG_FINAL};
 use imp_plant::Plant;
-use imp_schemas::{CommandSample, Pacing, StateSample, STATE_FLAG_FINAL};
+use imp_schemas::Pacing;
 use serde::{Deserialize, Serialize};
 
 use imp_orchestrator::cosim::Percentiles;

@@ -31,11 +31,11 @@ impl RunId {
     }
 
     /// `imp/<run-id>/<channel>`.
-    pub fn service_name_text(&self, channel: Channel) -> String {
-        format!("imp/{}/{}", self.0, channel.as_str())
+    pub fn service_name_text(&self, channel: &str) -> String {
+        format!("imp/{}/{channel}", self.0)
     }
 
-    pub fn service_name(&self, channel: Channel) -> Result<ServiceName, BusError> {
+    pub fn service_name(&self, channel: &str) -> Result<ServiceName, BusError> {
         service_name(self.service_name_text(channel))
     }
 
@@ -82,23 +82,10 @@ impl core::fmt::Display for RunId {
     }
 }
 
-/// One service of a run.
+/// The services of a system run's admission (`imp/<run-id>/<channel>`); the loop's are
+/// `imp_loop_wire::LoopChannel`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Channel {
-    /// Participants -> orchestrator: `Hello` (frozen layout).
-    Hello,
-    /// Orchestrator -> participants: `Verdict` (frozen layout).
-    Verdict,
-    /// Orchestrator -> participants: `ControlSample` (start, stop, heartbeat).
-    Control,
-    /// Plant -> controller, orchestrator: `StateSample`.
-    State,
-    /// Controller -> plant, orchestrator: `CommandSample`.
-    Command,
-    /// Event: "a state sample was published" (for participants that block instead of poll).
-    StateReady,
-    /// Event: "a command sample was published".
-    CommandReady,
     /// Participants of a system -> orchestrator: `SystemJoin`.
     SystemJoin,
     /// Orchestrator -> participants of a system: `Verdict`.
@@ -108,13 +95,6 @@ pub enum Channel {
 impl Channel {
     pub fn as_str(self) -> &'static str {
         match self {
-            Channel::Hello => "hello",
-            Channel::Verdict => "verdict",
-            Channel::Control => "control",
-            Channel::State => "state",
-            Channel::Command => "command",
-            Channel::StateReady => "state_ready",
-            Channel::CommandReady => "command_ready",
             Channel::SystemJoin => "system_join",
             Channel::SystemVerdict => "system_verdict",
         }
@@ -128,14 +108,13 @@ mod tests {
     #[test]
     fn names_are_prefixed_by_the_run() {
         let run = RunId::new("abc-1").unwrap();
-        assert_eq!(run.service_name_text(Channel::State), "imp/abc-1/state");
         assert_eq!(
-            run.service_name_text(Channel::CommandReady),
-            "imp/abc-1/command_ready"
+            run.service_name_text(Channel::SystemJoin.as_str()),
+            "imp/abc-1/system_join"
         );
         assert_eq!(
-            run.seat_service_name_text("valve", SeatDirection::Outputs),
-            "imp/abc-1/system/valve/outputs"
+            run.seat_service_name_text("sensor", SeatDirection::Outputs),
+            "imp/abc-1/system/sensor/outputs"
         );
     }
 

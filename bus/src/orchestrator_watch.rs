@@ -4,13 +4,13 @@
 //!   the node's monitoring token, which the kernel releases with the process. Asking costs
 //!   ~0.2 ms (iceoryx2 lists every node on the machine), so [`OrchestratorWatch::check_alive`] is
 //!   only called while nothing is time critical: before Start, after the last tick, and once an
-//!   input is [`LIVENESS_CHECK_PERIOD`] overdue (without an orchestrator the loop stops soon:
-//!   the spawned plant dies with it);
+//!   input is [`LIVENESS_CHECK_PERIOD`] overdue (without an orchestrator a run stops soon: the
+//!   participants it spawned die with it);
 //! * no control sample for [`ORCHESTRATOR_SILENCE_LIMIT`] although heartbeats come every
 //!   [`crate::HEARTBEAT_PERIOD`]: the process exists but is hung (e.g. SIGSTOP).
 //!
 //! Spawned participants have a third, faster sign: the orchestrator sets their parent-death
-//! signal to SIGTERM (see `orchestrator/src/bus/processes.rs`), which [`crate::signals`] reports.
+//! signal to SIGTERM (see `orchestrator/src/cosim/processes.rs`), which [`crate::signals`] reports.
 
 use core::time::Duration;
 

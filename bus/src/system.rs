@@ -23,10 +23,8 @@ use imp_schemas::{
 };
 
 use crate::clock::monotonic_ns;
+use crate::join::{ask_until_verdict, open_when_run_appears, terminated, HOUSEKEEPING_PERIOD_NS};
 use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
-use crate::participant::{
-    ask_until_verdict, open_when_run_appears, terminated, HOUSEKEEPING_PERIOD_NS,
-};
 use crate::services::{pubsub, run_id_in_use, Access, PubSub, PubSubQos};
 use crate::wait::{WaitSettings, Waiter};
 use crate::{signals, BusError, Channel, RunId, SeatDirection, ORCHESTRATOR_SILENCE_LIMIT};
@@ -69,8 +67,14 @@ pub struct JoinServices {
 impl JoinServices {
     pub fn new(node: &Node<ipc::Service>, run: &RunId, access: Access) -> Result<Self, BusError> {
         Ok(JoinServices {
-            join: pubsub(node, run, Channel::SystemJoin, access, &JOIN_QOS)?,
-            verdict: pubsub(node, run, Channel::SystemVerdict, access, &VERDICT_QOS)?,
+            join: pubsub(node, run, Channel::SystemJoin.as_str(), access, &JOIN_QOS)?,
+            verdict: pubsub(
+                node,
+                run,
+                Channel::SystemVerdict.as_str(),
+                access,
+                &VERDICT_QOS,
+            )?,
         })
     }
 }

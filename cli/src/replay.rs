@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 
 use std::time::Duration;
 
+use imp_loop_wire::{CommandSample, Role, StateSample};
 use imp_recording::{Recorder, Recording, Topic};
 use imp_replay::{compare_commands, compare_states, replay_controller, Comparison};
-use imp_schemas::{CommandSample, Pacing, Role, StateSample};
+use imp_schemas::Pacing;
 
 use imp_orchestrator::cosim::{run_multi_process_keeping_figures, BusOptions, StandIn};
 use imp_orchestrator::inprocess::build_loop;

@@ -19,16 +19,14 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::services::{
-    publisher_blocking_on_full_buffer, Access, AdmissionPorts, EventService, HandshakeServices,
-    LoopServices, PubSub, LOOP_BUFFER_SAMPLES,
-};
+use imp_bus::services::{publisher_blocking_on_full_buffer, Access, EventService, PubSub};
 use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, ORCHESTRATOR_SILENCE_LIMIT};
-use imp_schemas::{
-    CommandSample, ControlKind, ControlSample, Hello, Role, StateSample, StopReason, Verdict,
-    HELLO_MAGIC,
+use imp_loop_wire::services::{
+    AdmissionPorts, HandshakeServices, LoopServices, LOOP_BUFFER_SAMPLES,
 };
+use imp_loop_wire::{CommandSample, ControlKind, ControlSample, Hello, Role, StateSample};
+use imp_schemas::{StopReason, Verdict, HELLO_MAGIC};
 
 use crate::session::{link_wait, LinkSession, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};

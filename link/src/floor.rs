@@ -13,9 +13,9 @@ use crate::{LinkError, LinkSettings};
 use imp_bus::clock::monotonic_ns;
 
 /// Bytes of a state message on the link (tag + `StateSample`).
-const REQUEST_BYTES: usize = 1 + size_of::<imp_schemas::StateSample>();
+const REQUEST_BYTES: usize = 1 + size_of::<imp_loop_wire::StateSample>();
 /// Bytes of a command message on the link (tag + `CommandSample`).
-const REPLY_BYTES: usize = 1 + size_of::<imp_schemas::CommandSample>();
+const REPLY_BYTES: usize = 1 + size_of::<imp_loop_wire::CommandSample>();
 /// The run the floor's keys carry (it has no bus run).
 const FLOOR_RUN: &str = "floor";
 /// Round trips before measuring (connection warm-up).

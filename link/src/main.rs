@@ -7,12 +7,13 @@ use std::time::Duration;
 use clap::{Parser, Subcommand, ValueEnum};
 use imp_bus::realtime::RealtimeSettings;
 use imp_bus::wait::SpinMargin;
-use imp_bus::{JoinOptions, RunId, WaitSettings, WaitStrategy};
+use imp_bus::{RunId, WaitSettings, WaitStrategy};
 use imp_link::far::FarOptions;
 use imp_link::near::NearOptions;
 use imp_link::tls::{LabHost, LabMaterial};
 use imp_link::{floor, LinkError, LinkSettings};
-use imp_schemas::Role;
+use imp_loop_wire::JoinOptions;
+use imp_loop_wire::Role;
 
 #[derive(Parser)]
 #[command(

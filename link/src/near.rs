@@ -11,8 +11,10 @@ use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
 use imp_bus::wait::Waiter;
-use imp_bus::{BusError, ControllerParticipant, JoinOptions, Participant, PlantParticipant};
-use imp_schemas::{ControlSample, Hello, Role, StartParams, StopReason, Verdict};
+use imp_bus::BusError;
+use imp_loop_wire::{ControlSample, Hello, Role, StartParams};
+use imp_loop_wire::{ControllerParticipant, JoinOptions, Participant, PlantParticipant};
+use imp_schemas::{StopReason, Verdict};
 
 use crate::session::{link_wait, LinkSession, Side};
 use crate::wire::{LinkMessage, LoopSample};

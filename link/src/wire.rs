@@ -2,7 +2,8 @@
 //! section 3: `#[repr(C)]`, little-endian, no implicit padding), so a sample arrives on the
 //! other host exactly as it was published.
 
-use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
+use imp_loop_wire::{CommandSample, ControlSample, Hello, StateSample};
+use imp_schemas::Verdict;
 
 /// One message between the two link processes.
 #[derive(Debug, Clone)]
@@ -201,7 +202,8 @@ impl LoopSample for CommandSample {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use imp_schemas::{Role, StopReason};
+    use imp_loop_wire::Role;
+    use imp_schemas::StopReason;
 
     fn state(tick: u64) -> StateSample {
         StateSample {

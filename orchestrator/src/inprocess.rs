@@ -6,13 +6,13 @@
 use crate::scenario::Scenario;
 use crate::trace::{TraceRow, TraceWriter};
 use imp_controller::Measurement;
+use imp_loop_wire::Role;
+use imp_loop_wire::{CommandSample, StateSample, STATE_FLAG_FINAL};
 use imp_participants::fmu::{FmuController, FmuRunError, MappedFmu};
 use imp_participants::stepped::SteppedPlant;
 use imp_participants::wire::state_sample;
 use imp_plant::Plant;
 use imp_recording::Recorder;
-use imp_schemas::Role;
-use imp_schemas::{CommandSample, StateSample, STATE_FLAG_FINAL};
 
 /// Why a run could not start or stopped early.
 #[derive(Debug, thiserror::Error)]

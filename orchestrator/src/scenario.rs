@@ -21,9 +21,9 @@
 
 pub use crate::model_tables::{ControllerTable, PlantTable};
 use crate::system::{ConnectionTable, ParticipantTable};
+use imp_loop_wire::Role;
 use imp_plant::{PlantConfig, Signal, ValveConfig};
 pub use imp_schemas::Pacing;
-use imp_schemas::Role;
 use imp_system::Master;
 use serde::{Deserialize, Serialize};
 use std::path::Path;

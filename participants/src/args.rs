@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use imp_bus::realtime::RealtimeSettings;
 use imp_bus::wait::{parse_wait_choice, SpinMargin, WaitSettings, WaitStrategy};
-use imp_bus::{BusError, JoinOptions, RunId};
+use imp_bus::{BusError, RunId};
+use imp_loop_wire::JoinOptions;
 
 /// A wait strategy or `None` for "auto". An alias, so clap does not treat the flag as optional.
 type WaitChoice = Option<WaitStrategy>;

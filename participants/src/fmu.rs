@@ -11,8 +11,8 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use imp_fmu_import::{Causality, Fmu, FmuError, Instance, Value, Variable, VariableType};
+use imp_loop_wire::Role;
 use imp_plant::{PlantOutput, Signal};
-use imp_schemas::Role;
 use serde::{Deserialize, Serialize};
 
 /// The FMU keys of a `[plant]` or `[controller]` table with `kind = "fmu"`.

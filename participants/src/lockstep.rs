@@ -3,11 +3,13 @@
 
 use anyhow::ensure;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::{BusError, CommandGate, ControllerParticipant, PlantParticipant};
+use imp_bus::BusError;
+use imp_loop_wire::{CommandGate, ControllerParticipant, PlantParticipant};
 use imp_plant::PlantOutput;
 
 use crate::stepped::SteppedPlant;
-use imp_schemas::{CommandSample, Pacing, StartParams, StateSample, StopReason, STATE_FLAG_FINAL};
+use imp_loop_wire::{CommandSample, StartParams, StateSample, STATE_FLAG_FINAL};
+use imp_schemas::{Pacing, StopReason};
 
 /// When the previous tick's command arrived, and how long after its state.
 #[derive(Default, Clone, Copy)]

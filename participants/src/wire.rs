@@ -2,7 +2,7 @@
 //! ways: the `plant` binary and the benches publish with it, the trace collector reads with it.
 //! Plain data: no IPC happens here.
 
-use imp_schemas::StateSample;
+use imp_loop_wire::StateSample;
 
 use imp_plant::PlantOutput;
 

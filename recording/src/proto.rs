@@ -86,7 +86,7 @@ macro_rules! proto_messages {
 
 proto_messages! {
     /// `imp::StateSample`: plant -> controller, once per tick plus the final sample.
-    message StateSample mirrors imp_schemas::StateSample {
+    message StateSample mirrors imp_loop_wire::StateSample {
         schema_version: u32 = uint32 "1",
         flags: u32 = uint32 "2",
         tick: u64 = uint64 "3",
@@ -106,7 +106,7 @@ proto_messages! {
     }
 
     /// `imp::CommandSample`: controller -> plant, one per non-final state.
-    message CommandSample mirrors imp_schemas::CommandSample {
+    message CommandSample mirrors imp_loop_wire::CommandSample {
         schema_version: u32 = uint32 "1",
         reserved: u32 = uint32 "2",
         tick: u64 = uint64 "3",
@@ -115,7 +115,7 @@ proto_messages! {
     }
 
     /// `imp::ControlSample`: orchestrator -> participants (Start, Stop, Heartbeat).
-    message ControlSample mirrors imp_schemas::ControlSample {
+    message ControlSample mirrors imp_loop_wire::ControlSample {
         schema_version: u32 = uint32 "1",
         kind: u32 = uint32 "2",
         steps: u64 = uint64 "3",
@@ -168,8 +168,8 @@ pub fn file_descriptor_set() -> Vec<u8> {
     prost::Message::encode_to_vec(&FileDescriptorSet { file: vec![file] })
 }
 
-impl From<&imp_schemas::Hello> for Hello {
-    fn from(h: &imp_schemas::Hello) -> Self {
+impl From<&imp_loop_wire::Hello> for Hello {
+    fn from(h: &imp_loop_wire::Hello) -> Self {
         Hello {
             magic: h.magic,
             schema_version: h.schema_version,

@@ -31,9 +31,9 @@ pub struct Recording {
     pub metadata: RunMetadata,
     /// The run's summary.json text (absent when the recorder was killed before the end).
     pub summary_json: Option<String>,
-    pub states: Vec<Stamped<imp_schemas::StateSample>>,
-    pub commands: Vec<Stamped<imp_schemas::CommandSample>>,
-    pub controls: Vec<Stamped<imp_schemas::ControlSample>>,
+    pub states: Vec<Stamped<imp_loop_wire::StateSample>>,
+    pub commands: Vec<Stamped<imp_loop_wire::CommandSample>>,
+    pub controls: Vec<Stamped<imp_loop_wire::ControlSample>>,
     pub channels: BTreeMap<Topic, ChannelStats>,
     /// Why reading stopped before the footer, if it did: the file was cut off (a killed or
     /// failed recorder). Everything before that point is above.
@@ -95,9 +95,9 @@ struct Reader {
     schemas: BTreeMap<u16, (String, String)>,
     run: Option<BTreeMap<String, String>>,
     summary_json: Option<String>,
-    states: Vec<Stamped<imp_schemas::StateSample>>,
-    commands: Vec<Stamped<imp_schemas::CommandSample>>,
-    controls: Vec<Stamped<imp_schemas::ControlSample>>,
+    states: Vec<Stamped<imp_loop_wire::StateSample>>,
+    commands: Vec<Stamped<imp_loop_wire::CommandSample>>,
+    controls: Vec<Stamped<imp_loop_wire::ControlSample>>,
     channels: BTreeMap<Topic, ChannelStats>,
     statistics: Option<BTreeMap<u16, u64>>,
     footer_seen: bool,

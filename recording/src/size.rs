@@ -1,7 +1,7 @@
 //! How large a recording grows, measured with the [`Recorder`] itself, so that a run can be
 //! refused before it fills the disk (the orchestrator's output estimate).
 
-use imp_schemas::{CommandSample, StateSample};
+use imp_loop_wire::{CommandSample, StateSample};
 
 use crate::writer::{Recorder, BATCH_STATES};
 use crate::{RecordingError, RunMetadata};

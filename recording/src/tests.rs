@@ -1,7 +1,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use imp_schemas::{CommandSample, ControlSample, Hello, Role, StateSample, StopReason, Verdict};
+use imp_loop_wire::{CommandSample, ControlSample, Hello, Role, StateSample};
+use imp_schemas::{StopReason, Verdict};
 
 use crate::{MachineInfo, Recorder, Recording, RecordingError, RunMetadata, RunMode, Topic};
 

@@ -15,7 +15,8 @@ use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, TrySendE
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use imp_schemas::{CommandSample, ControlSample, Hello, StateSample, Verdict};
+use imp_loop_wire::{CommandSample, ControlSample, Hello, StateSample};
+use imp_schemas::Verdict;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
 

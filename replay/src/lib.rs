@@ -9,10 +9,10 @@
 mod comparison;
 
 use imp_controller::{Controller, Measurement};
+use imp_loop_wire::{CommandSample, StateSample};
 use imp_participants::wire::plant_output;
 use imp_plant::PlantOutput;
 use imp_recording::Recording;
-use imp_schemas::{CommandSample, StateSample};
 
 pub use comparison::{Comparison, Divergence};
 

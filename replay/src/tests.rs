@@ -1,9 +1,9 @@
 use std::collections::BTreeMap;
 
 use imp_controller::{ControllerConfig, PidConfig};
+use imp_loop_wire::{CommandSample, StateSample};
 use imp_plant::{Plant, PlantConfig, Signal};
 use imp_recording::{MachineInfo, Recorder, Recording, RunMetadata, RunMode};
-use imp_schemas::{CommandSample, StateSample};
 
 use crate::{compare_commands, compare_states, replay_controller};
 
@@ -96,7 +96,7 @@ fn record(kp: f64, perturbed_tick: Option<u64>) -> Recording {
         plant.step(command);
     }
     recorder
-        .state(&state(&plant, imp_schemas::STATE_FLAG_FINAL), STEPS)
+        .state(&state(&plant, imp_loop_wire::STATE_FLAG_FINAL), STEPS)
         .unwrap();
     recorder.finish(None).unwrap();
     Recording::read(&path).unwrap()
@@ -135,7 +135,7 @@ fn the_recorded_controller_replays_identically_and_a_changed_gain_diverges_where
 /// gate, in arrival order: what the plant process of a replay on the bus sends.
 fn driven_by_recorded_commands(recording: &Recording) -> Vec<StateSample> {
     let (mut plant, _) = build(0.12);
-    let mut gate = imp_bus::CommandGate::new(plant.command_range());
+    let mut gate = imp_loop_wire::CommandGate::new(plant.command_range());
     let mut commands = recording.commands.iter().map(|stamped| &stamped.sample);
     let mut states = Vec::new();
     for _ in 0..STEPS {
@@ -147,7 +147,7 @@ fn driven_by_recorded_commands(recording: &Recording) -> Vec<StateSample> {
         };
         plant.step(applied);
     }
-    states.push(state(&plant, imp_schemas::STATE_FLAG_FINAL));
+    states.push(state(&plant, imp_loop_wire::STATE_FLAG_FINAL));
     states
 }
 

@@ -1,30 +1,33 @@
-//! Wire types of the co-simulation bus.
+//! Wire types of the co-simulation bus that every run shares, whatever its participants.
 //!
 //! Every type is `#[repr(C)]`, fixed size, pointer-free and carries an explicit iceoryx2 type
 //! name, so any language that can lay out a C struct (Python `ctypes`, C, Rust) can speak the
-//! protocol. Byte offsets are documented in `docs/protocol.md`; a test keeps the two in sync.
+//! protocol. Byte offsets are documented in `docs/protocol.md`; a test
+//! (`loop-wire/tests/protocol_doc.rs`) keeps the two in sync.
 //!
-//! [`Hello`] and [`Verdict`] are frozen forever: they are the only types a participant built
-//! against another schema version can still exchange, so the orchestrator can refuse it with a
-//! message that names both versions instead of an opaque type-mismatch error.
+//! * a system's seats ([`SystemJoin`], [`SystemHeader`] before each sample's f64 values): the
+//!   port lists and values of any participants, agreed at the join;
+//! * [`Verdict`], frozen forever: the answer to every participant that asks to join, the only
+//!   type a participant built against another schema version can still read, so it is refused
+//!   with a message that names both versions instead of an opaque type-mismatch error;
+//! * [`Pacing`] and [`StopReason`].
+//!
+//! The loop of two fixed seats (plant and controller) has its own sample layouts, in
+//! `imp-loop-wire`.
 
-mod command;
 mod control;
-mod hello;
-mod state;
 mod system;
 mod text;
+mod verdict;
 
-pub use command::CommandSample;
-pub use control::{ControlKind, ControlSample, Pacing, StartParams, StopReason};
-pub use hello::{Hello, LayoutFingerprint, Role, Verdict, HELLO_MAGIC};
-pub use state::{StateSample, STATE_FLAG_FINAL};
+pub use control::{Pacing, StopReason};
 pub use system::{
     SystemHeader, SystemJoin, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH, SYSTEM_FLAG_STOP,
     SYSTEM_JOIN_MAGIC,
 };
 pub use text::{decode_text, encode_text};
+pub use verdict::{Verdict, HELLO_MAGIC};
 
-/// Version of the per-run layouts ([`StateSample`], [`CommandSample`], [`ControlSample`]).
-/// Bump it whenever one of them changes.
+/// Version of the loop's per-run layouts (`imp-loop-wire`: its state, command and control
+/// samples), which every [`Verdict`] reports. Bump it whenever one of them changes.
 pub const SCHEMA_VERSION: u32 = 2;

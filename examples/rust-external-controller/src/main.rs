@@ -1,6 +1,7 @@
 //! A standalone external controller for the IMP co-simulation bus: a discrete PI at the bus step.
 //!
-//! It depends only on `imp-schemas` (the wire structs) and `iceoryx2`, and implements
+//! It depends only on the wire structs (`imp-schemas`, and `imp-loop-wire` without its seats'
+//! runtime) and `iceoryx2`, and implements
 //! docs/protocol.md directly: handshake on `hello`/`verdict`, Start on `control`, one command per
 //! state sample, orchestrator watchdog (heartbeat silence and iceoryx2 dead-node detection), Stop.
 //!
@@ -16,10 +17,10 @@ use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeState;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use imp_schemas::{
-    CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample, StopReason,
-    Verdict, HELLO_MAGIC, SCHEMA_VERSION,
+use imp_loop_wire::{
+    CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample,
 };
+use imp_schemas::{StopReason, Verdict, HELLO_MAGIC, SCHEMA_VERSION};
 
 /// No control message for this long means the orchestrator is gone (protocol section 7).
 const ORCHESTRATOR_SILENCE_LIMIT: Duration = Duration::from_secs(2);
@@ -46,7 +47,7 @@ struct Args {
 }
 
 /// `--help`: the options with their units and defaults (no argument-parser dependency, so the
-/// example stays imp-schemas + iceoryx2 only).
+/// example stays wire structs + iceoryx2 only).
 const HELP: &str = "\
 A standalone discrete PI controller that joins a running IMP bus run as its external controller
 (docs/protocol.md). Start the run with `orchestrator run SCENARIO --external-controller --run-id ID`.

@@ -3,7 +3,8 @@
 
 use std::collections::HashMap;
 
-use imp_schemas::{Hello, LayoutFingerprint, Role, Verdict, HELLO_MAGIC};
+use imp_loop_wire::{Hello, LayoutFingerprint, Role};
+use imp_schemas::{Verdict, HELLO_MAGIC};
 
 /// An admitted participant, as it introduced itself.
 #[derive(Debug, Clone)]

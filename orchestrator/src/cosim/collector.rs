@@ -5,8 +5,9 @@
 use std::collections::VecDeque;
 
 use hdrhistogram::Histogram;
-use imp_bus::CommandGate;
-use imp_schemas::{CommandSample, Pacing, Role, StartParams, StateSample};
+use imp_loop_wire::CommandGate;
+use imp_loop_wire::{CommandSample, Role, StartParams, StateSample};
+use imp_schemas::Pacing;
 
 use super::report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 use super::BusRunError;

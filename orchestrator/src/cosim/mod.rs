@@ -28,7 +28,7 @@ use std::time::Duration;
 
 pub use imp_bus::realtime::RealtimeSettings;
 pub use imp_bus::{WaitSettings, WaitStrategy};
-pub use imp_schemas::Role;
+pub use imp_loop_wire::Role;
 pub use processes::locate_binary;
 pub use report::{BusReport, CpuSeconds, DeadTime, Percentiles};
 pub use session::{participant_launch, Launch};
@@ -163,7 +163,7 @@ pub enum BusRunError {
     #[error("protocol violation: {0}")]
     Protocol(String),
     #[error("bad command: {0}")]
-    BadCommand(#[from] imp_bus::CommandRejected),
+    BadCommand(#[from] imp_loop_wire::CommandRejected),
     #[error("output file: {0}")]
     Trace(#[from] std::io::Error),
     #[error("recording: {0}")]

@@ -7,7 +7,7 @@ use std::process::{Child, ChildStderr, Command, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use imp_schemas::Role;
+use imp_loop_wire::Role;
 
 use super::BusRunError;
 

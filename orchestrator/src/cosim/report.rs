@@ -2,7 +2,7 @@
 //! and the loop dead time the bus adds (for `summary.json` and the end-of-run table line).
 
 use hdrhistogram::Histogram;
-use imp_bus::BadCommandCounts;
+use imp_loop_wire::BadCommandCounts;
 use serde::Serialize;
 
 /// Distribution of a duration [ns].

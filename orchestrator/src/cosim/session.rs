@@ -6,16 +6,16 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
 use imp_bus::realtime::{permitted_fifo_priority, RealtimeSettings, DEFAULT_REALTIME_PRIORITY};
-use imp_bus::services::{
-    Access, AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
-};
+use imp_bus::services::Access;
 use imp_bus::signals::termination_signal;
 use imp_bus::{RunId, WaitSettings, WaitStrategy};
 use imp_controller::ControllerConfig;
-use imp_plant::Plant;
-use imp_schemas::{
-    CommandSample, ControlSample, Hello, Pacing, Role, StartParams, StateSample, StopReason,
+use imp_loop_wire::services::{
+    AdmissionPorts, HandshakeServices, LoopServices, TRACE_BUFFER_SAMPLES,
 };
+use imp_loop_wire::{CommandSample, ControlSample, Hello, Role, StartParams, StateSample};
+use imp_plant::Plant;
+use imp_schemas::{Pacing, StopReason};
 
 use super::admission::{Admission, Expect};
 use super::collector::{Collector, RunFacts};

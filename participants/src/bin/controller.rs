@@ -7,11 +7,12 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::ControllerParticipant;
 use imp_controller::{ControllerConfig, Measurement};
+use imp_loop_wire::CommandSample;
+use imp_loop_wire::ControllerParticipant;
 use imp_participants::args::ParticipantArgs;
 use imp_participants::lockstep;
-use imp_schemas::{CommandSample, StopReason};
+use imp_schemas::StopReason;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -7,12 +7,13 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::{Parser, ValueEnum};
-use imp_bus::{ControllerParticipant, PlantParticipant};
+use imp_loop_wire::Role;
+use imp_loop_wire::{ControllerParticipant, PlantParticipant};
 use imp_participants::args::ParticipantArgs;
 use imp_participants::fmu::{FmuConfig, FmuController, FmuPlant, MappedFmu};
 use imp_participants::lockstep;
 use imp_plant::Signal;
-use imp_schemas::{Role, StopReason};
+use imp_schemas::StopReason;
 use serde::Deserialize;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]

@@ -1,12 +1,12 @@
 //! `plant`: the physics as a bus participant. Joins a run, waits for Start, then per tick k
 //! publishes state k, waits for command k and integrates one bus step (docs/protocol.md). Bad
-//! commands are filtered by `imp_bus::CommandGate` before they reach the physics.
+//! commands are filtered by `imp_loop_wire::CommandGate` before they reach the physics.
 
 use std::process::ExitCode;
 
 use anyhow::{ensure, Context};
 use clap::Parser;
-use imp_bus::PlantParticipant;
+use imp_loop_wire::PlantParticipant;
 use imp_participants::args::ParticipantArgs;
 use imp_participants::fmu::FmuRunError;
 use imp_participants::lockstep;

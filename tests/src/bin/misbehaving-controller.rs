@@ -10,10 +10,12 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use imp_bus::clock::monotonic_ns;
-use imp_bus::participant::handshake;
-use imp_bus::{BusError, ControllerParticipant, JoinOptions, RunId, WaitSettings};
+use imp_bus::{BusError, RunId, WaitSettings};
 use imp_controller::{ControllerConfig, Measurement};
-use imp_schemas::{CommandSample, Hello, Role, StopReason, SCHEMA_VERSION};
+use imp_loop_wire::participant::handshake;
+use imp_loop_wire::{CommandSample, Hello, Role};
+use imp_loop_wire::{ControllerParticipant, JoinOptions};
+use imp_schemas::{StopReason, SCHEMA_VERSION};
 
 /// The first bad command goes out at this tick, then one every [`BAD_TICK_EVERY`] ticks.
 const FIRST_BAD_TICK: u64 = 100;

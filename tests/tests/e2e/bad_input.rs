@@ -10,8 +10,8 @@ use crate::support::{
     binaries_dir, bus_options, exclusive, iceoryx_files, run_bus, scenario, unique_run_id,
     workspace_root,
 };
-use imp_bus::command_gate::NON_FINITE_STREAK_LIMIT;
 use imp_controller::ControllerConfig;
+use imp_loop_wire::command_gate::NON_FINITE_STREAK_LIMIT;
 use imp_orchestrator::cosim::{BusOptions, BusReport, BusRunError};
 use imp_orchestrator::scenario::{Pacing, Scenario};
 

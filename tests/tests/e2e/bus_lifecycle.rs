@@ -9,12 +9,14 @@ use crate::support::{
 };
 use iceoryx2::prelude::*;
 use imp_bus::clock::monotonic_ns;
-use imp_bus::services::{Access, HandshakeServices, LoopServices};
+use imp_bus::services::Access;
 use imp_bus::RunId;
 use imp_controller::ControllerConfig;
+use imp_loop_wire::services::{HandshakeServices, LoopServices};
+use imp_loop_wire::{Hello, Role, StateSample};
 use imp_orchestrator::cosim::BusOptions;
 use imp_orchestrator::scenario::Pacing;
-use imp_schemas::{Hello, Role, StateSample, Verdict};
+use imp_schemas::Verdict;
 
 /// Same layout size as `StateSample` but another type: what a stale participant would bring.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -87,7 +89,7 @@ fn a_participant_of_another_schema_is_refused_naming_both_layouts() {
     );
 
     // Skipping the handshake does not help: iceoryx2 itself refuses the foreign payload type.
-    let name = run_name.service_name(imp_bus::Channel::State).unwrap();
+    let name = run_name.service_name("state").unwrap();
     let opened = node
         .service_builder(&name)
         .publish_subscribe::<StaleStateSample>()

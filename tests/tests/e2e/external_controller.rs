@@ -12,11 +12,11 @@ use crate::support::{
 };
 use iceoryx2::prelude::*;
 use imp_controller::ControllerConfig;
+use imp_loop_wire::CommandSample;
 use imp_orchestrator::cosim::{BusOptions, BusReport};
 use imp_orchestrator::inprocess::run_in_process;
 use imp_orchestrator::scenario::{Pacing, Scenario};
 use imp_orchestrator::trace::TraceWriter;
-use imp_schemas::CommandSample;
 
 /// The PI scenario of §5.4.2.2 with the controller left to an external process, long enough
 /// (20 τ) for the loop to settle after the disturbance step.

@@ -7,11 +7,11 @@ use std::time::Duration;
 
 use crate::fault_support::{random_between, send, wait_gone, OrchestratorRun};
 use crate::support::{binaries_dir, exclusive, python, unique_run_id, workspace_root};
+use imp_loop_wire::{ControlKind, StateSample};
 use imp_orchestrator::inprocess::run_in_process;
 use imp_orchestrator::scenario::Scenario;
 use imp_orchestrator::trace::TraceWriter;
 use imp_recording::{Recorder, Recording, RecordingError, RunMode, MAX_LOST_TICKS};
-use imp_schemas::{ControlKind, StateSample};
 
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(binaries_dir().join("orchestrator"))

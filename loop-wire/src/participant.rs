@@ -1,7 +1,7 @@
-//! A plant or controller process's view of one run: join (handshake), wait for Start, exchange
-//! one sample per tick, wait for Stop. Control traffic, the orchestrator watch
-//! ([`crate::orchestrator_watch`]) and termination signals are handled inside every wait, so a
-//! vanished orchestrator or a SIGTERM ends the participant from wherever it waits.
+//! A plant or controller process's view of one run of the loop: join (handshake), wait for
+//! Start, exchange one sample per tick, wait for Stop. Control traffic, the orchestrator watch
+//! ([`imp_bus::orchestrator_watch`]) and termination signals are handled inside every wait, so
+//! a vanished orchestrator or a SIGTERM ends the participant from wherever it waits.
 
 use core::fmt::Debug;
 use core::time::Duration;
@@ -11,26 +11,19 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use imp_schemas::{
-    CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample, StopReason,
-    Verdict, HELLO_MAGIC, SCHEMA_VERSION,
-};
+use imp_bus::clock::monotonic_ns;
+use imp_bus::join::{ask_until_verdict, open_when_run_appears, pause, HOUSEKEEPING_PERIOD_NS};
+use imp_bus::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
+use imp_bus::services::{publisher_blocking_on_full_buffer, Access, EventService, PubSub};
+use imp_bus::wait::{WaitSettings, WaitStrategy, Waiter};
+use imp_bus::{signals, BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+use imp_schemas::{StopReason, Verdict, SCHEMA_VERSION};
 
-use crate::clock::monotonic_ns;
-use crate::orchestrator_watch::{OrchestratorWatch, LIVENESS_CHECK_PERIOD};
-use crate::services::{
-    publisher_blocking_on_full_buffer, Access, EventService, HandshakeServices, LoopServices,
-    PubSub, LOOP_BUFFER_SAMPLES,
-};
-use crate::wait::{WaitSettings, WaitStrategy, Waiter};
-use crate::{signals, BusError, RunId, HEARTBEAT_PERIOD, ORCHESTRATOR_SILENCE_LIMIT};
+use crate::services::{HandshakeServices, LoopServices, LOOP_BUFFER_SAMPLES};
+use crate::{CommandSample, ControlKind, ControlSample, Hello, Role, StartParams, StateSample};
 
-/// Control traffic, the watchdog and signals are checked this often while waiting.
-pub(crate) const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 /// Sleep between polls when nothing is time critical (before Start, after the last tick).
 const IDLE_POLL: Duration = Duration::from_millis(1);
-/// A participant re-sends its hello this often until it gets a verdict.
-pub(crate) const HELLO_RETRY: Duration = Duration::from_millis(200);
 /// Longest single block on an event listener, so housekeeping still runs on time.
 const EVENT_WAIT_SLICE: Duration = Duration::from_millis(1);
 
@@ -142,8 +135,8 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
         output_of: impl Fn(&LoopServices) -> Endpoint<'_, Out>,
         input_of: impl Fn(&LoopServices) -> Endpoint<'_, In>,
     ) -> Result<Self, BusError> {
-        crate::init_iceoryx_logging();
-        crate::clock::request_precise_sleep();
+        imp_bus::init_iceoryx_logging();
+        imp_bus::clock::request_precise_sleep();
         if hello.role != role as u32 {
             return Err(BusError::Protocol(format!(
                 "a hello with role {} cannot join as the {}",
@@ -254,7 +247,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
     }
 
     /// Waits for the next input sample. Once it is overdue, also asks whether the orchestrator
-    /// still lives (see [`crate::orchestrator_watch`]).
+    /// still lives (see [`imp_bus::orchestrator_watch`]).
     pub fn receive(&mut self) -> Result<In, BusError> {
         let overdue_ns = monotonic_ns() + LIVENESS_CHECK_PERIOD.as_nanos() as u64;
         let mut polls = 0;
@@ -361,7 +354,7 @@ impl<Out: Debug + ZeroCopySend + Copy + 'static, In: Debug + ZeroCopySend + Copy
             }
         }
         self.orchestrator.check_silence(now)?;
-        terminated()?;
+        imp_bus::join::terminated()?;
         Ok(start)
     }
 }
@@ -407,85 +400,6 @@ fn say_hello(
             )
         },
     )
-}
-
-/// Tries `open` every 10 ms until the services of `run` exist, or until `deadline_ns` (then a
-/// timeout naming `timeout` and the last error).
-pub(crate) fn open_when_run_appears<T>(
-    run: &RunId,
-    deadline_ns: u64,
-    timeout: Duration,
-    mut open: impl FnMut() -> Result<T, BusError>,
-) -> Result<T, BusError> {
-    loop {
-        match open() {
-            Ok(services) => return Ok(services),
-            Err(e) if monotonic_ns() >= deadline_ns => {
-                return Err(BusError::Timeout(format!(
-                    "run {run} did not appear within {timeout:?} ({e})"
-                )))
-            }
-            Err(_) => pause(Duration::from_millis(10))?,
-        }
-    }
-}
-
-/// Sends `ask` on `asks` (a hello, a system participant's join) until the orchestrator's
-/// [`Verdict`] for `nonce` arrives on `verdicts`, or until `deadline_ns` (then a timeout saying
-/// `late()`). An orchestrator that dies meanwhile (its node, the verdict's publisher, is dead)
-/// ends the wait at once.
-pub(crate) fn ask_until_verdict<T: Debug + Copy + ZeroCopySend + 'static>(
-    asks: &PubSub<T>,
-    verdicts: &PubSub<Verdict>,
-    ask: T,
-    nonce: u64,
-    deadline_ns: u64,
-    late: impl FnOnce() -> String,
-) -> Result<Verdict, BusError> {
-    let subscriber = verdicts
-        .subscriber_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("verdict subscriber", e))?;
-    let publisher = asks
-        .publisher_builder()
-        .create()
-        .map_err(|e| BusError::iceoryx("handshake publisher", e))?;
-    let mut orchestrator = OrchestratorWatch::new(verdicts, monotonic_ns());
-    let mut next_ask_ns = 0;
-    loop {
-        let now = monotonic_ns();
-        orchestrator.find_publisher(verdicts);
-        orchestrator.check_alive(now)?;
-        if now >= next_ask_ns {
-            publisher
-                .send_copy(ask)
-                .map_err(|e| BusError::iceoryx("send handshake", e))?;
-            next_ask_ns = now + HELLO_RETRY.as_nanos() as u64;
-        }
-        while let Some(verdict) = subscriber
-            .receive()
-            .map_err(|e| BusError::iceoryx("receive verdict", e))?
-        {
-            if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
-                return Ok(*verdict);
-            }
-        }
-        if now >= deadline_ns {
-            return Err(BusError::Timeout(late()));
-        }
-        pause(Duration::from_millis(1))?;
-    }
-}
-
-/// `Err(Terminated)` once SIGINT or SIGTERM has arrived.
-pub(crate) fn terminated() -> Result<(), BusError> {
-    signals::termination_signal().map_or(Ok(()), |signal| Err(BusError::Terminated(signal)))
-}
-
-/// Sleeps, then reports a termination signal that arrived meanwhile.
-pub(crate) fn pause(period: Duration) -> Result<(), BusError> {
-    std::thread::sleep(period);
-    terminated()
 }
 
 const _: () = assert!(HEARTBEAT_PERIOD.as_nanos() * 4 < ORCHESTRATOR_SILENCE_LIMIT.as_nanos());

@@ -1,12 +1,12 @@
 //! docs/protocol.md is the contract for foreign participants: its layout tables must match the
-//! compiled structs field by field (offset, size, name, type), with no hidden padding.
+//! compiled structs of both wires (this crate's and imp-schemas') field by field (offset, size,
+//! name, type), with no hidden padding.
 
 use core::mem::{offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
-use imp_schemas::{
-    CommandSample, ControlSample, Hello, StateSample, SystemHeader, SystemJoin, Verdict,
-};
+use imp_loop_wire::{CommandSample, ControlSample, Hello, StateSample};
+use imp_schemas::{SystemHeader, SystemJoin, Verdict};
 
 /// (offset, size, field, type) of one documented field.
 type Field = (usize, usize, String, String);

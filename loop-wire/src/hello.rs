@@ -1,12 +1,10 @@
-//! Connect handshake: frozen layouts that never change with [`crate::SCHEMA_VERSION`].
+//! The loop's connect handshake: the frozen [`Hello`] layout, which never changes with
+//! [`SCHEMA_VERSION`], and the layout fingerprint it carries.
 
 use iceoryx2::prelude::ZeroCopySend;
+use imp_schemas::{decode_text, encode_text, HELLO_MAGIC, SCHEMA_VERSION};
 
-use crate::text::{decode_text, encode_text};
-use crate::{CommandSample, ControlSample, StateSample, SCHEMA_VERSION};
-
-/// `b"IMPHELLO"` read as a little-endian `u64`; guards against stray publishers.
-pub const HELLO_MAGIC: u64 = u64::from_le_bytes(*b"IMPHELLO");
+use crate::{CommandSample, ControlSample, StateSample};
 
 /// Which side of the loop a participant plays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,7 +74,7 @@ pub struct Hello {
     pub state_size: u32,
     pub command_size: u32,
     pub control_size: u32,
-    /// Chosen by the participant; the [`Verdict`] echoes it so replies reach the right asker.
+    /// Chosen by the participant; the [`imp_schemas::Verdict`] echoes it so replies reach the right asker.
     pub nonce: u64,
     /// Free-form participant name (UTF-8, NUL padded) for logs and refusal messages.
     pub name: [u8; 32],
@@ -109,41 +107,5 @@ impl Hello {
 
     pub fn name(&self) -> String {
         decode_text(&self.name)
-    }
-}
-
-/// Orchestrator -> participants on `imp/<run-id>/verdict`: accept or refuse one [`Hello`].
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("imp::Verdict")]
-#[repr(C)]
-pub struct Verdict {
-    pub magic: u64,
-    /// The [`Hello::nonce`] this verdict answers.
-    pub nonce: u64,
-    /// 1 = accepted, 0 = refused.
-    pub accepted: u32,
-    /// The orchestrator's [`SCHEMA_VERSION`].
-    pub schema_version: u32,
-    /// Why (UTF-8, NUL padded); names both layouts on a version mismatch.
-    pub message: [u8; 120],
-}
-
-impl Verdict {
-    pub fn new(nonce: u64, accepted: bool, message: &str) -> Verdict {
-        Verdict {
-            magic: HELLO_MAGIC,
-            nonce,
-            accepted: accepted as u32,
-            schema_version: SCHEMA_VERSION,
-            message: encode_text(message),
-        }
-    }
-
-    pub fn is_accepted(&self) -> bool {
-        self.accepted == 1
-    }
-
-    pub fn message(&self) -> String {
-        decode_text(&self.message)
     }
 }

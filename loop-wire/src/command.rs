@@ -20,7 +20,7 @@ impl CommandSample {
     /// The command for `tick` in this build's schema, stamped with `published_ns`.
     pub fn new(tick: u64, command: f64, published_ns: u64) -> CommandSample {
         CommandSample {
-            schema_version: crate::SCHEMA_VERSION,
+            schema_version: imp_schemas::SCHEMA_VERSION,
             reserved: 0,
             tick,
             command,

@@ -17,7 +17,7 @@
 //! A well-behaved controller (finite, in range, one command per tick: every built-in one) passes
 //! unchanged, bit for bit, which keeps bus traces identical to in-process ones.
 
-use imp_schemas::CommandSample;
+use crate::CommandSample;
 
 /// Consecutive non-finite commands that end the run: a short burst (one bad division) is
 /// bridged by holding the last command, a longer one means the controller is broken.

@@ -34,10 +34,10 @@ pub struct StateSample {
 }
 
 impl Default for StateSample {
-    /// All outputs and timestamps zero, stamped with this build's [`crate::SCHEMA_VERSION`].
+    /// All outputs and timestamps zero, stamped with this build's [`imp_schemas::SCHEMA_VERSION`].
     fn default() -> Self {
         StateSample {
-            schema_version: crate::SCHEMA_VERSION,
+            schema_version: imp_schemas::SCHEMA_VERSION,
             flags: 0,
             tick: 0,
             t_s: 0.0,
