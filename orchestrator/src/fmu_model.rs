@@ -22,6 +22,7 @@
 use std::path::{Path, PathBuf};
 
 use imp_fmu_import::{Causality, Fmu, FmuError, Instance, Value, VariableType};
+use imp_participants::fmu::StartValue;
 use imp_system::{Location, Model, Participant, Port, PortKind, StepError};
 
 /// Why an FMU cannot be a participant or could not start. Each names the participant.
@@ -189,6 +190,33 @@ impl FmuParticipant {
         }
         self.participant.ports[at].start = vec![value];
         Ok(())
+    }
+
+    /// [`FmuParticipant::set_start`] of a scenario's value: a number, or an enumeration item by
+    /// its name.
+    pub fn set_start_value(&mut self, port: &str, value: &StartValue) -> Result<(), String> {
+        let number = match value {
+            StartValue::Float(x) => *x,
+            StartValue::Integer(i) => *i as f64,
+            StartValue::Item(item) => {
+                let variable = self.fmu.model_description().variable(port);
+                let Some(VariableType::Enumeration(items)) = variable.map(|v| &v.variable_type)
+                else {
+                    return Err(format!(
+                        "`{port}` is no enumeration: give it a number, not {item:?}"
+                    ));
+                };
+                let Some((_, number)) = items.iter().find(|(name, _)| name == item) else {
+                    let names: Vec<&str> = items.iter().map(|(name, _)| name.as_str()).collect();
+                    return Err(format!(
+                        "`{port}` has no item `{item}` (items: {})",
+                        names.join(", ")
+                    ));
+                };
+                *number as f64
+            }
+        };
+        self.set_start(port, number)
     }
 
     /// Instantiates the FMU, sets every parameter and input to its port's start value, and

@@ -20,10 +20,14 @@ pub use on_bus::{
 pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
 pub use run::{run_system, run_ticks, SystemRunError, SystemTrace};
 
+use crate::fmu_model::FmuParticipant;
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};
+use imp_participants::fmu::StartValue;
 use imp_plant::{Fidelity, PlantConfig, StandaloneValve, ValveConfig};
 use imp_system::{Connection, Location, Participant, Plan, Port, PortKind, PortRef, System};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// One `[[participant]]` table, tagged by `kind`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -59,6 +63,21 @@ pub enum ParticipantTable {
         /// (scalar ports).
         #[serde(default)]
         channels: Option<usize>,
+    },
+    /// A co-simulation FMU (FMI 2.0 or 3.0) with every variable a port, by the FMU's own names:
+    /// its inputs, outputs and parameters (docs/systems.md).
+    Fmu {
+        name: String,
+        /// The .fmu archive (a relative path is relative to the working directory).
+        path: PathBuf,
+        /// Shared libraries loaded with RTLD_GLOBAL before the FMU's binary: what the binary
+        /// uses without linking it (libpython for a pythonfmu FMU).
+        #[serde(default)]
+        preload: Vec<PathBuf>,
+        /// Start values of parameters and inputs, set before initialisation: a number, or an
+        /// enumeration item by its name.
+        #[serde(default)]
+        parameters: BTreeMap<String, StartValue>,
     },
     /// A program of the user's (the SDKs of docs/sdk.md, or any client of docs/protocol.md)
     /// that declares these ports when it joins.
@@ -110,6 +129,23 @@ impl PortTable {
     }
 }
 
+/// The FMU of an `fmu` participant `name`, opened and checked, its start values set; an error
+/// is the table key at fault (`path`, `parameters.NAME`) and why.
+pub(crate) fn open_fmu(
+    name: &str,
+    path: &Path,
+    parameters: &BTreeMap<String, StartValue>,
+    location: Location,
+) -> Result<FmuParticipant, (String, String)> {
+    let mut fmu =
+        FmuParticipant::open(name, path, location).map_err(|e| ("path".into(), e.to_string()))?;
+    for (parameter, value) in parameters {
+        fmu.set_start_value(parameter, value)
+            .map_err(|message| (format!("parameters.{parameter}"), message))?;
+    }
+    Ok(fmu)
+}
+
 /// The participant kind of a program started apart from the orchestrator.
 pub const EXTERNAL_KIND: &str = "external";
 
@@ -120,6 +156,7 @@ impl ParticipantTable {
             | ParticipantTable::Valve { name }
             | ParticipantTable::Controller { name }
             | ParticipantTable::Sensor { name, .. }
+            | ParticipantTable::Fmu { name, .. }
             | ParticipantTable::External { name, .. } => name,
         }
     }
@@ -130,6 +167,7 @@ impl ParticipantTable {
             ParticipantTable::Valve { .. } => "valve",
             ParticipantTable::Controller { .. } => "controller",
             ParticipantTable::Sensor { .. } => "sensor",
+            ParticipantTable::Fmu { .. } => "fmu",
             ParticipantTable::External { .. } => EXTERNAL_KIND,
         }
     }
@@ -432,6 +470,7 @@ impl ScenarioSource {
         let mut participants = Vec::with_capacity(scenario.participants.len());
         for (i, table) in scenario.participants.iter().enumerate() {
             let location = Location::new(&self.origin, self.line_of_entry("participant", i));
+            let mut kind = table.kind().to_string();
             let ports = match table {
                 ParticipantTable::ImpPlant { valve, .. } => {
                     plant_ports(&scenario.plant_config_for(*valve), *valve)
@@ -456,6 +495,20 @@ impl ScenarioSource {
                     unit.as_deref(),
                     *channels,
                 ),
+                ParticipantTable::Fmu {
+                    name,
+                    path,
+                    parameters,
+                    ..
+                } => {
+                    let fmu = open_fmu(name, path, parameters, location.clone()).map_err(
+                        |(key, message)| {
+                            invalid(format!("participant.{i}.{key}"), location.line, message)
+                        },
+                    )?;
+                    kind = fmu.participant().kind.clone();
+                    fmu.participant().ports.clone()
+                }
                 ParticipantTable::External {
                     inputs, outputs, ..
                 } => {
@@ -474,7 +527,7 @@ impl ScenarioSource {
             };
             participants.push(Participant {
                 name: table.name().to_string(),
-                kind: table.kind().to_string(),
+                kind,
                 ports,
                 location,
             });

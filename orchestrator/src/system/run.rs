@@ -2,12 +2,12 @@
 //! [`imp_system::Executor`], one trace row per tick with a column per signal.
 
 use super::models::{ControllerModel, PlantModel, SensorModel, ValveModel};
-use super::ParticipantTable;
+use super::{open_fmu, ParticipantTable};
 use crate::inprocess::command_limits;
 use crate::row_file::RowFile;
 use crate::scenario::Scenario;
 use imp_plant::{Plant, StandaloneValve};
-use imp_system::{Executor, ExecutorError, Model, Plan, System};
+use imp_system::{Executor, ExecutorError, Location, Model, Plan, System};
 use std::io::{self, Write};
 use std::path::Path;
 
@@ -128,6 +128,20 @@ pub(crate) fn model(
             channels.unwrap_or(1),
             dt_s,
         )),
+        ParticipantTable::Fmu {
+            name,
+            path,
+            preload,
+            parameters,
+        } => {
+            let location = Location::new(&path.display().to_string(), None);
+            let fmu = open_fmu(name, path, parameters, location).map_err(|(_, e)| failed(e))?;
+            let stop_time_s = scenario.steps() as f64 * dt_s;
+            Box::new(
+                fmu.instantiate(dt_s, stop_time_s, preload)
+                    .map_err(|e| failed(e.to_string()))?,
+            )
+        }
         ParticipantTable::External { .. } => {
             return Err(failed(
                 "an external participant is a program of its own: it runs on the bus only \

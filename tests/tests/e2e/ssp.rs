@@ -429,3 +429,111 @@ fn an_fmu_failing_mid_run_keeps_the_rows_done_and_names_participant_and_tick() {
     );
     assert!(!out.exists(), "{}", out.display());
 }
+
+/// The example's system written as a scenario of two `fmu` participants (docs/systems.md): the
+/// .ssp's trace byte for byte, in process and on the bus; a bad start value is bad input naming
+/// the table key and its line.
+#[test]
+fn the_example_as_a_toml_system_of_fmu_participants_gives_the_ssp_trace() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ssp, libpython) = build_example(dir.path());
+    let out = dir.path().join("from-ssp");
+    let output = run(&ssp, &out, &libpython, &["--in-process"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let expected = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let scenario = |plant_parameters: &str| {
+        format!(
+            r#"description = "examples/ssp as a scenario"
+duration_s = 0.625
+
+[bus]
+rate_hz = 1000.0
+master = "jacobi"
+pacing = "afap"
+
+[[participant]]
+name = "plant"
+kind = "fmu"
+path = "{}"
+parameters = {{ {plant_parameters} }}
+
+[[participant]]
+name = "controller"
+kind = "fmu"
+path = "{}"
+preload = ["{}"]
+parameters = {{ reference = 1 }}
+
+[[connection]]
+from = "plant.velocity"
+to = ["controller.velocity"]
+
+[[connection]]
+from = "controller.command"
+to = ["plant.command"]
+"#,
+            dir.path().join("imp_plant.fmu").display(),
+            dir.path().join("PiController.fmu").display(),
+            libpython.display()
+        )
+    };
+    let file = dir.path().join("loop.toml");
+    std::fs::write(
+        &file,
+        scenario(
+            r#""plant.fidelity" = "linear", "disturbance.amplitude" = 0.75, "disturbance.start_s" = 0.3125"#,
+        ),
+    )
+    .unwrap();
+    let printed = orchestrator(&["system", text(&file)]);
+    let stdout = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        printed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&printed.stderr)
+    );
+    assert!(
+        stdout.contains("  plant (fmu (FMI 2.0), ")
+            && stdout.contains("step order: plant, controller"),
+        "{stdout}"
+    );
+    for (how, flags) in [("in process", &["--in-process"][..]), ("on the bus", &[])] {
+        let out = dir.path().join(format!("from-toml {how}"));
+        let output = orchestrator(&[&["run", text(&file), "--out", text(&out)], flags].concat());
+        assert!(
+            output.status.success(),
+            "{how}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            std::fs::read_to_string(out.join("trace.csv")).unwrap() == expected,
+            "{how}: the scenario's trace differs from the .ssp's"
+        );
+    }
+
+    // An enumeration item the FMU does not have, and a parameter it does not have.
+    for (parameters, expected) in [
+        (
+            r#""valve.preset" = "medium""#,
+            "loop.toml:9: invalid `participant.0.parameters.valve.preset`: `valve.preset` has no \
+             item `medium` (items: none, slow, fast, custom)",
+        ),
+        (
+            r#""disturbance.amplitud" = 1.0"#,
+            "loop.toml:9: invalid `participant.0.parameters.disturbance.amplitud`: \
+             `disturbance.amplitud` is no variable of the FMU",
+        ),
+    ] {
+        std::fs::write(&file, scenario(parameters)).unwrap();
+        let out = dir.path().join("refused");
+        let output = orchestrator(&["run", text(&file), "--out", text(&out)]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{expected:?} in\n{stderr}");
+        assert!(!out.exists());
+    }
+}
