@@ -9,7 +9,7 @@ use imp_orchestrator::cosim::{
 use imp_orchestrator::disk::{free_bytes, human_bytes, OutputEstimate, LARGE_OUTPUT_BYTES};
 use imp_orchestrator::inprocess::{run_in_process_recording, sampling_report};
 use imp_orchestrator::progress::Progress;
-use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
+use imp_orchestrator::record::{run_metadata, system_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::row_file::TraceEvery;
 use imp_orchestrator::run_dir::{Claim, RunDir, RunDirError, LOCK_FILE};
 use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource};
@@ -23,6 +23,7 @@ use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
 use imp_recording::{Recorder, Recording, RecordingSize, RunMetadata};
 use imp_system::{Plan, System};
+use std::collections::BTreeMap;
 use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -591,11 +592,24 @@ fn run_system_scenario(
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(&source.name));
     let run_dir = claim_run_dir(&out_dir)?;
+    let mode = match args.in_process {
+        true => "in_process".to_string(),
+        false => scenario.bus.pacing.to_string(),
+    };
+    let record = (!args.no_record).then(|| {
+        system_metadata(
+            &source.origin,
+            Some(&source.text),
+            &plan,
+            scenario.dt_s(),
+            &mode,
+        )
+    });
     write_system_run(
         &out_dir,
         run_dir,
         (&system, &plan),
-        args.plot,
+        (args.plot, record),
         |mode, last_tick| Summary::of_system(&source.name, scenario, mode, last_tick),
         |trace| {
             if args.in_process {
@@ -690,13 +704,18 @@ pub(crate) fn write_system_run(
     out_dir: &Path,
     mut run_dir: RunDir,
     (system, plan): (&System, &Plan),
-    plot: bool,
+    (plot, record): (bool, Option<BTreeMap<String, String>>),
     summary: impl FnOnce(&str, Option<u64>) -> Summary,
     step: impl FnOnce(&mut SystemTrace) -> Result<SystemRunOutcome, CliError>,
 ) -> Result<(), CliError> {
     let trace_path = out_dir.join("trace.csv");
     let mut trace = SystemTrace::create(&trace_path, system)
         .map_err(|e| CliError::failed(format!("cannot write {}: {e}", trace_path.display())))?;
+    if let Some(metadata) = record {
+        trace
+            .record(&out_dir.join("run.mcap"), system, metadata)
+            .map_err(CliError::failed)?;
+    }
     let outcome = match step(&mut trace) {
         Ok(outcome) => outcome,
         Err(refused) => {
@@ -720,6 +739,11 @@ pub(crate) fn write_system_run(
     summary
         .write(&out_dir.join("summary.json"))
         .map_err(|e| CliError::failed(format!("cannot write summary: {e}")))?;
+    let recorded = trace.records();
+    let summary_json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    trace
+        .finish_recording(&summary_json)
+        .map_err(CliError::failed)?;
     println!(
         "system {} ({}, {}, {} participants), dt = {} s, {} ticks",
         summary.scenario,
@@ -732,7 +756,11 @@ pub(crate) fn write_system_run(
     if let Some(report) = &outcome.report {
         print_system_bus_report(report);
     }
-    println!("  wrote {}/trace.csv and summary.json", out_dir.display());
+    println!(
+        "  wrote {}/trace.csv, summary.json{}",
+        out_dir.display(),
+        if recorded { " and run.mcap" } else { "" }
+    );
     if plot {
         match (write_plots(out_dir), &result) {
             (Err(message), Ok(())) => return Err(CliError::Failed(message)),

@@ -4,6 +4,7 @@
 use crate::error::CliError;
 use crate::run::{claim_run_dir, on_bus, write_system_run, RunArgs, SystemRunOutcome};
 use crate::system::MasterArg;
+use imp_orchestrator::record::system_metadata;
 use imp_orchestrator::scenario::Pacing;
 use imp_orchestrator::ssp_system::{check_ssp, CheckedSsp, SspOptions};
 use imp_orchestrator::summary::Summary;
@@ -107,15 +108,22 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
     let system = ssp.system.clone();
     let summary =
         |mode: &str, last_tick| Summary::of_ssp_system(&name, mode, step_s, ticks, last_tick);
+    let pacing = args.pacing.unwrap_or(SSP_PACING);
+    let mode = match args.in_process {
+        true => "in_process".to_string(),
+        false => pacing.to_string(),
+    };
+    let shown = path.display().to_string();
+    let record = (!args.no_record).then(|| system_metadata(&shown, None, &plan, step_s, &mode));
     if !args.in_process {
-        let schedule = BusSchedule::of_ssp(&ssp, args.pacing.unwrap_or(SSP_PACING));
-        let participant_args = participant_args(args, path, schedule.pacing);
+        let schedule = BusSchedule::of_ssp(&ssp, pacing);
+        let participant_args = participant_args(args, path, pacing);
         let run_dir = claim_run_dir(&out_dir)?;
         return write_system_run(
             &out_dir,
             run_dir,
             (&system, &plan),
-            args.plot,
+            (args.plot, record),
             summary,
             |trace| on_bus(args, &schedule, participant_args, (&system, &plan), trace),
         );
@@ -135,7 +143,7 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
         &out_dir,
         run_dir,
         (&system, &plan),
-        args.plot,
+        (args.plot, record),
         summary,
         |trace| {
             Ok(SystemRunOutcome::in_process(

@@ -103,3 +103,33 @@ pub fn run_metadata(
         machine: MachineInfo::this_machine(),
     }
 }
+
+/// What a system run writes into its recording's `system` metadata record: where the system
+/// came from (`source`: the scenario or SSP file; `scenario_toml`: a scenario's text), how it
+/// ran, and the clock of `log_time` (the port lists are added by the recorder).
+pub fn system_metadata(
+    source: &str,
+    scenario_toml: Option<&str>,
+    plan: &imp_system::Plan,
+    dt_s: f64,
+    mode: &str,
+) -> BTreeMap<String, String> {
+    let mut metadata = BTreeMap::from([
+        ("source".to_string(), source.to_string()),
+        ("mode".to_string(), mode.to_string()),
+        ("master".to_string(), plan.master.to_string()),
+        ("dt_s".to_string(), format!("{dt_s:?}")),
+        (
+            "time_base".to_string(),
+            "simulated time t_k = k*dt in ns, in every mode".to_string(),
+        ),
+        (
+            "imp_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+    ]);
+    if let Some(text) = scenario_toml {
+        metadata.insert("scenario_toml".into(), text.to_string());
+    }
+    metadata
+}

@@ -6,17 +6,20 @@
 //! 2^32) for state and command, a per-channel count for the others; `log_time` is the sample's
 //! own publish time. A `run` metadata record ([`RunMetadata`]) written before the first message
 //! holds what is needed to re-run; a `summary` record at the end holds the run's summary.
-//! Format, channels and the crash-safety bound: docs/recording.md.
+//! Format, channels and the crash-safety bound: docs/recording.md. A system run of any
+//! participants is recorded by [`SystemRecorder`] instead: one channel per participant.
 
 mod metadata;
 pub mod proto;
 mod reader;
 mod size;
+mod system;
 mod writer;
 
 pub use metadata::{MachineInfo, RunMetadata, RunMode, RUN_METADATA, SUMMARY_METADATA};
 pub use reader::{ChannelStats, Recording, Stamped};
 pub use size::RecordingSize;
+pub use system::{RecordedParticipant, RecordedPort, SystemRecorder};
 pub use writer::{Recorder, BATCH_STATES, HAND_OVER_INTERVAL, MAX_BATCH_STATES, MAX_LOST_TICKS};
 
 /// Message and schema encoding of every channel.

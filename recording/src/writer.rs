@@ -425,7 +425,7 @@ impl Sink {
 /// [`Write::flush`], which the sink calls at message boundaries. A failed write cuts the file
 /// back to its last whole batch and refuses everything after it, so what is on disk stays
 /// readable.
-struct WholeBatches {
+pub(crate) struct WholeBatches {
     file: File,
     pending: Vec<u8>,
     /// Bytes of whole batches in the file.
@@ -434,7 +434,7 @@ struct WholeBatches {
 }
 
 impl WholeBatches {
-    fn new(file: File) -> WholeBatches {
+    pub(crate) fn new(file: File) -> WholeBatches {
         WholeBatches {
             file,
             pending: Vec::with_capacity(64 * 1024),

@@ -7,7 +7,9 @@ use crate::inprocess::command_limits;
 use crate::row_file::RowFile;
 use crate::scenario::Scenario;
 use imp_plant::{Plant, StandaloneValve};
-use imp_system::{Executor, ExecutorError, Location, Model, Plan, System};
+use imp_recording::{RecordedParticipant, RecordedPort, RecordingError, SystemRecorder};
+use imp_system::{Executor, ExecutorError, Location, Model, Plan, PortKind, PortType, System};
+use std::collections::BTreeMap;
 use std::io::{self, Write};
 use std::path::Path;
 
@@ -26,9 +28,12 @@ pub enum SystemRunError {
 }
 
 /// trace.csv of a system run: `tick,t_s`, then one column per output value,
-/// `participant.port` (arrays `participant.port[i]`), written in whole rows.
+/// `participant.port` (arrays `participant.port[i]`), written in whole rows; and, when asked
+/// for, run.mcap with the same values, one message per participant per row
+/// ([`SystemRecorder`]).
 pub struct SystemTrace {
     file: RowFile,
+    recorder: Option<SystemRecorder>,
     last_tick: Option<u64>,
 }
 
@@ -41,12 +46,40 @@ impl SystemTrace {
             .join(",");
         Ok(SystemTrace {
             file: RowFile::create(path, &header)?,
+            recorder: None,
             last_tick: None,
         })
     }
 
+    /// Also records every row into `path` (run.mcap), with `metadata` in its `system` record.
+    pub fn record(
+        &mut self,
+        path: &Path,
+        system: &System,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), RecordingError> {
+        let participants: Vec<RecordedParticipant> = system
+            .participants
+            .iter()
+            .map(|participant| RecordedParticipant {
+                name: participant.name.clone(),
+                outputs: participant
+                    .ports_of(PortKind::Output)
+                    .map(|port| RecordedPort {
+                        name: port.name.clone(),
+                        unit: port.unit.clone(),
+                        len: port.ty.len(),
+                        array: matches!(port.ty, PortType::Array(_)),
+                    })
+                    .collect(),
+            })
+            .collect();
+        self.recorder = Some(SystemRecorder::create(path, &participants, metadata)?);
+        Ok(())
+    }
+
     /// Appends tick `tick` at `t_s` with `values` (f64 printed shortest round-trip, as in the
-    /// loop's trace, so equal values give equal bytes).
+    /// loop's trace, so equal values give equal bytes), and records it.
     pub fn push(&mut self, tick: u64, t_s: f64, values: &[f64]) -> io::Result<()> {
         self.file.push(tick, |text| {
             write!(text, "{tick},{t_s}")?;
@@ -55,8 +88,18 @@ impl SystemTrace {
             }
             writeln!(text)
         })?;
+        if let Some(recorder) = &mut self.recorder {
+            recorder
+                .row(tick, t_s, values)
+                .map_err(|e| io::Error::other(e.to_string()))?;
+        }
         self.last_tick = Some(tick);
         Ok(())
+    }
+
+    /// Whether the rows go into run.mcap too.
+    pub fn records(&self) -> bool {
+        self.recorder.is_some()
     }
 
     /// The last tick whose row was pushed.
@@ -67,6 +110,14 @@ impl SystemTrace {
     /// Hands every whole row to the file.
     pub fn finish(&mut self) -> io::Result<()> {
         self.file.flush()
+    }
+
+    /// Ends run.mcap, if the run records one, with the run's summary.json text.
+    pub fn finish_recording(&mut self, summary_json: &str) -> Result<(), RecordingError> {
+        match self.recorder.take() {
+            Some(recorder) => recorder.finish(Some(summary_json)),
+            None => Ok(()),
+        }
     }
 }
 

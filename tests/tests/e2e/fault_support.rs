@@ -83,7 +83,7 @@ impl OrchestratorRun {
         let elapsed = since.elapsed();
         let mut stderr = String::new();
         std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-        let outputs = Outputs::read(&self.out);
+        let outputs = Outputs::read(&self.out, self._dir);
         (
             Ended {
                 status,
@@ -103,10 +103,13 @@ pub struct Outputs {
     pub trace: String,
     /// run.mcap, when there is one that reads.
     pub recording: Option<imp_recording::Recording>,
+    /// The run's output directory, there as long as these outputs are.
+    pub out: PathBuf,
+    _dir: tempfile::TempDir,
 }
 
 impl Outputs {
-    fn read(out: &Path) -> Outputs {
+    fn read(out: &Path, dir: tempfile::TempDir) -> Outputs {
         let summary = std::fs::read_to_string(out.join("summary.json"))
             .map(|text| serde_json::from_str(&text).unwrap())
             .unwrap_or(serde_json::Value::Null);
@@ -117,6 +120,8 @@ impl Outputs {
             trace_rows,
             trace,
             recording: imp_recording::Recording::read(&out.join("run.mcap")).ok(),
+            out: out.to_path_buf(),
+            _dir: dir,
         }
     }
 }

@@ -111,6 +111,11 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
         "{stdout}"
     );
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let recorded = crate::systems::recording_check(&out);
+    assert!(
+        recorded.contains(&format!("ok: {TICKS} rows x 2 participants")),
+        "{recorded}"
+    );
     let (header, ours) = columns(&trace);
     assert_eq!(ours.len(), TICKS);
     let column = |name: &str| {

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
 use crate::fault_support::{children, random_between, send, wait_gone, OrchestratorRun, PATIENCE};
-use crate::support::{binaries_dir, columns, exclusive, unique_run_id, workspace_root};
+use crate::support::{binaries_dir, columns, exclusive, python, unique_run_id, workspace_root};
 
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(binaries_dir().join("orchestrator"))
@@ -509,6 +509,90 @@ fn a_killed_participant_ends_the_system_run_naming_it_with_whole_rows() {
     for pid in survivors {
         wait_gone(pid, killed_at);
     }
+    // run.mcap holds every row done, whole, and the failed run's summary.
+    let checked = recording_check(&outputs.out);
+    assert!(
+        checked.contains(&format!("ok: {} rows x 3 participants", outputs.trace_rows)),
+        "{checked}"
+    );
+}
+
+/// recording/python/check_system_recording.py (the PyPI `mcap` reader and the protobuf
+/// schemas embedded in the file, none of this project's code) on the run in `out`: its stdout,
+/// after asserting it passed.
+pub fn recording_check(out: &Path) -> String {
+    let output = Command::new(python())
+        .arg(workspace_root().join("recording/python/check_system_recording.py"))
+        .arg(out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert!(
+        output.status.success(),
+        "check_system_recording.py {}: {stdout}{}",
+        out.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn a_system_run_records_run_mcap_that_the_pypi_reader_decodes_as_its_trace() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    // An array port too: a two-channel sensor whose inputs stay unconnected.
+    let with_array = dir.path().join("sensor-with-array.toml");
+    std::fs::write(
+        &with_array,
+        shipped("systems/sensor.toml")
+            + "
+[[participant]]
+name = \"pair\"\nkind = \"sensor\"\ntime_constant_s = 0.0\n\
+               start = 0.25\nchannels = 2\n",
+    )
+    .unwrap();
+    let valve_split = workspace_root().join("scenarios/systems/valve-split.toml");
+    let cases = [
+        (
+            valve_split.as_path(),
+            "on the bus",
+            &["--pacing", "afap"][..],
+            3,
+        ),
+        (valve_split.as_path(), "in process", &["--in-process"], 3),
+        (with_array.as_path(), "on the bus", &["--pacing", "afap"], 4),
+    ];
+    for (i, (scenario, how, flags, participants)) in cases.into_iter().enumerate() {
+        let out = dir.path().join(format!("run-{i}"));
+        let mut args = vec![
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(flags);
+        let stdout = run_ok(&args);
+        assert!(
+            stdout.contains("summary.json and run.mcap"),
+            "{how}: {stdout}"
+        );
+        let checked = recording_check(&out);
+        assert!(
+            checked.contains(&format!("ok: 625 rows x {participants} participants"))
+                && checked.contains("summary record equals summary.json"),
+            "{how}: {checked}"
+        );
+    }
+    let out = dir.path().join("no-record");
+    run_ok(&[
+        "run",
+        valve_split.to_str().unwrap(),
+        "--in-process",
+        "--no-record",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(out.join("trace.csv").exists() && !out.join("run.mcap").exists());
 }
 
 fn trace(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
