@@ -21,7 +21,7 @@ pub use latency::{latency_plot, latency_plot_from_run};
 pub use sweep::{sweep_plot, SweepPoint};
 
 use plotters::drawing::DrawingAreaErrorKind;
-use run::Run;
+use run::{ImpColumns, Run};
 use signals::SignalPanels;
 use std::path::{Path, PathBuf};
 use time_panels::TimePanels;
@@ -86,12 +86,13 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotE
 }
 
 /// Writes `plot.png` and `plot.svg` into `run_dir`, read from its `trace.csv` and
-/// `summary.json`: for the IMP loop, velocity against reference, pressure, valve area and
-/// command over time (Figs. 6.17-6.27); for a trace without the loop's `velocity` (a system's
-/// `participant.port` columns), every signal over time, one panel each.
+/// `summary.json`: where the trace has the IMP loop's signals (the loop's own columns, or a
+/// system's plant participant and a `command` output, [`ImpColumns`]), velocity against
+/// reference, pressure, valve area and command over time (Figs. 6.17-6.27); otherwise every
+/// signal over time, one panel each.
 pub fn run_plot(run_dir: &Path) -> Result<(), PlotError> {
     let header = run::read_header(&run_dir.join("trace.csv"))?;
-    if !header.iter().any(|column| column == "velocity") {
+    if ImpColumns::find(&header).is_none() {
         let figure = SignalPanels::load(run_dir, &[])?;
         figure::render(&figure, &run_dir.join("plot.png"))?;
         return figure::render(&figure, &run_dir.join("plot.svg"));

@@ -52,26 +52,93 @@ struct SummaryInfo {
     interruption: Option<String>,
 }
 
+/// Where a trace keeps the loop's signals: the loop's own columns (`velocity`, ...), or a
+/// system's plant participant P (`P.velocity`, `P.pressure`, `P.valve_area`, `P.reference`)
+/// and the first output named `command` (`controller.command`).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ImpColumns {
+    reference: String,
+    velocity: String,
+    pressure: String,
+    valve_area: String,
+    command: String,
+    disturbance: String,
+    /// Absent for a linear plant in a system (its outputs have no torque).
+    torque: Option<String>,
+}
+
+impl ImpColumns {
+    /// The loop's signals in `header`, if it has them all.
+    pub(crate) fn find(header: &[String]) -> Option<ImpColumns> {
+        let has = |name: &str| header.iter().any(|column| column == name);
+        if has("velocity") {
+            return Some(ImpColumns {
+                reference: "reference".into(),
+                velocity: "velocity".into(),
+                pressure: "pressure".into(),
+                valve_area: "valve_area".into(),
+                command: "command".into(),
+                disturbance: "disturbance".into(),
+                torque: Some("shaft_torque_nm".into()),
+            });
+        }
+        let plant = header.iter().find_map(|column| {
+            let plant = column.strip_suffix(".velocity")?;
+            ["pressure", "valve_area", "reference", "disturbance"]
+                .iter()
+                .all(|port| has(&format!("{plant}.{port}")))
+                .then_some(plant)
+        })?;
+        let command = header.iter().find(|column| column.ends_with(".command"))?;
+        let torque = format!("{plant}.shaft_torque_nm");
+        Some(ImpColumns {
+            reference: format!("{plant}.reference"),
+            velocity: format!("{plant}.velocity"),
+            pressure: format!("{plant}.pressure"),
+            valve_area: format!("{plant}.valve_area"),
+            command: command.clone(),
+            disturbance: format!("{plant}.disturbance"),
+            torque: has(&torque).then_some(torque),
+        })
+    }
+}
+
 impl Run {
-    /// Reads `dir/trace.csv` and, if present, `dir/summary.json`.
+    /// Reads `dir/trace.csv` (the loop's signals as `columns` finds them) and, if present,
+    /// `dir/summary.json`.
     pub(crate) fn load(dir: &Path) -> Result<Run, PlotError> {
         let summary = read_summary(&dir.join("summary.json"))?;
         let trace_path = dir.join("trace.csv");
-        let columns = read_columns(
-            &trace_path,
-            &[
-                "t_s",
-                "reference",
-                "velocity",
-                "pressure",
-                "valve_area",
-                "command",
-                "disturbance",
-                "shaft_torque_nm",
-            ],
-        )?;
-        let [t_s, reference, velocity, pressure, valve_area, command, disturbance, torque] =
-            columns;
+        let header = read_header(&trace_path)?;
+        let names = ImpColumns::find(&header).ok_or_else(|| PlotError::Parse {
+            path: trace_path.clone(),
+            line: 1,
+            message: "no loop signals: neither `velocity` nor a plant's `P.velocity`, \
+                      `P.pressure`, `P.valve_area`, `P.reference` and a `*.command`"
+                .into(),
+        })?;
+        let mut wanted = vec![
+            "t_s",
+            &names.reference,
+            &names.velocity,
+            &names.pressure,
+            &names.valve_area,
+            &names.command,
+            &names.disturbance,
+        ];
+        wanted.extend(names.torque.as_deref());
+        let mut columns = read_column_list(&trace_path, &wanted)?.into_iter();
+        let mut next = || columns.next().unwrap_or_default();
+        let (t_s, reference, velocity, pressure, valve_area, command, disturbance, torque) = (
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+        );
         if t_s.is_empty() {
             return Err(PlotError::Empty(format!(
                 "{} has no rows",
@@ -219,4 +286,44 @@ pub(crate) fn read_column_list(path: &Path, names: &[&str]) -> Result<Vec<Vec<f6
         }
     }
     Ok(columns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(columns: &str) -> Vec<String> {
+        columns.split(',').map(str::to_string).collect()
+    }
+
+    #[test]
+    fn the_loop_signals_are_found_in_the_loop_and_in_a_system() {
+        let looped = ImpColumns::find(&header("tick,t_s,reference,velocity,command")).unwrap();
+        assert_eq!(looped.velocity, "velocity");
+        let system = ImpColumns::find(&header(
+            "tick,t_s,sensor.output,controller.command,plant.reference,plant.velocity,\
+             plant.pressure,plant.valve_area,plant.position,plant.disturbance",
+        ))
+        .unwrap();
+        assert_eq!(
+            (system.velocity.as_str(), system.command.as_str()),
+            ("plant.velocity", "controller.command")
+        );
+        assert_eq!(system.torque, None, "a linear plant has no torque output");
+        // Without a command, or without the plant's reference (an FMU's outputs): none.
+        assert_eq!(
+            ImpColumns::find(&header(
+                "tick,t_s,plant.reference,plant.velocity,plant.pressure,plant.valve_area,\
+                 plant.disturbance"
+            )),
+            None
+        );
+        assert_eq!(
+            ImpColumns::find(&header(
+                "tick,t_s,plant.velocity,plant.pressure,plant.valve_area,plant.disturbance,\
+                 controller.command"
+            )),
+            None
+        );
+    }
 }

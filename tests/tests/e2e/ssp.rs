@@ -99,7 +99,7 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
 
     // Without --in-process: each FMU in a process of its own, on the bus.
     let out = dir.path().join("out");
-    let output = run(&ssp, &out, &libpython, &[]);
+    let output = run(&ssp, &out, &libpython, &["--plot"]);
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(
         output.status.success(),
@@ -111,6 +111,12 @@ fn the_shipped_ssp_example_runs_as_libcosim_and_fmpy_run_it() {
         "{stdout}"
     );
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    // The plant FMU has no `reference` output: not the loop's figure, every signal instead.
+    let (header, _) = columns(&trace);
+    let texts = imp_plots::test_support::svg_texts(&out.join("plot.svg"));
+    for signal in &header[2..] {
+        assert!(texts.contains(signal), "{signal} not in plot.svg");
+    }
     let recorded = crate::systems::recording_check(&out);
     assert!(
         recorded.contains(&format!("ok: {TICKS} rows x 2 participants")),

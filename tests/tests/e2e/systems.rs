@@ -228,17 +228,23 @@ fn a_system_run_plots_its_signals_and_plot_picks_some_of_them() {
     let output = orchestrator(&["run", scenario, "--in-process", "--plot", "--out", out_text]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
-    let header = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    let signals: Vec<&str> = header.lines().next().unwrap().split(',').skip(2).collect();
-    assert!(signals.contains(&"sensor.output"), "{signals:?}");
+    // Its plant's signals and the controller's command make the loop's figure.
     let texts = imp_plots::test_support::svg_texts(&out.join("plot.svg"));
-    for signal in &signals {
+    for label in [
+        "velocity v/vᵣ [-]",
+        "pressure P/(25 MPa) [-]",
+        "valve area A/Aᵣ [-]",
+        "command u [-]",
+    ] {
         assert!(
-            texts.iter().any(|t| t == signal),
-            "{signal} not in plot.svg"
+            texts.iter().any(|t| t == label),
+            "{label} not in plot.svg: {texts:?}"
         );
     }
     assert!(out.join("plot.png").exists());
+    let header = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let signals: Vec<&str> = header.lines().next().unwrap().split(',').skip(2).collect();
+    assert!(signals.contains(&"sensor.output"), "{signals:?}");
 
     let output = orchestrator(&[
         "plot",
