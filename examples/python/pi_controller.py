@@ -21,6 +21,7 @@ integration), and u_k clamped to the command range.
 import argparse
 import ctypes
 import os
+import signal
 import sys
 import time
 
@@ -43,113 +44,40 @@ LIVENESS_CHECK_NS = 20_000_000
 WAKE_MARGIN_NS = 300_000
 
 
-class Hello(ctypes.Structure):
-    """imp::Hello (72 bytes, frozen)."""
-
-    _fields_ = [
-        ("magic", ctypes.c_uint64),
-        ("schema_version", ctypes.c_uint32),
-        ("role", ctypes.c_uint32),
-        ("pid", ctypes.c_uint32),
-        ("state_size", ctypes.c_uint32),
-        ("command_size", ctypes.c_uint32),
-        ("control_size", ctypes.c_uint32),
-        ("nonce", ctypes.c_uint64),
-        ("name", ctypes.c_uint8 * 32),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "imp::Hello"
+def wire_type(type_name: str, fields: str):
+    """A ctypes struct laid out as docs/protocol.md's table for `type_name` ("name:type ...")."""
+    types = {"u8x32": ctypes.c_uint8 * 32, "u8x120": ctypes.c_uint8 * 120, "u32": ctypes.c_uint32,
+             "u64": ctypes.c_uint64, "f64": ctypes.c_double}
+    layout = [(name, types[kind]) for name, kind in (field.split(":") for field in fields.split())]
+    return type(type_name, (ctypes.Structure,), {"_fields_": layout, "type_name": staticmethod(lambda: type_name)})
 
 
-class Verdict(ctypes.Structure):
-    """imp::Verdict (144 bytes, frozen)."""
-
-    _fields_ = [
-        ("magic", ctypes.c_uint64),
-        ("nonce", ctypes.c_uint64),
-        ("accepted", ctypes.c_uint32),
-        ("schema_version", ctypes.c_uint32),
-        ("message", ctypes.c_uint8 * 120),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "imp::Verdict"
-
-
-class ControlSample(ctypes.Structure):
-    """imp::ControlSample (96 bytes)."""
-
-    _fields_ = [
-        ("schema_version", ctypes.c_uint32),
-        ("kind", ctypes.c_uint32),
-        ("steps", ctypes.c_uint64),
-        ("dt_s", ctypes.c_double),
-        ("tau_s", ctypes.c_double),
-        ("epoch_ns", ctypes.c_uint64),
-        ("command_min", ctypes.c_double),
-        ("command_max", ctypes.c_double),
-        ("pacing", ctypes.c_uint32),
-        ("transport_delay_ticks", ctypes.c_uint32),
-        ("stop_reason", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
-        ("sent_ns", ctypes.c_uint64),
-        ("area_limit_command_min", ctypes.c_double),
-        ("area_limit_command_max", ctypes.c_double),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "imp::ControlSample"
-
-
-class StateSample(ctypes.Structure):
-    """imp::StateSample (120 bytes)."""
-
-    _fields_ = [
-        ("schema_version", ctypes.c_uint32),
-        ("flags", ctypes.c_uint32),
-        ("tick", ctypes.c_uint64),
-        ("t_s", ctypes.c_double),
-        ("reference", ctypes.c_double),
-        ("velocity", ctypes.c_double),
-        ("pressure", ctypes.c_double),
-        ("valve_area", ctypes.c_double),
-        ("position", ctypes.c_double),
-        ("disturbance", ctypes.c_double),
-        ("shaft_torque_nm", ctypes.c_double),
-        ("hydraulic_power_w", ctypes.c_double),
-        ("pump_efficiency", ctypes.c_double),
-        ("published_ns", ctypes.c_uint64),
-        ("prev_command_received_ns", ctypes.c_uint64),
-        ("prev_loop_latency_ns", ctypes.c_uint64),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "imp::StateSample"
-
-
-class CommandSample(ctypes.Structure):
-    """imp::CommandSample (32 bytes)."""
-
-    _fields_ = [
-        ("schema_version", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
-        ("tick", ctypes.c_uint64),
-        ("command", ctypes.c_double),
-        ("published_ns", ctypes.c_uint64),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "imp::CommandSample"
+# Section 3 of docs/protocol.md, field for field.
+Hello = wire_type("imp::Hello", "magic:u64 schema_version:u32 role:u32 pid:u32 state_size:u32 "
+                  "command_size:u32 control_size:u32 nonce:u64 name:u8x32")
+Verdict = wire_type("imp::Verdict", "magic:u64 nonce:u64 accepted:u32 schema_version:u32 message:u8x120")
+ControlSample = wire_type("imp::ControlSample", "schema_version:u32 kind:u32 steps:u64 dt_s:f64 tau_s:f64 "
+                          "epoch_ns:u64 command_min:f64 command_max:f64 pacing:u32 transport_delay_ticks:u32 "
+                          "stop_reason:u32 reserved:u32 sent_ns:u64 area_limit_command_min:f64 "
+                          "area_limit_command_max:f64")
+StateSample = wire_type("imp::StateSample", "schema_version:u32 flags:u32 tick:u64 t_s:f64 reference:f64 "
+                        "velocity:f64 pressure:f64 valve_area:f64 position:f64 disturbance:f64 "
+                        "shaft_torque_nm:f64 hydraulic_power_w:f64 pump_efficiency:f64 published_ns:u64 "
+                        "prev_command_received_ns:u64 prev_loop_latency_ns:u64")
+CommandSample = wire_type("imp::CommandSample", "schema_version:u32 reserved:u32 tick:u64 command:f64 published_ns:u64")
 
 
 class RunEnded(Exception):
     """The orchestrator stopped the run, or vanished."""
+
+
+class Terminated(Exception):
+    """SIGTERM (SIGINT arrives as KeyboardInterrupt): leave through the normal path, ports
+    dropped, exit 128 + the signal as a shell reports it."""
+
+
+def on_sigterm(signal_number, _frame):
+    raise Terminated(signal_number)
 
 
 class Pi:
@@ -293,23 +221,29 @@ def receive_state(states, control: Control, due_ns: int) -> StateSample:
 
 def run(args) -> int:
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    node = iox2.NodeBuilder.new().name(iox2.NodeName.new("imp-python-pi")).create(iox2.ServiceType.Ipc)
-    join(node, args.run_id, args.name, args.join_timeout_s)
-
-    # Every port right after admission, so the orchestrator can send Start (protocol section 4).
-    control = Control(service(node, args.run_id, "control").publish_subscribe(ControlSample).open())
-    states = service(node, args.run_id, "state").publish_subscribe(StateSample).open().subscriber_builder().buffer_size(4).create()
-    command_ready = service(node, args.run_id, "command_ready").event().open().notifier_builder().create()
-    commands = (
-        service(node, args.run_id, "command")
-        .publish_subscribe(CommandSample)
-        .open()
-        .publisher_builder()
-        .backpressure_strategy(iox2.BackpressureStrategy.RetryUntilDelivered)
-        .create()
-    )
-
+    # iceoryx2's own handler would swallow SIGINT: it is disabled, and KeyboardInterrupt (also
+    # where the shell started this in the background with SIGINT ignored) and SIGTERM end the
+    # client through the path below instead.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, on_sigterm)
+    node = (iox2.NodeBuilder.new().name(iox2.NodeName.new("imp-python-pi"))
+            .signal_handling_mode(iox2.SignalHandlingMode.Disabled).create(iox2.ServiceType.Ipc))
     try:
+        join(node, args.run_id, args.name, args.join_timeout_s)
+
+        # Every port right after admission, so the orchestrator can send Start (protocol section 4).
+        control = Control(service(node, args.run_id, "control").publish_subscribe(ControlSample).open())
+        states = service(node, args.run_id, "state").publish_subscribe(StateSample).open().subscriber_builder().buffer_size(4).create()
+        command_ready = service(node, args.run_id, "command_ready").event().open().notifier_builder().create()
+        commands = (
+            service(node, args.run_id, "command")
+            .publish_subscribe(CommandSample)
+            .open()
+            .publisher_builder()
+            .backpressure_strategy(iox2.BackpressureStrategy.RetryUntilDelivered)
+            .create()
+        )
+
         start = None
         while start is None:
             start = control.poll()
@@ -340,6 +274,10 @@ def run(args) -> int:
         reason = str(ended)
         print(f"pi_controller: {reason}", file=sys.stderr)
         return 0 if reason.endswith("(completed)") else 1
+    except (KeyboardInterrupt, Terminated) as interrupted:
+        number = signal.SIGINT if isinstance(interrupted, KeyboardInterrupt) else interrupted.args[0]
+        print(f"pi_controller: {signal.Signals(number).name}: leaving the run", file=sys.stderr)
+        return 128 + number
 
 
 def main() -> int:
