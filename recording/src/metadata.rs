@@ -9,6 +9,14 @@ pub const RUN_METADATA: &str = "run";
 /// Name of the metadata record written when the run ends: the run's `summary.json` text.
 pub const SUMMARY_METADATA: &str = "summary";
 
+/// The `summary` record of a run whose summary.json is `summary_json`.
+pub(crate) fn summary_record(summary_json: &str) -> mcap::records::Metadata {
+    mcap::records::Metadata {
+        name: SUMMARY_METADATA.into(),
+        metadata: BTreeMap::from([("summary_json".to_string(), summary_json.to_string())]),
+    }
+}
+
 /// Which runner produced the recording, and so which clock `log_time` is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunMode {

@@ -21,8 +21,9 @@ use prost::encoding::{double, uint64};
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
 
+use crate::metadata::summary_record;
 use crate::writer::WholeBatches;
-use crate::{RecordingError, ENCODING, SUMMARY_METADATA};
+use crate::{RecordingError, ENCODING};
 
 /// Name of the metadata record that describes a system recording, written before the first
 /// message.
@@ -166,12 +167,8 @@ impl SystemRecorder {
     /// footer, and hands everything to the file.
     pub fn finish(mut self, summary_json: Option<&str>) -> Result<(), RecordingError> {
         if let Some(summary) = summary_json {
-            let record = Metadata {
-                name: SUMMARY_METADATA.into(),
-                metadata: BTreeMap::from([("summary_json".to_string(), summary.to_string())]),
-            };
             self.mcap
-                .write_metadata(&record)
+                .write_metadata(&summary_record(summary))
                 .map_err(|e| self.error(e))?;
         }
         self.mcap.finish().map_err(|e| self.error(e))?;

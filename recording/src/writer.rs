@@ -20,7 +20,7 @@ use imp_schemas::Verdict;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
 
-use crate::metadata::{RunMetadata, RUN_METADATA, SUMMARY_METADATA};
+use crate::metadata::{summary_record, RunMetadata, RUN_METADATA};
 use crate::{proto, RecordingError, Topic, ENCODING};
 
 /// A batch goes to the writer thread, if it is idle, when it holds this many state samples (or
@@ -373,12 +373,8 @@ impl Sink {
     /// Writes the `summary` record, the summary section and the footer.
     fn finish(mut self, summary_json: Option<&str>) -> Result<(), RecordingError> {
         if let Some(summary) = summary_json {
-            let record = Metadata {
-                name: SUMMARY_METADATA.into(),
-                metadata: BTreeMap::from([("summary_json".to_string(), summary.to_string())]),
-            };
             self.mcap
-                .write_metadata(&record)
+                .write_metadata(&summary_record(summary))
                 .map_err(|e| self.error(e))?;
         }
         self.mcap.finish().map_err(|e| self.error(e))?;
