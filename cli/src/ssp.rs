@@ -149,7 +149,10 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
             Ok(SystemRunOutcome::in_process(
                 instantiated.map_err(|e| e.to_string()).and_then(|run| {
                     let mut executor = Executor::new(&run.system, &plan, run.models);
-                    run_ticks(&mut executor, ticks, step_s, trace).map_err(|e| e.to_string())
+                    run_ticks(&mut executor, ticks, step_s, |tick, t_s, values| {
+                        trace.push(tick, t_s, values)
+                    })
+                    .map_err(|e| e.to_string())
                 }),
             ))
         },

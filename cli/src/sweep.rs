@@ -21,7 +21,8 @@ pub struct SweepArgs {
     /// name): KEY=START:STOP:N (N evenly spaced values, ends included; integers stay integers)
     /// or KEY=V1,V2,... . KEY is any dotted scenario key, e.g. bus.transport_delay_s [s],
     /// bus.transport_delay_ticks [ticks], valve.dead_time_s [s], controller.kp [-],
-    /// bus.rate_hz [Hz].
+    /// bus.rate_hz [Hz]; of a system, PARTICIPANT.KEY sets a key of the participant table of
+    /// that name (sensor.time_constant_s [s], plant.parameters.VARIABLE of an FMU).
     #[arg(long = "param", value_name = "KEY=START:STOP:N", required = true)]
     pub params: Vec<Axis>,
     /// Fixed setting for every run, applied before the swept ones, repeatable: KEY=VALUE with
@@ -58,10 +59,14 @@ pub fn sweep(args: SweepArgs) -> Result<(), CliError> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(CliError::bad_input)?;
     for source in &scenarios {
-        source
-            .parse()
-            .and_then(|s| s.loop_only(&source.origin))
-            .map_err(CliError::bad_input)?;
+        let scenario = source.parse().map_err(CliError::bad_input)?;
+        if scenario.is_system() && !args.in_process {
+            return Err(CliError::bad_input(format!(
+                "{}: a sweep of a system (a scenario with [[participant]] tables) runs each \
+                 point in this process: add --in-process",
+                source.origin
+            )));
+        }
     }
     let cases = plan(&scenarios, &args.params, &args.set).map_err(CliError::bad_input)?;
     let (runner, default_jobs) = if args.in_process {

@@ -11,6 +11,8 @@ mod table;
 
 pub use grid::{grid, Axis, AxisError};
 pub use overrides::{apply_overrides, overridden_text, parse_value, Override, OverrideError};
+
+use overrides::overridden;
 pub use stability::is_stable;
 pub use table::{tolerances, write_csv, SweepRow, Tolerance, OVERSHOOT_LIMIT_PCT};
 
@@ -19,11 +21,14 @@ use crate::inprocess::run_in_process;
 use crate::metrics::response_metrics;
 use crate::progress::Progress;
 use crate::scenario::{Scenario, ScenarioSource};
+use crate::system::run_system_rows;
+use crate::trace::TraceRow;
 use crate::trace::TraceWriter;
+use imp_plant::PlantOutput;
+use imp_system::{Plan, PortKind, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// A scenario file of a sweep; its name labels its series.
 /// One run of a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepCase {
@@ -31,6 +36,82 @@ pub struct SweepCase {
     /// The swept values, in axis order.
     pub values: Vec<f64>,
     pub scenario: Scenario,
+    /// A system scenario's system and its plan, and where its loop signals are.
+    pub system: Option<(System, Plan, LoopSignals)>,
+}
+
+/// Where a system's trace row holds what the response metrics need: the first `imp-plant`
+/// participant's reference, velocity, pressure, valve area, position and disturbance, and the
+/// first output named `command`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopSignals {
+    plant: [usize; 6],
+    command: usize,
+}
+
+impl LoopSignals {
+    /// The slots of `system`'s row, or why it has no loop to measure.
+    pub fn of(system: &System) -> Result<LoopSignals, String> {
+        let mut plant: Option<std::collections::HashMap<&str, usize>> = None;
+        let mut command = None;
+        let mut at = 0;
+        for participant in &system.participants {
+            let is_plant = participant.kind == "imp-plant" && plant.is_none();
+            let mut ports = std::collections::HashMap::new();
+            for port in participant.ports_of(PortKind::Output) {
+                ports.insert(port.name.as_str(), at);
+                if port.name == "command" {
+                    command.get_or_insert(at);
+                }
+                at += port.ty.len();
+            }
+            if is_plant {
+                plant = Some(ports);
+            }
+        }
+        let Some(plant) = plant else {
+            return Err(
+                "a sweep measures the step response of an `imp-plant` participant; this system \
+                 has none"
+                    .into(),
+            );
+        };
+        let command = command
+            .ok_or("a sweep measures the loop's command: no participant has an output `command`")?;
+        let slot = |port: &str| plant[port];
+        Ok(LoopSignals {
+            plant: [
+                "reference",
+                "velocity",
+                "pressure",
+                "valve_area",
+                "position",
+                "disturbance",
+            ]
+            .map(slot),
+            command,
+        })
+    }
+
+    /// The trace row the metrics take, from a system's row at `tick`.
+    fn row(&self, tick: u64, t_s: f64, values: &[f64]) -> TraceRow {
+        let [reference, velocity, pressure, valve_area, position, disturbance] =
+            self.plant.map(|at| values[at]);
+        let output = PlantOutput {
+            tick,
+            t_s,
+            reference,
+            velocity,
+            pressure,
+            valve_area,
+            position,
+            disturbance,
+            shaft_torque_nm: f64::NAN,
+            hydraulic_power_w: f64::NAN,
+            pump_efficiency: f64::NAN,
+        };
+        TraceRow::new(&output, values[self.command])
+    }
 }
 
 /// Every run of the sweep, validated before any starts: for each scenario, `fixed` then each
@@ -46,7 +127,25 @@ pub fn plan(
     for base in scenarios {
         for point in &points {
             let overrides: Vec<Override> = fixed.iter().chain(point).cloned().collect();
-            let scenario = apply_overrides(&base.text, &base.origin, &overrides)?;
+            let (scenario, text) = overridden(&base.text, &base.origin, &overrides)?;
+            let system = match scenario.is_system() {
+                false => None,
+                true => {
+                    let source = ScenarioSource {
+                        name: base.name.clone(),
+                        text,
+                        origin: base.origin.clone(),
+                    };
+                    let (system, plan) = source.planned_system(&scenario)?;
+                    let signals =
+                        LoopSignals::of(&system).map_err(|message| OverrideError::Invalid {
+                            origin: base.origin.clone(),
+                            key: "participant".into(),
+                            message,
+                        })?;
+                    Some((system, plan, signals))
+                }
+            };
             let series = match &point[1..] {
                 [] => base.name.clone(),
                 rest => format!(
@@ -65,6 +164,7 @@ pub fn plan(
                     .filter_map(|o| grid::number(&o.value))
                     .collect(),
                 scenario,
+                system,
             });
         }
     }
@@ -112,11 +212,21 @@ pub fn run(cases: &[SweepCase], runner: &Runner, jobs: usize) -> Vec<SweepRow> {
 
 fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow {
     let mut trace = TraceWriter::in_memory().with_progress(progress.clone());
-    let outcome = match runner {
-        Runner::InProcess => run_in_process(&case.scenario, &mut trace).map_err(|e| e.to_string()),
-        Runner::MultiProcess(options) => run_multi_process(&case.scenario, options, &mut trace)
-            .map(drop)
-            .map_err(|e| e.to_string()),
+    let outcome = match (&case.system, runner) {
+        (Some((system, plan, signals)), _) => {
+            run_system_rows(&case.scenario, system, plan, |tick, t_s, values| {
+                trace.push(signals.row(tick, t_s, values))
+            })
+            .map_err(|e| e.to_string())
+        }
+        (None, Runner::InProcess) => {
+            run_in_process(&case.scenario, &mut trace).map_err(|e| e.to_string())
+        }
+        (None, Runner::MultiProcess(options)) => {
+            run_multi_process(&case.scenario, options, &mut trace)
+                .map(drop)
+                .map_err(|e| e.to_string())
+        }
     };
     if let Err(reason) = &outcome {
         progress.note(format!("{} at {:?}: {reason}", case.series, case.values));
@@ -128,7 +238,11 @@ fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow 
         stable: is_stable(outcome.is_ok(), trace.rows(), metrics.as_ref()),
         metrics,
         failure: outcome.err(),
-        margins: delay_margin::loop_margins(&case.scenario),
+        // The linear cross-check is the plain loop's: a system has other participants in it.
+        margins: match case.system {
+            None => delay_margin::loop_margins(&case.scenario),
+            Some(_) => None,
+        },
     }
 }
 

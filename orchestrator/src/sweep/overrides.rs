@@ -87,7 +87,8 @@ pub fn overridden_text(
     overridden(text, origin, overrides).map(|(_, text)| text)
 }
 
-fn overridden(
+/// [`apply_overrides`] and [`overridden_text`] at once.
+pub(crate) fn overridden(
     text: &str,
     origin: &str,
     overrides: &[Override],
@@ -130,14 +131,48 @@ fn overridden(
     Ok((scenario, text))
 }
 
-/// Sets `dotted_key` in `tree`, creating the tables on the way.
+/// Sets `dotted_key` in `tree`, creating the tables on the way. `NAME.KEY` where NAME is the
+/// name of a `[[participant]]` table (and no top-level key of the scenario) sets KEY of that
+/// participant; `NAME.parameters.VARIABLE` sets an `fmu` participant's start value, VARIABLE
+/// taken whole (FMU variable names have dots of their own).
 fn set(tree: &mut toml::Table, dotted_key: &str, value: toml::Value) -> Result<(), String> {
     let parts: Vec<&str> = dotted_key.split('.').collect();
     if parts.iter().any(|part| part.is_empty()) {
         return Err("empty key segment".into());
     }
+    if let Some(participant) = participant_table(tree, parts[0]) {
+        return match &parts[1..] {
+            [] => Err(format!(
+                "`{}` is a participant: set one of its keys",
+                parts[0]
+            )),
+            ["parameters", variable @ ..] if !variable.is_empty() => {
+                let name = variable.join(".");
+                set_in(participant, &["parameters", &name], value)
+            }
+            keys => set_in(participant, keys, value),
+        };
+    }
+    set_in(tree, &parts, value)
+}
+
+/// The `[[participant]]` table named `name`, unless the scenario has a top-level key `name`
+/// (`controller.kp` is the `[controller]` law's, whatever the participants are called).
+fn participant_table<'a>(tree: &'a mut toml::Table, name: &str) -> Option<&'a mut toml::Table> {
+    if tree.contains_key(name) {
+        return None;
+    }
+    tree.get_mut("participant")?
+        .as_array_mut()?
+        .iter_mut()
+        .filter_map(toml::Value::as_table_mut)
+        .find(|table| table.get("name").and_then(toml::Value::as_str) == Some(name))
+}
+
+/// Sets the key `parts` (tables, then the value's key) in `table`.
+fn set_in(table: &mut toml::Table, parts: &[&str], value: toml::Value) -> Result<(), String> {
     let (last, tables) = parts.split_last().expect("split yields at least one part");
-    let mut table = tree;
+    let mut table = table;
     for (depth, part) in tables.iter().enumerate() {
         let entry = table
             .entry(part.to_string())
@@ -220,5 +255,33 @@ mod tests {
             error.starts_with("pi.toml with bus.rate_hz=-1.0: invalid `bus.rate_hz`"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn a_participant_is_set_by_its_name() {
+        let system = format!(
+            "{PI}[[participant]]\nname = \"plant\"\nkind = \"imp-plant\"\n\
+             [[participant]]\nname = \"sensor\"\nkind = \"sensor\"\ntime_constant_s = 0.002\n\
+             [[participant]]\nname = \"controller\"\nkind = \"controller\"\n\
+             [[connection]]\nfrom = \"plant.velocity\"\nto = [\"sensor.input\"]\n\
+             [[connection]]\nfrom = \"sensor.output\"\nto = [\"controller.velocity\"]\n\
+             [[connection]]\nfrom = \"plant.reference\"\nto = [\"controller.reference\"]\n\
+             [[connection]]\nfrom = \"controller.command\"\nto = [\"plant.command\"]\n"
+        );
+        let text = overridden_text(
+            &system,
+            "sensor.toml",
+            &overrides(&["sensor.time_constant_s=0.01", "controller.kp=0.3"]),
+        )
+        .unwrap();
+        let tree: toml::Table = text.parse().unwrap();
+        let sensor = &tree["participant"].as_array().unwrap()[1];
+        assert_eq!(sensor["time_constant_s"].as_float(), Some(0.01));
+        // `controller` is the scenario's [controller] law, not the participant of that name.
+        assert_eq!(tree["controller"]["kp"].as_float(), Some(0.3));
+        let error = apply_overrides(&system, "sensor.toml", &overrides(&["sensor.speed=1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("`sensor.speed`"), "{error}");
     }
 }

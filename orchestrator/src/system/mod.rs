@@ -18,7 +18,7 @@ pub use on_bus::{
     SystemBusReport,
 };
 pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
-pub use run::{run_system, run_ticks, SystemRunError, SystemTrace};
+pub use run::{run_system, run_system_rows, run_ticks, SystemRunError, SystemTrace};
 
 use crate::fmu_model::FmuParticipant;
 use crate::scenario::{ControllerTable, Scenario, ScenarioError, ScenarioSource};

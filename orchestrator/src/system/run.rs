@@ -221,21 +221,35 @@ pub fn run_system(
     plan: &Plan,
     trace: &mut SystemTrace,
 ) -> Result<(), SystemRunError> {
-    let mut executor = executor(scenario, system, plan)?;
-    run_ticks(&mut executor, scenario.steps(), scenario.dt_s(), trace)
+    run_system_rows(scenario, system, plan, |tick, t_s, values| {
+        trace.push(tick, t_s, values)
+    })
 }
 
-/// Steps `executor` through ticks 0..`ticks` (t_k = k·`step_s`), one row per tick into
-/// `trace`. The rows of the ticks done stay in `trace` when a participant fails.
+/// Runs every tick of a system scenario in this process, handing each tick's output values
+/// (a trace row) to `row(tick, t_s, values)`.
+pub fn run_system_rows(
+    scenario: &Scenario,
+    system: &System,
+    plan: &Plan,
+    row: impl FnMut(u64, f64, &[f64]) -> io::Result<()>,
+) -> Result<(), SystemRunError> {
+    let mut executor = executor(scenario, system, plan)?;
+    run_ticks(&mut executor, scenario.steps(), scenario.dt_s(), row)
+}
+
+/// Steps `executor` through ticks 0..`ticks` (t_k = k·`step_s`), each tick's output values to
+/// `row(tick, t_s, values)`. The rows of the ticks done are handed over before a participant
+/// fails.
 pub fn run_ticks(
     executor: &mut Executor,
     ticks: u64,
     step_s: f64,
-    trace: &mut SystemTrace,
+    mut row: impl FnMut(u64, f64, &[f64]) -> io::Result<()>,
 ) -> Result<(), SystemRunError> {
     for tick in 0..ticks {
         executor.tick(tick)?;
-        trace.push(tick, tick as f64 * step_s, executor.outputs())?;
+        row(tick, tick as f64 * step_s, executor.outputs())?;
     }
     Ok(())
 }

@@ -140,3 +140,92 @@ fn sweep_of_an_unknown_key_names_it_and_runs_nothing() {
     assert!(stderr.contains("`controller.kpp`"), "{stderr}");
     assert!(!out.exists());
 }
+
+/// The rows of a sweep.csv without its series name and the linear margins (the plain loop's
+/// cross-check, left empty for a system): the swept values and the metrics, as written.
+fn swept_metrics(dir: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            cells[1..cells.len() - 2]
+                .iter()
+                .map(|c| c.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn a_system_sweeps_its_participants_keys_and_a_wire_of_a_sensor_sweeps_as_the_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let sensor = workspace_root().join("scenarios/systems/sensor.toml");
+    let pi = workspace_root().join("scenarios/pi.toml");
+    // A sensor with T = 0 and no quantisation is a wire: the system's sweep is the loop's,
+    // metric for metric, as written.
+    let (system_out, loop_out) = (dir.path().join("system"), dir.path().join("loop"));
+    succeeds(&[
+        "sweep",
+        path(&sensor),
+        "--param",
+        "controller.kp=0.08,0.12,0.2",
+        "--set",
+        "sensor.time_constant_s=0",
+        "--set",
+        "sensor.resolution=0",
+        "--in-process",
+        "--out",
+        path(&system_out),
+    ]);
+    succeeds(&[
+        "sweep",
+        path(&pi),
+        "--param",
+        "controller.kp=0.08,0.12,0.2",
+        "--in-process",
+        "--out",
+        path(&loop_out),
+    ]);
+    let (system, looped) = (swept_metrics(&system_out), swept_metrics(&loop_out));
+    assert_eq!(system.len(), 3);
+    assert_eq!(system, looped);
+
+    // The sensor's lag, swept by the participant's name: more lag, more overshoot.
+    let lag_out = dir.path().join("lag");
+    succeeds(&[
+        "sweep",
+        path(&sensor),
+        "--param",
+        "sensor.time_constant_s=0:0.01:3",
+        "--in-process",
+        "--out",
+        path(&lag_out),
+    ]);
+    let overshoot: Vec<f64> = swept_metrics(&lag_out)
+        .iter()
+        .map(|row| row[1].parse().unwrap())
+        .collect();
+    assert!(overshoot.windows(2).all(|w| w[1] > w[0]), "{overshoot:?}");
+
+    // On the bus it is refused, and so is a key the participant does not have.
+    for (args, expected) in [
+        (
+            vec!["--param", "sensor.time_constant_s=0,0.01"],
+            "add --in-process",
+        ),
+        (
+            vec!["--param", "sensor.lag_s=0,0.01", "--in-process"],
+            "`sensor.lag_s`",
+        ),
+    ] {
+        let out = dir.path().join("refused");
+        let mut all = vec!["sweep", path(&sensor), "--out", path(&out)];
+        all.extend(args);
+        let output = orchestrator(&all);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{expected:?} in {stderr}");
+        assert!(!out.exists());
+    }
+}
