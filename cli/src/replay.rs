@@ -6,14 +6,15 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use imp_loop_wire::{CommandSample, Role, StateSample};
-use imp_recording::{Recorder, Recording, Topic};
+use imp_recording::{Recorder, Recording, SystemRecording, Topic};
 use imp_replay::{compare_commands, compare_states, replay_controller, Comparison};
 use imp_schemas::Pacing;
 
 use imp_orchestrator::cosim::{run_multi_process_keeping_figures, BusOptions, StandIn};
 use imp_orchestrator::inprocess::build_loop;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
-use imp_orchestrator::scenario::Scenario;
+use imp_orchestrator::scenario::{Scenario, ScenarioSource};
+use imp_orchestrator::system::{recorded_scenario, replay_participant, SystemTrace};
 use imp_orchestrator::trace::TraceWriter;
 
 use crate::error::CliError;
@@ -41,6 +42,14 @@ pub struct ReplayArgs {
     /// (docs/protocol.md): a plant publishes the recorded states, the controller answers.
     #[arg(long, conflicts_with_all = ["plant", "controller"])]
     pub external_controller: bool,
+    /// A system's recording: replay this participant, every other one giving its recorded
+    /// outputs (docs/recording.md, "Replaying a participant of a system").
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["plant", "controller", "external_controller"])]
+    pub participant: Option<String>,
+    /// With --participant: build it from this system scenario instead of the recorded one (a
+    /// participant of the same name and ports).
+    #[arg(long, value_name = "SCENARIO.toml", requires = "participant")]
+    pub from: Option<PathBuf>,
     /// Services of the replay on the bus live under imp/<RUN_ID>/ [default: a fresh id, printed].
     #[arg(long)]
     pub run_id: Option<String>,
@@ -175,6 +184,16 @@ fn print_summary_figures(summary_json: &str) {
 }
 
 pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
+    if SystemRecording::is_system_recording(&args.recording) {
+        return replay_system(&args);
+    }
+    if args.participant.is_some() {
+        return Err(CliError::bad_input(format!(
+            "{}: --participant replays a participant of a system's recording; this is a \
+             recording of the loop (--plant, --controller, --external-controller)",
+            args.recording.display()
+        )));
+    }
     let (recording, source, mut scenario) =
         open(&args.recording, false).map_err(CliError::BadInput)?;
     if args.external_controller {
@@ -195,6 +214,63 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     let comparison = replay_controller(&recording, controller.as_mut())
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.recording.display())))?;
     report(&args, &against, &comparison, &[])
+}
+
+/// A participant of a system's recording replayed in this process against the others'
+/// recorded outputs: replay/trace.csv and diff.csv.
+fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
+    let shown = args.recording.display().to_string();
+    let recording = SystemRecording::read(&args.recording).map_err(CliError::bad_input)?;
+    let Some(name) = &args.participant else {
+        let names: Vec<&str> = recording
+            .participants
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect();
+        return Err(CliError::bad_input(format!(
+            "{shown}: a system's recording: name the participant to replay with --participant \
+             ({})",
+            names.join(", ")
+        )));
+    };
+    let (source, scenario) = recorded_scenario(&recording, &shown).map_err(CliError::bad_input)?;
+    let live = match &args.from {
+        None => (source.clone(), scenario.clone()),
+        Some(path) => {
+            let other = ScenarioSource::read(path).map_err(CliError::bad_input)?;
+            let parsed = other.parse().map_err(CliError::bad_input)?;
+            (other, parsed)
+        }
+    };
+    let (system, _) = source
+        .planned_system(&scenario)
+        .map_err(CliError::bad_input)?;
+    let out = out_dir(args);
+    std::fs::create_dir_all(&out)
+        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
+    let trace_path = out.join("trace.csv");
+    let mut trace = SystemTrace::create(&trace_path, &system)
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", trace_path.display())))?;
+    let comparison = replay_participant(
+        &recording,
+        (&source, &scenario),
+        name,
+        (&live.0, &live.1),
+        &mut trace,
+    )
+    .map_err(|e| {
+        drop(std::fs::remove_file(&trace_path));
+        drop(std::fs::remove_dir(&out));
+        CliError::bad_input(e)
+    })?;
+    trace
+        .finish()
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", trace_path.display())))?;
+    let against = match &args.from {
+        None => format!("participant `{name}` as recorded"),
+        Some(path) => format!("participant `{name}` of {}", path.display()),
+    };
+    report(args, &against, &comparison, &["trace.csv"])
 }
 
 /// The files a replay over the bus writes into its output directory besides diff.csv.

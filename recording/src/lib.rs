@@ -19,7 +19,7 @@ mod writer;
 pub use metadata::{MachineInfo, RunMetadata, RunMode, RUN_METADATA, SUMMARY_METADATA};
 pub use reader::{ChannelStats, Recording, Stamped};
 pub use size::RecordingSize;
-pub use system::{RecordedParticipant, RecordedPort, SystemRecorder};
+pub use system::{RecordedParticipant, RecordedPort, SystemRecorder, SystemRecording, SystemRow};
 pub use writer::{Recorder, BATCH_STATES, HAND_OVER_INTERVAL, MAX_BATCH_STATES, MAX_LOST_TICKS};
 
 /// Message and schema encoding of every channel.

@@ -15,7 +15,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
-use mcap::records::{MessageHeader, Metadata};
+use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::{WriteOptions, Writer};
 use prost::encoding::{double, uint64};
 use prost_types::field_descriptor_proto::{Label, Type};
@@ -36,14 +36,14 @@ const SYSTEM_FLUSH_ROWS: u64 = 50;
 
 /// One participant of a recorded system: its name and its output ports (name, unit, number of
 /// values: 1 for a scalar).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RecordedParticipant {
     pub name: String,
     pub outputs: Vec<RecordedPort>,
 }
 
 /// One output port of a recorded participant.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RecordedPort {
     pub name: String,
     pub unit: Option<String>,
@@ -192,6 +192,173 @@ impl SystemRecorder {
             reason: format!("{error}; {kept}"),
         }
     }
+}
+
+/// One row of a system recording: trace.csv's row of that tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemRow {
+    pub tick: u64,
+    pub t_s: f64,
+    /// Every participant's outputs, in declaration order.
+    pub values: Vec<f64>,
+}
+
+/// A system run's run.mcap read back: its `system` record, the participants' port lists and
+/// every row whose messages are all in the file.
+#[derive(Debug, Clone)]
+pub struct SystemRecording {
+    /// The `system` record's entries but `participants`.
+    pub metadata: BTreeMap<String, String>,
+    pub participants: Vec<RecordedParticipant>,
+    pub rows: Vec<SystemRow>,
+    /// The run's summary.json text (absent when the run did not end cleanly).
+    pub summary_json: Option<String>,
+}
+
+impl SystemRecording {
+    /// Whether the file at `path` is a system recording (it has a `system` record).
+    pub fn is_system_recording(path: &Path) -> bool {
+        std::fs::read(path).is_ok_and(|bytes| {
+            mcap::read::ChunkFlattener::new(&bytes).is_ok_and(|records| {
+                records.map_while(Result::ok).any(
+                    |record| matches!(record, Record::Metadata(m) if m.name == SYSTEM_METADATA),
+                )
+            })
+        })
+    }
+
+    /// Reads `path` whole; a file cut off ends at its last whole row.
+    pub fn read(path: &Path) -> Result<SystemRecording, RecordingError> {
+        let shown = path.display().to_string();
+        let corrupt = |reason: String| RecordingError::Foreign {
+            path: shown.clone(),
+            reason,
+        };
+        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
+            path: shown.clone(),
+            source,
+        })?;
+        let records =
+            mcap::read::ChunkFlattener::new(&bytes).map_err(|e| corrupt(e.to_string()))?;
+        let mut metadata = None;
+        let mut summary_json = None;
+        let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+        let mut messages: Vec<(u16, Vec<u8>)> = Vec::new();
+        for record in records.map_while(Result::ok) {
+            match record {
+                Record::Channel(channel) => {
+                    channels.insert(channel.id, channel.topic.clone());
+                }
+                Record::Message { header, data } => {
+                    messages.push((header.channel_id, data.to_vec()))
+                }
+                Record::Metadata(m) if m.name == SYSTEM_METADATA => metadata = Some(m.metadata),
+                Record::Metadata(m) if m.name == crate::SUMMARY_METADATA => {
+                    summary_json = m.metadata.get("summary_json").cloned();
+                }
+                _ => {}
+            }
+        }
+        let mut metadata = metadata.ok_or_else(|| corrupt("it has no `system` record".into()))?;
+        let participants: Vec<RecordedParticipant> = metadata
+            .remove("participants")
+            .ok_or_else(|| corrupt("its `system` record lists no participants".into()))
+            .and_then(|text| {
+                serde_json::from_str(&text).map_err(|e| corrupt(format!("participants: {e}")))
+            })?;
+        // Each participant's channel, and where its values go in a row.
+        let mut offset = 0;
+        let mut layout = BTreeMap::new();
+        for (index, participant) in participants.iter().enumerate() {
+            let topic = format!("/system/{}", participant.name);
+            let id = channels
+                .iter()
+                .find(|(_, t)| **t == topic)
+                .map(|(id, _)| *id)
+                .ok_or_else(|| corrupt(format!("no channel {topic}")))?;
+            layout.insert(id, (index, offset));
+            offset += participant
+                .outputs
+                .iter()
+                .map(|port| port.len)
+                .sum::<usize>();
+        }
+        let width = offset;
+        let mut rows: Vec<SystemRow> = Vec::new();
+        let mut filled: Vec<usize> = Vec::new();
+        for (channel, data) in messages {
+            let Some(&(index, offset)) = layout.get(&channel) else {
+                continue;
+            };
+            let participant = &participants[index];
+            let (tick, t_s, values) = decode(participant, &data)
+                .map_err(|e| corrupt(format!("a message of {}: {e}", participant.name)))?;
+            let at = tick as usize;
+            if at == rows.len() {
+                rows.push(SystemRow {
+                    tick,
+                    t_s,
+                    values: vec![f64::NAN; width],
+                });
+                filled.push(0);
+            }
+            let row = rows
+                .get_mut(at)
+                .ok_or_else(|| corrupt(format!("tick {tick} out of order")))?;
+            row.values[offset..offset + values.len()].copy_from_slice(&values);
+            filled[at] += 1;
+        }
+        // A row is whole once every participant's message of it is in.
+        let whole = filled
+            .iter()
+            .take_while(|&&count| count == participants.len())
+            .count();
+        rows.truncate(whole);
+        Ok(SystemRecording {
+            metadata,
+            participants,
+            rows,
+            summary_json,
+        })
+    }
+}
+
+/// One message of `participant`: (tick, t_s, its output values in port order).
+fn decode(
+    participant: &RecordedParticipant,
+    mut data: &[u8],
+) -> Result<(u64, f64, Vec<f64>), String> {
+    use prost::encoding::{decode_key, DecodeContext};
+    let (mut tick, mut t_s) = (0, 0.0);
+    let mut ports: Vec<Vec<f64>> = vec![Vec::new(); participant.outputs.len()];
+    while !data.is_empty() {
+        let (tag, wire_type) = decode_key(&mut data).map_err(|e| e.to_string())?;
+        let context = DecodeContext::default();
+        let merged = match tag {
+            1 => uint64::merge(wire_type, &mut tick, &mut data, context),
+            2 => double::merge(wire_type, &mut t_s, &mut data, context),
+            tag => {
+                let port = ports
+                    .get_mut(tag as usize - 3)
+                    .ok_or_else(|| format!("field {tag} is beyond the port list"))?;
+                double::merge_repeated(wire_type, port, &mut data, context)
+            }
+        };
+        merged.map_err(|e| e.to_string())?;
+    }
+    let mut values = Vec::new();
+    for (port, recorded) in participant.outputs.iter().zip(ports) {
+        if recorded.len() != port.len {
+            return Err(format!(
+                "port `{}` has {} values, its port list says {}",
+                port.name,
+                recorded.len(),
+                port.len
+            ));
+        }
+        values.extend(recorded);
+    }
+    Ok((tick, t_s, values))
 }
 
 /// `text` as a protobuf identifier: every character outside `[A-Za-z0-9_]` becomes `_`, and a

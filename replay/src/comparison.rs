@@ -4,11 +4,11 @@ use std::io::Write;
 use std::path::Path;
 
 /// One value that differs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Divergence {
     pub tick: u64,
-    /// Trace column name (`command`, `velocity`, ...).
-    pub channel: &'static str,
+    /// Trace column name (`command`, `velocity`, a system's `participant.port`, ...).
+    pub channel: String,
     pub recorded: f64,
     pub replayed: f64,
 }
@@ -37,13 +37,13 @@ pub struct Comparison {
 
 impl Comparison {
     /// Compares the `(channel, recorded, replayed)` values of one tick.
-    pub(crate) fn tick(&mut self, tick: u64, values: &[(&'static str, f64, f64)]) {
+    pub fn tick(&mut self, tick: u64, values: &[(&str, f64, f64)]) {
         self.ticks += 1;
         for &(channel, recorded, replayed) in values {
             if recorded.to_bits() != replayed.to_bits() {
                 self.divergences.push(Divergence {
                     tick,
-                    channel,
+                    channel: channel.to_string(),
                     recorded,
                     replayed,
                 });

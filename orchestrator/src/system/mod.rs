@@ -9,6 +9,7 @@
 mod models;
 mod on_bus;
 mod participant;
+mod replay;
 mod run;
 #[cfg(test)]
 mod tests;
@@ -18,6 +19,7 @@ pub use on_bus::{
     SystemBusReport,
 };
 pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
+pub use replay::{recorded_scenario, replay_participant, SystemReplayError};
 pub use run::{run_system, run_system_rows, run_ticks, SystemRunError, SystemTrace};
 
 use crate::fmu_model::FmuParticipant;

@@ -692,3 +692,112 @@ fn the_participants_of_a_killed_orchestrator_exit_on_their_own() {
     let (ended, _) = run.wait(killed_at);
     assert_eq!(ended.status.code(), None, "killed by a signal");
 }
+
+#[test]
+fn each_participant_of_a_system_replays_its_recording_and_a_changed_one_diverges_where_it_first_matters(
+) {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = workspace_root().join("scenarios/systems/sensor.toml");
+    let run = dir.path().join("run");
+    run_ok(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--pacing",
+        "afap",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let recording = run.join("run.mcap");
+    let recording = recording.to_str().unwrap();
+    for name in ["plant", "sensor", "controller"] {
+        let out = dir.path().join(format!("replay-{name}"));
+        let stdout = run_ok(&[
+            "replay",
+            recording,
+            "--participant",
+            name,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            stdout.contains("identical: 625 ticks, every value bit for bit"),
+            "{name}: {stdout}"
+        );
+        // The replay's own trace is the recorded run's.
+        assert_eq!(
+            std::fs::read_to_string(out.join("trace.csv")).unwrap(),
+            std::fs::read_to_string(run.join("trace.csv")).unwrap(),
+            "{name}"
+        );
+    }
+
+    // A slower sensor: the replay diverges at the first tick where the closed loop with that
+    // sensor (run in full, in process) differs from the recorded run, in sensor.output.
+    let slower = dir.path().join("slower.toml");
+    std::fs::write(
+        &slower,
+        shipped("systems/sensor.toml")
+            .replace("time_constant_s = 0.002", "time_constant_s = 0.003"),
+    )
+    .unwrap();
+    let closed = dir.path().join("closed");
+    run_ok(&[
+        "run",
+        slower.to_str().unwrap(),
+        "--in-process",
+        "--out",
+        closed.to_str().unwrap(),
+    ]);
+    let (header, recorded_rows) = trace(&run);
+    let (_, closed_rows) = trace(&closed);
+    let output_column = header.iter().position(|c| c == "sensor.output").unwrap();
+    let first = recorded_rows
+        .iter()
+        .zip(&closed_rows)
+        .position(|(a, b)| a[output_column].to_bits() != b[output_column].to_bits())
+        .expect("the slower sensor changes the run");
+    let out = dir.path().join("replay-slower");
+    let output = orchestrator(&[
+        "replay",
+        recording,
+        "--participant",
+        "sensor",
+        "--from",
+        slower.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(output.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains(&format!("diverges at tick {first} (sensor.output:")),
+        "first divergence at tick {first}: {stdout}"
+    );
+    let diff = std::fs::read_to_string(out.join("diff.csv")).unwrap();
+    assert!(
+        diff.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with(&format!("{first},sensor.output,")),
+        "{diff}"
+    );
+
+    // A participant the system does not have: bad input naming those it has, nothing written.
+    let out = dir.path().join("replay-none");
+    let output = orchestrator(&[
+        "replay",
+        recording,
+        "--participant",
+        "sensr",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no participant `sensr` (participants: plant, sensor, controller)"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}
