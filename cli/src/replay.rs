@@ -14,7 +14,10 @@ use imp_orchestrator::cosim::{run_multi_process_keeping_figures, BusOptions, Sta
 use imp_orchestrator::inprocess::build_loop;
 use imp_orchestrator::record::{run_metadata, BusSettings, RecordedScenario};
 use imp_orchestrator::scenario::{Scenario, ScenarioSource};
-use imp_orchestrator::system::{recorded_scenario, replay_participant, SystemTrace};
+use imp_orchestrator::system::{
+    recorded_scenario, replay_participant, replay_participant_on_bus, BusReplayError,
+    ParticipantTable, SeatLaunch, SystemBusOptions, SystemTrace,
+};
 use imp_orchestrator::trace::TraceWriter;
 
 use crate::error::CliError;
@@ -187,6 +190,8 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     if SystemRecording::is_system_recording(&args.recording) {
         return replay_system(&args);
     }
+    let (recording, source, mut scenario) =
+        open(&args.recording, false).map_err(CliError::BadInput)?;
     if args.participant.is_some() {
         return Err(CliError::bad_input(format!(
             "{}: --participant replays a participant of a system's recording; this is a \
@@ -194,8 +199,6 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
             args.recording.display()
         )));
     }
-    let (recording, source, mut scenario) =
-        open(&args.recording, false).map_err(CliError::BadInput)?;
     if args.external_controller {
         return replay_controller_on_the_bus(&args, &recording, &source, &scenario);
     }
@@ -251,21 +254,57 @@ fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
     let trace_path = out.join("trace.csv");
     let mut trace = SystemTrace::create(&trace_path, &system)
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", trace_path.display())))?;
-    let comparison = replay_participant(
-        &recording,
-        (&source, &scenario),
-        name,
-        (&live.0, &live.1),
-        &mut trace,
-    )
-    .map_err(|e| {
+    let refused = |message: String| {
         drop(std::fs::remove_file(&trace_path));
         drop(std::fs::remove_dir(&out));
-        CliError::bad_input(e)
-    })?;
-    trace
-        .finish()
-        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", trace_path.display())))?;
+        CliError::BadInput(message)
+    };
+    // A program of the user's runs on the bus, every other participant given by the master.
+    let external = live
+        .1
+        .participant_tables()
+        .iter()
+        .find_map(|table| match table {
+            ParticipantTable::External {
+                name: n, command, ..
+            } if n == name => Some(command.clone()),
+            _ => None,
+        });
+    let comparison = match external {
+        None => {
+            let compared = replay_participant(
+                &recording,
+                (&source, &scenario),
+                name,
+                (&live.0, &live.1),
+                &mut trace,
+            )
+            .map_err(|e| refused(e.to_string()))?;
+            trace.finish().map_err(|e| {
+                CliError::Failed(format!("cannot write {}: {e}", trace_path.display()))
+            })?;
+            compared
+        }
+        Some(command) => {
+            let options = SystemBusOptions {
+                run_id: args.run_id.clone(),
+                attach_timeout: Duration::from_secs_f64(args.attach_timeout_s),
+                ..SystemBusOptions::default()
+            };
+            replay_participant_on_bus(
+                &recording,
+                (&source, &scenario),
+                name,
+                SeatLaunch::External(command),
+                &options,
+                (&mut trace, &trace_path),
+            )
+            .map_err(|e| match e {
+                BusReplayError::BadInput(message) => refused(message),
+                BusReplayError::Failed(message) => CliError::Failed(message),
+            })?
+        }
+    };
     let against = match &args.from {
         None => format!("participant `{name}` as recorded"),
         Some(path) => format!("participant `{name}` of {}", path.display()),

@@ -15,11 +15,14 @@ mod run;
 mod tests;
 
 pub use on_bus::{
-    run_system_on_bus, BusSchedule, SeatFigures, SeatLaunch, SystemBusFailure, SystemBusOptions,
-    SystemBusReport,
+    run_system_on_bus, BusSchedule, RecordedSeat, SeatFigures, SeatLaunch, SystemBusFailure,
+    SystemBusOptions, SystemBusReport,
 };
 pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
-pub use replay::{recorded_scenario, replay_participant, SystemReplayError};
+pub use replay::{
+    recorded_scenario, replay_participant, replay_participant_on_bus, BusReplayError,
+    SystemReplayError,
+};
 pub use run::{run_system, run_system_rows, run_ticks, SystemRunError, SystemTrace};
 
 use crate::fmu_model::FmuParticipant;

@@ -20,6 +20,7 @@
 //! (1 ms) or the stall timeout, naming it; the rows done stay whole.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
@@ -31,6 +32,7 @@ use imp_bus::system::{
 };
 use imp_bus::wait::Waiter;
 use imp_bus::{signals, RunId, WaitSettings};
+use imp_recording::SystemRow;
 use imp_schemas::{
     Pacing, SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_FINAL, SYSTEM_FLAG_PUBLISH,
     SYSTEM_FLAG_STOP, SYSTEM_JOIN_MAGIC,
@@ -72,6 +74,17 @@ pub enum SeatLaunch {
     BuiltIn,
     /// A program of the user's: this command (program, arguments) or, `None`, started by hand.
     External(Option<Vec<String>>),
+    /// No process: the master gives this participant's recorded outputs, tick by tick (a
+    /// replay of another participant against a recording).
+    Recorded(RecordedSeat),
+}
+
+/// A participant's outputs as a recording has them: its values in every recorded row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedSeat {
+    pub rows: Arc<Vec<SystemRow>>,
+    /// Where its outputs start in a row.
+    pub offset: usize,
 }
 
 impl BusSchedule {
@@ -193,6 +206,8 @@ struct Seat {
     round_trip: Histogram<u64>,
     step: Histogram<u64>,
     process: Option<ParticipantProcess>,
+    /// Given from a recording instead of by a process.
+    recorded: Option<RecordedSeat>,
     _services: SeatServices,
 }
 
@@ -276,6 +291,8 @@ enum Launch {
     Process(String, PathBuf, Vec<String>, Vec<(&'static str, String)>),
     /// Started by hand: what to start, for the message.
     ByHand(String),
+    /// Not started: its outputs come from a recording.
+    Recorded,
 }
 
 impl BusMaster {
@@ -313,13 +330,20 @@ impl BusMaster {
                 round_trip: histogram(),
                 step: histogram(),
                 process: None,
+                recorded: None,
                 _services: services,
             });
         }
+        for (seat, launch) in seats.iter_mut().zip(&schedule.launch) {
+            if let SeatLaunch::Recorded(recorded) = launch {
+                seat.recorded = Some(recorded.clone());
+            }
+        }
         let dt_ns = (schedule.dt_s * 1e9).round() as u64;
-        // Every participant and the orchestrator poll.
+        // Every participant process and the orchestrator poll.
+        let processes = seats.iter().filter(|seat| seat.recorded.is_none()).count();
         let waiter =
-            Waiter::new(options.wait, schedule.pacing, dt_ns).sharing_cores_with(seats.len() + 1);
+            Waiter::new(options.wait, schedule.pacing, dt_ns).sharing_cores_with(processes + 1);
         Ok(BusMaster {
             master: plan.master,
             order: plan.order.clone(),
@@ -353,6 +377,9 @@ impl BusMaster {
             .map(|(seat, launch)| {
                 let label = format!("participant `{}`", seat.name);
                 let attached = options.attach.as_deref() == Some(seat.name.as_str());
+                if let SeatLaunch::Recorded(_) = launch {
+                    return Ok(Launch::Recorded);
+                }
                 let SeatLaunch::External(command) = launch else {
                     let mut args = vec![
                         "participant".to_string(),
@@ -410,6 +437,7 @@ impl BusMaster {
                     "orchestrator: run {run_id}: waiting up to {:?} for {what}",
                     options.attach_timeout
                 ),
+                Launch::Recorded => {}
             }
         }
         Ok(())
@@ -433,7 +461,7 @@ impl BusMaster {
             .create()
             .map_err(|e| imp_bus::BusError::iceoryx("verdict publisher", e))?;
         let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
-        let mut admitted = vec![false; self.seats.len()];
+        let mut admitted: Vec<bool> = self.seats.iter().map(|s| s.recorded.is_some()).collect();
         while admitted.iter().any(|a| !a) {
             while let Some(sample) = joins
                 .receive()
@@ -612,6 +640,9 @@ impl BusMaster {
     /// Sends participant `p` its inputs of `tick`, read from the outputs as they stand.
     fn send(&mut self, p: usize, tick: u64, flags: u32) -> Result<(), BusRunError> {
         let seat = &mut self.seats[p];
+        if seat.recorded.is_some() {
+            return Ok(());
+        }
         seat.wiring.read(&self.outputs, &mut seat.inputs);
         let header = SystemHeader {
             tick,
@@ -627,6 +658,9 @@ impl BusMaster {
     /// feedthrough go into the outputs; after a step those with feedthrough do, and those
     /// without (of the next tick) wait in `next`.
     fn answer(&mut self, p: usize, tick: u64, publish: bool) -> Result<(), BusRunError> {
+        if let Some(recorded) = &self.seats[p].recorded {
+            return self.answer_from_recording(p, recorded.clone(), tick, publish);
+        }
         let mut polls = 0u32;
         loop {
             let seat = &mut self.seats[p];
@@ -671,6 +705,41 @@ impl BusMaster {
             self.waiter.backoff(polls);
             polls = polls.saturating_add(1);
         }
+    }
+
+    /// [`BusMaster::answer`] of a recorded participant: its recorded outputs of `tick` (and
+    /// those without feedthrough of `tick + 1`, where the recording has that tick).
+    fn answer_from_recording(
+        &mut self,
+        p: usize,
+        recorded: RecordedSeat,
+        tick: u64,
+        publish: bool,
+    ) -> Result<(), BusRunError> {
+        let seat = &mut self.seats[p];
+        let row = |tick: u64| {
+            recorded.rows.get(tick as usize).ok_or_else(|| {
+                BusRunError::Protocol(format!("the recording ends before tick {tick}"))
+            })
+        };
+        let at = seat.wiring.outputs.start;
+        let values = &row(tick)?.values[recorded.offset..];
+        let now = match publish {
+            true => &seat.wiring.state,
+            false => &seat.wiring.feedthrough,
+        };
+        for slots in now {
+            self.outputs[at + slots.start..at + slots.end].copy_from_slice(&values[slots.clone()]);
+        }
+        if !publish {
+            if let Ok(next) = row(tick + 1) {
+                let next = &next.values[recorded.offset..];
+                for slots in &seat.wiring.state {
+                    seat.next[slots.clone()].copy_from_slice(&next[slots.clone()]);
+                }
+            }
+        }
+        Ok(())
     }
 
     /// At most every [`HOUSEKEEPING_PERIOD_NS`]: signals, participants that ended, the stall
@@ -758,6 +827,7 @@ impl BusMaster {
                 .seats
                 .iter()
                 .zip(cpu)
+                .filter(|(seat, _)| seat.recorded.is_none())
                 .map(|(seat, cpu_s)| SeatFigures {
                     name: seat.name.clone(),
                     pid: seat.process.as_ref().map_or(0, |p| p.pid),

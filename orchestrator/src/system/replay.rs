@@ -4,20 +4,34 @@
 //! the recorded scenario or from another one; its outputs are compared with the recorded ones
 //! bit for bit.
 
+use std::path::Path;
 use std::rc::Rc;
+use std::sync::Arc;
 
 use imp_plant::Plant;
 use imp_recording::{SystemRecording, SystemRow};
 use imp_replay::Comparison;
 use imp_system::{fingerprint, port_list, Executor, Model, PortKind, StepError, System};
 
+use super::on_bus::{run_system_on_bus, BusSchedule, RecordedSeat, SeatLaunch, SystemBusOptions};
 use super::run::{model, SystemTrace};
-use crate::scenario::{Scenario, ScenarioSource};
+use crate::scenario::{Pacing, Scenario, ScenarioSource};
 
 /// Why a replay could not run (bad input: nothing was replayed).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct SystemReplayError(String);
+
+/// Why a replay on the bus ended without a comparison.
+#[derive(Debug, thiserror::Error)]
+pub enum BusReplayError {
+    /// Nothing was replayed: the recording, the participant or the run's settings.
+    #[error("{0}")]
+    BadInput(String),
+    /// The replay started and failed (the participant lost, a protocol error).
+    #[error("{0}")]
+    Failed(String),
+}
 
 /// A recorded participant: its outputs of every tick, as the recording has them.
 struct RecordedModel {
@@ -206,4 +220,91 @@ fn check_recorded_ports(
             "{origin}: the recording's participants and outputs are not its scenario's"
         ))),
     }
+}
+
+/// Replays participant `name` of `recording` (made with `recorded`) on the bus, as fast as
+/// possible: `launch` starts it (its command, `orchestrator participant` with `options`'
+/// arguments, or by hand), the master gives every other participant's recorded outputs, and
+/// the rows go into `trace` (written to `trace_path`); `name`'s outputs in them are then
+/// compared with the recorded ones. A participant with other ports than the recorded one is
+/// refused at its join.
+pub fn replay_participant_on_bus(
+    recording: &SystemRecording,
+    recorded: (&ScenarioSource, &Scenario),
+    name: &str,
+    launch: SeatLaunch,
+    options: &SystemBusOptions,
+    (trace, trace_path): (&mut SystemTrace, &Path),
+) -> Result<Comparison, BusReplayError> {
+    let bad = |message: String| BusReplayError::BadInput(message);
+    let (system, plan) = recorded
+        .0
+        .planned_system(recorded.1)
+        .map_err(|e| bad(e.to_string()))?;
+    check_recorded_ports(recording, &system, &recorded.0.origin).map_err(|e| bad(e.0))?;
+    let rows = Arc::new(recording.rows.clone());
+    let mut offset = 0;
+    let mut own_slots = None;
+    let mut launches = Vec::with_capacity(system.participants.len());
+    for participant in &system.participants {
+        let width: usize = participant
+            .ports_of(PortKind::Output)
+            .map(|port| port.ty.len())
+            .sum();
+        if participant.name == name {
+            own_slots = Some(offset..offset + width);
+            launches.push(launch.clone());
+        } else {
+            launches.push(SeatLaunch::Recorded(RecordedSeat {
+                rows: rows.clone(),
+                offset,
+            }));
+        }
+        offset += width;
+    }
+    let Some(own_slots) = own_slots else {
+        let known: Vec<&str> = system
+            .participants
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect();
+        return Err(bad(format!(
+            "{}: there is no participant `{name}` (participants: {})",
+            recorded.0.origin,
+            known.join(", ")
+        )));
+    };
+    let schedule = BusSchedule {
+        dt_s: recorded.1.dt_s(),
+        steps: rows.len() as u64,
+        pacing: Pacing::Afap,
+        launch: launches,
+    };
+    let ran = run_system_on_bus(&schedule, &system, &plan, options, trace);
+    trace
+        .finish()
+        .map_err(|e| BusReplayError::Failed(format!("replay trace: {e}")))?;
+    if let Err(failure) = ran {
+        return Err(match failure.started || !failure.error.is_bad_input() {
+            true => BusReplayError::Failed(failure.error.to_string()),
+            false => BusReplayError::BadInput(failure.error.to_string()),
+        });
+    }
+    let text = std::fs::read_to_string(trace_path)
+        .map_err(|e| BusReplayError::Failed(format!("{}: {e}", trace_path.display())))?;
+    let signals = system.signal_names();
+    let mut comparison = Comparison::default();
+    for (line, row) in text.lines().skip(1).zip(rows.iter()) {
+        let replayed: Vec<f64> = line
+            .split(',')
+            .skip(2)
+            .map(|cell| cell.parse().unwrap_or(f64::NAN))
+            .collect();
+        let compared: Vec<(&str, f64, f64)> = own_slots
+            .clone()
+            .map(|at| (signals[at].as_str(), row.values[at], replayed[at]))
+            .collect();
+        comparison.tick(row.tick, &compared);
+    }
+    Ok(comparison)
 }

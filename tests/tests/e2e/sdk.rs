@@ -527,3 +527,70 @@ fn an_sdk_participant_ends_on_its_own_when_the_orchestrator_is_killed() {
     // docs/reliability.md: the built-in participants take 20-70 ms; far below this bound.
     assert!(after < std::time::Duration::from_secs(2), "{after:?}");
 }
+
+/// A program of the user's replayed against its run's recording on the bus (docs/recording.md,
+/// "Replaying a participant of a system"): the master gives the plant's and the controller's
+/// recorded outputs, the SDK sensor runs as its own process; identical as recorded, and a
+/// slower one diverges at the first tick where the closed loop with it differs.
+#[test]
+fn rust_and_python_sdk_participants_replay_their_recording_on_the_bus() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["python-sensor", "rust-sensor"] {
+        let scenario = workspace_root().join(format!("scenarios/systems/{name}.toml"));
+        let out = dir.path().join(name);
+        succeeded(&run_afap(&scenario, &out));
+        let recording = out.join("run.mcap");
+        let recording = recording.to_str().unwrap();
+        let replay = out.join("replay");
+        let output = orchestrator(&[
+            "replay",
+            recording,
+            "--participant",
+            "sensor",
+            "--out",
+            replay.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        succeeded(&output);
+        assert!(
+            stdout.contains("identical: 625 ticks, every value bit for bit"),
+            "{name}: {stdout}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(replay.join("trace.csv")).unwrap(),
+            std::fs::read_to_string(out.join("trace.csv")).unwrap(),
+            "{name}"
+        );
+
+        let slower = shipped_with(dir.path(), name, |text| {
+            text.replace("\"0.002\"", "\"0.003\"")
+        });
+        let closed = dir.path().join(format!("{name}-slower"));
+        succeeded(&run_afap(&slower, &closed));
+        let (header, recorded) = trace(&out);
+        let (_, changed) = trace(&closed);
+        let column = header.iter().position(|c| c == "sensor.filtered").unwrap();
+        let first = recorded
+            .iter()
+            .zip(&changed)
+            .position(|(a, b)| a[column].to_bits() != b[column].to_bits())
+            .expect("the slower sensor changes the run");
+        let output = orchestrator(&[
+            "replay",
+            recording,
+            "--participant",
+            "sensor",
+            "--from",
+            slower.to_str().unwrap(),
+            "--out",
+            replay.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert_eq!(output.status.code(), Some(1), "{name}: {stdout}");
+        assert!(
+            stdout.contains(&format!("diverges at tick {first} (sensor.filtered:")),
+            "{name}: first divergence at tick {first}: {stdout}"
+        );
+    }
+}
