@@ -291,7 +291,7 @@ pub(super) fn proc_stat_fields(pid: u32) -> Option<Vec<String>> {
 }
 
 /// Alive = exists and is not a zombie.
-fn pid_alive(pid: u32) -> bool {
+pub(crate) fn pid_alive(pid: u32) -> bool {
     proc_stat_fields(pid).is_some_and(|fields| fields.first().map(String::as_str) != Some("Z"))
 }
 

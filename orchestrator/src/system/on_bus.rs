@@ -43,7 +43,7 @@ use serde::Serialize;
 use super::{ParticipantTable, SystemTrace};
 use crate::cosim::liveness::Watchdog;
 use crate::cosim::processes::{
-    cpu_s, locate_program, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
+    cpu_s, locate_program, pid_alive, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
     EXIT_GRACE_AFTER_STALL,
 };
 use crate::cosim::{default_stall_timeout, locate_binary, BusRunError, Percentiles};
@@ -52,6 +52,9 @@ use crate::ssp_system::CheckedSsp;
 
 /// Watch the participants and signals this often while waiting for an answer.
 const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
+/// A refused participant has this long to read its verdict (and exit) before the run's
+/// services go.
+const REFUSAL_LINGER: Duration = Duration::from_secs(2);
 /// Realtime: tick 0 starts this long after the last participant was admitted.
 const REALTIME_LEAD_NS: u64 = 20_000_000;
 
@@ -475,6 +478,14 @@ impl BusMaster {
                 verdicts
                     .send_copy(verdict)
                     .map_err(|e| imp_bus::BusError::iceoryx("send verdict", e))?;
+                if outcome.is_err() {
+                    // Its verdict lives in this publisher's memory: tearing the run down at
+                    // once can take it away before the participant has read it.
+                    let since = std::time::Instant::now();
+                    while pid_alive(join.pid) && since.elapsed() < REFUSAL_LINGER {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
                 outcome?;
             }
             if let Some(signal) = signals::termination_signal() {
