@@ -576,14 +576,9 @@ fn run_system_scenario(
     }
     if let Some(name) = &args.attach {
         if system.participant(name).is_none() {
-            let known: Vec<&str> = system
-                .participants
-                .iter()
-                .map(|p| p.name.as_str())
-                .collect();
             return Err(refuse(&format!(
                 "--attach {name}: there is no such participant ({})",
-                known.join(", ")
+                system.participant_names()
             )));
         }
     }

@@ -87,16 +87,10 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
     let (ssp, plan) = checked(path, args.duration_s, args.master)?;
     if let Some(name) = &args.attach {
         if ssp.system.participant(name).is_none() {
-            let known: Vec<&str> = ssp
-                .system
-                .participants
-                .iter()
-                .map(|p| p.name.as_str())
-                .collect();
             return Err(CliError::bad_input(format!(
                 "{}: --attach {name}: there is no such component ({})",
                 path.display(),
-                known.join(", ")
+                ssp.system.participant_names()
             )));
         }
     }

@@ -239,6 +239,12 @@ impl System {
     pub fn participant(&self, name: &str) -> Option<&Participant> {
         self.participants.iter().find(|p| p.name == name)
     }
+
+    /// Every participant's name, comma-separated: for messages that name the ones there are.
+    pub fn participant_names(&self) -> String {
+        let names: Vec<&str> = self.participants.iter().map(|p| p.name.as_str()).collect();
+        names.join(", ")
+    }
 }
 
 impl System {

@@ -49,15 +49,10 @@ pub fn serve_participant(
     let (system, _plan) = source.planned_system(scenario)?;
     let tables = scenario.participant_tables();
     let Some(index) = system.participants.iter().position(|p| p.name == name) else {
-        let known: Vec<&str> = system
-            .participants
-            .iter()
-            .map(|p| p.name.as_str())
-            .collect();
         return Err(ParticipantError::BadInput(format!(
             "{}: there is no participant `{name}` (participants: {})",
             source.origin,
-            known.join(", ")
+            system.participant_names()
         )));
     };
     let participant = &system.participants[index];
@@ -96,20 +91,14 @@ pub fn serve_ssp_participant(
 ) -> Result<(), ParticipantError> {
     let ssp = check_ssp(path, options).map_err(|e| ParticipantError::BadInput(e.to_string()))?;
     let dt_s = ssp.step_size_s;
-    let known: Vec<String> = ssp
-        .system
-        .participants
-        .iter()
-        .map(|p| p.name.clone())
-        .collect();
+    let known = ssp.system.participant_names();
     let participant = ssp.system.participant(name).cloned();
     let (Some(participant), Some(model)) =
         (participant, ssp.instantiate_one(name, &options.preload))
     else {
         return Err(ParticipantError::BadInput(format!(
-            "{}: there is no component `{name}` (components: {})",
+            "{}: there is no component `{name}` (components: {known})",
             path.display(),
-            known.join(", ")
         )));
     };
     let model = model?;

@@ -109,16 +109,7 @@ pub fn replay_participant(
         .map_err(|e| bad(e.to_string()))?;
     check_recorded_ports(recording, &system, &recorded.0.origin)?;
     let Some(index) = system.participants.iter().position(|p| p.name == name) else {
-        let known: Vec<&str> = system
-            .participants
-            .iter()
-            .map(|p| p.name.as_str())
-            .collect();
-        return Err(bad(format!(
-            "{}: there is no participant `{name}` (participants: {})",
-            recorded.0.origin,
-            known.join(", ")
-        )));
+        return Err(bad(no_participant(recorded.0, &system, name)));
     };
     let (live_system, _) = live
         .0
@@ -187,6 +178,15 @@ pub fn replay_participant(
         comparison.tick(row.tick, &compared);
     }
     Ok(comparison)
+}
+
+/// The message for a participant `name` that `system` (of `source`) does not have.
+fn no_participant(source: &ScenarioSource, system: &System, name: &str) -> String {
+    format!(
+        "{}: there is no participant `{name}` (participants: {})",
+        source.origin,
+        system.participant_names()
+    )
 }
 
 /// The recording's participants and output ports are the system's (names and lengths).
@@ -263,16 +263,7 @@ pub fn replay_participant_on_bus(
         offset += width;
     }
     let Some(own_slots) = own_slots else {
-        let known: Vec<&str> = system
-            .participants
-            .iter()
-            .map(|p| p.name.as_str())
-            .collect();
-        return Err(bad(format!(
-            "{}: there is no participant `{name}` (participants: {})",
-            recorded.0.origin,
-            known.join(", ")
-        )));
+        return Err(bad(no_participant(recorded.0, &system, name)));
     };
     let schedule = BusSchedule {
         dt_s: recorded.1.dt_s(),

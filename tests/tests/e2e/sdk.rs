@@ -9,7 +9,9 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use crate::support::{binaries_dir, columns, exclusive, python, unique_run_id, workspace_root};
+use crate::support::{
+    binaries_dir, columns, exclusive, first_difference, python, unique_run_id, workspace_root,
+};
 
 /// The orchestrator as a user runs it: from the repository root (the Python example's
 /// command names its script from there), with the test interpreter's directory first on PATH
@@ -568,14 +570,7 @@ fn rust_and_python_sdk_participants_replay_their_recording_on_the_bus() {
         });
         let closed = dir.path().join(format!("{name}-slower"));
         succeeded(&run_afap(&slower, &closed));
-        let (header, recorded) = trace(&out);
-        let (_, changed) = trace(&closed);
-        let column = header.iter().position(|c| c == "sensor.filtered").unwrap();
-        let first = recorded
-            .iter()
-            .zip(&changed)
-            .position(|(a, b)| a[column].to_bits() != b[column].to_bits())
-            .expect("the slower sensor changes the run");
+        let first = first_difference(&out, &closed, "sensor.filtered");
         let output = orchestrator(&[
             "replay",
             recording,

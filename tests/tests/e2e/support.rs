@@ -162,6 +162,19 @@ pub fn python() -> PathBuf {
     }
 }
 
+/// The first row at which column `column` of the trace.csv of the runs in `a` and `b` differs
+/// in its bits (a changed participant's first effect).
+pub fn first_difference(a: &Path, b: &Path, column: &str) -> usize {
+    let read = |dir: &Path| columns(&std::fs::read_to_string(dir.join("trace.csv")).unwrap());
+    let ((header, first), (_, second)) = (read(a), read(b));
+    let at = header.iter().position(|c| c == column).unwrap();
+    first
+        .iter()
+        .zip(&second)
+        .position(|(x, y)| x[at].to_bits() != y[at].to_bits())
+        .unwrap_or_else(|| panic!("{column} is the same in both runs"))
+}
+
 /// (header, rows) of a trace.
 pub fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = trace.lines();

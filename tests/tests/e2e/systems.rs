@@ -8,7 +8,9 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
 use crate::fault_support::{children, random_between, send, wait_gone, OrchestratorRun, PATIENCE};
-use crate::support::{binaries_dir, columns, exclusive, python, unique_run_id, workspace_root};
+use crate::support::{
+    binaries_dir, columns, exclusive, first_difference, python, unique_run_id, workspace_root,
+};
 
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(binaries_dir().join("orchestrator"))
@@ -749,14 +751,7 @@ fn each_participant_of_a_system_replays_its_recording_and_a_changed_one_diverges
         "--out",
         closed.to_str().unwrap(),
     ]);
-    let (header, recorded_rows) = trace(&run);
-    let (_, closed_rows) = trace(&closed);
-    let output_column = header.iter().position(|c| c == "sensor.output").unwrap();
-    let first = recorded_rows
-        .iter()
-        .zip(&closed_rows)
-        .position(|(a, b)| a[output_column].to_bits() != b[output_column].to_bits())
-        .expect("the slower sensor changes the run");
+    let first = first_difference(&run, &closed, "sensor.output");
     let out = dir.path().join("replay-slower");
     let output = orchestrator(&[
         "replay",
