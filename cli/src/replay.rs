@@ -87,6 +87,9 @@ fn open(
 }
 
 pub fn inspect(args: InspectArgs) -> Result<(), CliError> {
+    if SystemRecording::is_system_recording(&args.recording) {
+        return inspect_system(&args.recording);
+    }
     let (recording, _, _) = open(&args.recording, true).map_err(CliError::BadInput)?;
     let m = &recording.metadata;
     println!(
@@ -217,6 +220,52 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
     let comparison = replay_controller(&recording, controller.as_mut())
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.recording.display())))?;
     report(&args, &against, &comparison, &[])
+}
+
+/// `orchestrator inspect` of a system's recording: where it came from, its participants with
+/// their outputs, and its rows.
+fn inspect_system(path: &Path) -> Result<(), CliError> {
+    let recording = SystemRecording::read(path).map_err(CliError::bad_input)?;
+    let get = |key: &str| recording.metadata.get(key).map_or("-", String::as_str);
+    println!(
+        "{}: {} run of the system {} (master {}, dt {} s, program {})",
+        path.display(),
+        get("mode"),
+        get("source"),
+        get("master"),
+        get("dt_s"),
+        get("imp_version")
+    );
+    println!("  log_time: {}", get("time_base"));
+    for participant in &recording.participants {
+        let outputs: Vec<String> = participant
+            .outputs
+            .iter()
+            .map(|port| match (port.array, &port.unit) {
+                (true, _) => format!("{}[{}]", port.name, port.len),
+                (false, Some(unit)) => format!("{} [{unit}]", port.name),
+                (false, None) => port.name.clone(),
+            })
+            .collect();
+        println!("  /system/{:<16} {}", participant.name, outputs.join(", "));
+    }
+    let ticks = match (recording.rows.first(), recording.rows.last()) {
+        (Some(first), Some(last)) => format!(
+            "{} rows, ticks {}..={}, t {} s to {} s",
+            recording.rows.len(),
+            first.tick,
+            last.tick,
+            first.t_s,
+            last.t_s
+        ),
+        _ => "no rows".to_string(),
+    };
+    println!("  {ticks}");
+    match &recording.summary_json {
+        Some(_) => println!("  summary: present (the run's summary.json)"),
+        None => println!("  summary: absent (the run did not end cleanly)"),
+    }
+    Ok(())
 }
 
 /// A participant of a system's recording replayed in this process against the others'

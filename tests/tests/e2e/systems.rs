@@ -591,6 +591,20 @@ name = \"pair\"\nkind = \"sensor\"\ntime_constant_s = 0.0\n\
             "{how}: {checked}"
         );
     }
+    // `orchestrator inspect` reads it too.
+    let inspected = run_ok(&[
+        "inspect",
+        dir.path().join("run-0/run.mcap").to_str().unwrap(),
+    ]);
+    for expected in [
+        "afap run of the system ",
+        "/system/valve",
+        "opening [1]",
+        "625 rows, ticks 0..=624",
+        "summary: present",
+    ] {
+        assert!(inspected.contains(expected), "{expected:?} in {inspected}");
+    }
     let out = dir.path().join("no-record");
     run_ok(&[
         "run",
