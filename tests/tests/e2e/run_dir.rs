@@ -234,12 +234,17 @@ fn a_run_id_in_use_exits_2_naming_the_pid_and_the_refused_run_writes_nothing() {
     ]);
     let stderr = text(&second.stderr);
     assert_eq!(second.status.code(), Some(2), "{stderr}");
+    // The live processes attached to the run's first service: its orchestrator, and its plant
+    // too once that has said hello.
+    let named = stderr
+        .split_once(&format!("run id {run_id:?} is in use by pid"))
+        .and_then(|(_, rest)| rest.split_once(';'))
+        .map(|(pids, _)| pids.trim_start_matches('s').trim().to_string())
+        .unwrap_or_default();
     assert!(
-        stderr.contains(&format!(
-            "run id {run_id:?} is in use by pid {}",
-            first.id()
-        )),
-        "{stderr}"
+        named.split(", ").any(|pid| pid == first.id().to_string()),
+        "the orchestrator's pid {} among {named:?}: {stderr}",
+        first.id()
     );
     assert!(!stderr.contains("AlreadyExists"), "{stderr}");
     let expected: BTreeSet<String> = ["trace.csv".to_string()].into();
