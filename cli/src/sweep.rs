@@ -33,7 +33,7 @@ pub struct SweepArgs {
     /// scenario's name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Run each point in this process instead of as separate plant and controller processes.
+    /// Run each point in this process instead of as separate participant processes.
     #[arg(long)]
     pub in_process: bool,
     /// Runs at a time [default: 1 multi-process (each run already uses 2-3 processes), the
@@ -59,14 +59,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), CliError> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(CliError::bad_input)?;
     for source in &scenarios {
-        let scenario = source.parse().map_err(CliError::bad_input)?;
-        if scenario.is_system() && !args.in_process {
-            return Err(CliError::bad_input(format!(
-                "{}: a sweep of a system (a scenario with [[participant]] tables) runs each \
-                 point in this process: add --in-process",
-                source.origin
-            )));
-        }
+        source.parse().map_err(CliError::bad_input)?;
     }
     let cases = plan(&scenarios, &args.params, &args.set).map_err(CliError::bad_input)?;
     let (runner, default_jobs) = if args.in_process {

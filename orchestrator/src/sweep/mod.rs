@@ -21,7 +21,9 @@ use crate::inprocess::run_in_process;
 use crate::metrics::response_metrics;
 use crate::progress::Progress;
 use crate::scenario::{Scenario, ScenarioSource};
-use crate::system::run_system_rows;
+use crate::system::{
+    run_system_on_bus, run_system_rows, BusSchedule, SystemBusOptions, SystemTrace,
+};
 use crate::trace::TraceRow;
 use crate::trace::TraceWriter;
 use imp_plant::PlantOutput;
@@ -36,8 +38,19 @@ pub struct SweepCase {
     /// The swept values, in axis order.
     pub values: Vec<f64>,
     pub scenario: Scenario,
-    /// A system scenario's system and its plan, and where its loop signals are.
-    pub system: Option<(System, Plan, LoopSignals)>,
+    /// A system scenario's system and its plan, where its loop signals are, and its text
+    /// with this point's settings (what each participant process of a run on the bus reads).
+    pub system: Option<SystemCase>,
+}
+
+/// The system of a [`SweepCase`] whose scenario has `[[participant]]` tables.
+#[derive(Debug, Clone)]
+pub struct SystemCase {
+    pub system: System,
+    pub plan: Plan,
+    pub signals: LoopSignals,
+    /// The scenario file with this point's settings.
+    pub text: String,
 }
 
 /// Where a system's trace row holds what the response metrics need: the first `imp-plant`
@@ -133,7 +146,7 @@ pub fn plan(
                 true => {
                     let source = ScenarioSource {
                         name: base.name.clone(),
-                        text,
+                        text: text.clone(),
                         origin: base.origin.clone(),
                     };
                     let (system, plan) = source.planned_system(&scenario)?;
@@ -143,7 +156,12 @@ pub fn plan(
                             key: "participant".into(),
                             message,
                         })?;
-                    Some((system, plan, signals))
+                    Some(SystemCase {
+                        system,
+                        plan,
+                        signals,
+                        text,
+                    })
                 }
             };
             let series = match &point[1..] {
@@ -175,8 +193,8 @@ pub fn plan(
 #[derive(Debug, Clone)]
 pub enum Runner {
     InProcess,
-    /// Separate plant and controller processes, a fresh run id each (boxed: the options are
-    /// large next to the empty variant).
+    /// Separate participant processes, a fresh run id each (boxed: the options are large
+    /// next to the empty variant).
     MultiProcess(Box<BusOptions>),
 }
 
@@ -213,11 +231,15 @@ pub fn run(cases: &[SweepCase], runner: &Runner, jobs: usize) -> Vec<SweepRow> {
 fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow {
     let mut trace = TraceWriter::in_memory().with_progress(progress.clone());
     let outcome = match (&case.system, runner) {
-        (Some((system, plan, signals)), _) => {
-            run_system_rows(&case.scenario, system, plan, |tick, t_s, values| {
-                trace.push(signals.row(tick, t_s, values))
-            })
-            .map_err(|e| e.to_string())
+        (Some(system), Runner::InProcess) => run_system_rows(
+            &case.scenario,
+            &system.system,
+            &system.plan,
+            |tick, t_s, values| trace.push(system.signals.row(tick, t_s, values)),
+        )
+        .map_err(|e| e.to_string()),
+        (Some(system), Runner::MultiProcess(options)) => {
+            run_system_case_on_bus(&case.scenario, system, options, &mut trace)
         }
         (None, Runner::InProcess) => {
             run_in_process(&case.scenario, &mut trace).map_err(|e| e.to_string())
@@ -244,6 +266,55 @@ fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow 
             Some(_) => None,
         },
     }
+}
+
+/// One point of a system's sweep on the bus: each participant its own process, reading this
+/// point's scenario file; the rows the master writes are read back for the metrics.
+fn run_system_case_on_bus(
+    scenario: &Scenario,
+    case: &SystemCase,
+    options: &BusOptions,
+    trace: &mut TraceWriter,
+) -> Result<(), String> {
+    let dir = tempfile::Builder::new()
+        .prefix("imp-sweep-")
+        .tempdir()
+        .map_err(|e| format!("a folder for the point's files: {e}"))?;
+    let scenario_path = dir.path().join("scenario.toml");
+    std::fs::write(&scenario_path, &case.text)
+        .map_err(|e| format!("{}: {e}", scenario_path.display()))?;
+    let trace_path = dir.path().join("trace.csv");
+    let mut rows = SystemTrace::create(&trace_path, &case.system)
+        .map_err(|e| format!("{}: {e}", trace_path.display()))?;
+    let bus = SystemBusOptions {
+        wait: options.wait,
+        bin_dir: options.bin_dir.clone(),
+        stall_timeout: options.stall_timeout,
+        participant_args: vec!["--scenario".into(), scenario_path.display().to_string()],
+        ..SystemBusOptions::default()
+    };
+    let ran = run_system_on_bus(
+        &BusSchedule::of_scenario(scenario),
+        &case.system,
+        &case.plan,
+        &bus,
+        &mut rows,
+    );
+    rows.finish()
+        .map_err(|e| format!("{}: {e}", trace_path.display()))?;
+    let text = std::fs::read_to_string(&trace_path)
+        .map_err(|e| format!("{}: {e}", trace_path.display()))?;
+    for line in text.lines().skip(1) {
+        let cells: Vec<f64> = line
+            .split(',')
+            .map(|cell| cell.parse().unwrap_or(f64::NAN))
+            .collect();
+        let row = case.signals.row(cells[0] as u64, cells[1], &cells[2..]);
+        trace
+            .push(row)
+            .map_err(|e| format!("the point's rows: {e}"))?;
+    }
+    ran.map(drop).map_err(|failure| failure.error.to_string())
 }
 
 #[cfg(test)]

@@ -208,24 +208,33 @@ fn a_system_sweeps_its_participants_keys_and_a_wire_of_a_sensor_sweeps_as_the_lo
         .collect();
     assert!(overshoot.windows(2).all(|w| w[1] > w[0]), "{overshoot:?}");
 
-    // On the bus it is refused, and so is a key the participant does not have.
-    for (args, expected) in [
-        (
-            vec!["--param", "sensor.time_constant_s=0,0.01"],
-            "add --in-process",
-        ),
-        (
-            vec!["--param", "sensor.lag_s=0,0.01", "--in-process"],
-            "`sensor.lag_s`",
-        ),
-    ] {
-        let out = dir.path().join("refused");
-        let mut all = vec!["sweep", path(&sensor), "--out", path(&out)];
-        all.extend(args);
-        let output = orchestrator(&all);
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{stderr}");
-        assert!(stderr.contains(expected), "{expected:?} in {stderr}");
-        assert!(!out.exists());
-    }
+    // On the bus, each participant its own process at every point: the same metrics.
+    let bus_out = dir.path().join("lag-on-the-bus");
+    succeeds(&[
+        "sweep",
+        path(&sensor),
+        "--param",
+        "sensor.time_constant_s=0:0.01:3",
+        "--set",
+        "bus.pacing=afap",
+        "--out",
+        path(&bus_out),
+    ]);
+    assert_eq!(swept_metrics(&bus_out), swept_metrics(&lag_out));
+
+    // A key the participant does not have: refused before any run.
+    let out = dir.path().join("refused");
+    let output = orchestrator(&[
+        "sweep",
+        path(&sensor),
+        "--out",
+        path(&out),
+        "--param",
+        "sensor.lag_s=0,0.01",
+        "--in-process",
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`sensor.lag_s`"), "{stderr}");
+    assert!(!out.exists());
 }
