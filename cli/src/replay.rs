@@ -87,8 +87,8 @@ fn open(
 }
 
 pub fn inspect(args: InspectArgs) -> Result<(), CliError> {
-    if SystemRecording::is_system_recording(&args.recording) {
-        return inspect_system(&args.recording);
+    if let Some(recording) = SystemRecording::read(&args.recording).map_err(CliError::bad_input)? {
+        return inspect_system(&args.recording, &recording);
     }
     let (recording, _, _) = open(&args.recording, true).map_err(CliError::BadInput)?;
     let m = &recording.metadata;
@@ -190,8 +190,8 @@ fn print_summary_figures(summary_json: &str) {
 }
 
 pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
-    if SystemRecording::is_system_recording(&args.recording) {
-        return replay_system(&args);
+    if let Some(recording) = SystemRecording::read(&args.recording).map_err(CliError::bad_input)? {
+        return replay_system(&args, &recording);
     }
     let (recording, source, mut scenario) =
         open(&args.recording, false).map_err(CliError::BadInput)?;
@@ -224,8 +224,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), CliError> {
 
 /// `orchestrator inspect` of a system's recording: where it came from, its participants with
 /// their outputs, and its rows.
-fn inspect_system(path: &Path) -> Result<(), CliError> {
-    let recording = SystemRecording::read(path).map_err(CliError::bad_input)?;
+fn inspect_system(path: &Path, recording: &SystemRecording) -> Result<(), CliError> {
     let get = |key: &str| recording.metadata.get(key).map_or("-", String::as_str);
     println!(
         "{}: {} run of the system {} (master {}, dt {} s, program {})",
@@ -270,9 +269,8 @@ fn inspect_system(path: &Path) -> Result<(), CliError> {
 
 /// A participant of a system's recording replayed in this process against the others'
 /// recorded outputs: replay/trace.csv and diff.csv.
-fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
+fn replay_system(args: &ReplayArgs, recording: &SystemRecording) -> Result<(), CliError> {
     let shown = args.recording.display().to_string();
-    let recording = SystemRecording::read(&args.recording).map_err(CliError::bad_input)?;
     let Some(name) = &args.participant else {
         let names: Vec<&str> = recording
             .participants
@@ -285,7 +283,7 @@ fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
             names.join(", ")
         )));
     };
-    let (source, scenario) = recorded_scenario(&recording, &shown).map_err(CliError::bad_input)?;
+    let (source, scenario) = recorded_scenario(recording, &shown).map_err(CliError::bad_input)?;
     let live = match &args.from {
         None => (source.clone(), scenario.clone()),
         Some(path) => {
@@ -322,7 +320,7 @@ fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
     let comparison = match external {
         None => {
             let compared = replay_participant(
-                &recording,
+                recording,
                 (&source, &scenario),
                 name,
                 (&live.0, &live.1),
@@ -341,12 +339,12 @@ fn replay_system(args: &ReplayArgs) -> Result<(), CliError> {
                 ..SystemBusOptions::default()
             };
             replay_participant_on_bus(
-                &recording,
+                recording,
                 (&source, &scenario),
                 name,
                 SeatLaunch::External(command),
                 &options,
-                (&mut trace, &trace_path),
+                &mut trace,
             )
             .map_err(|e| match e {
                 BusReplayError::BadInput(message) => refused(message),

@@ -216,30 +216,21 @@ pub struct SystemRecording {
 }
 
 impl SystemRecording {
-    /// Whether the file at `path` is a system recording (it has a `system` record).
-    pub fn is_system_recording(path: &Path) -> bool {
-        std::fs::read(path).is_ok_and(|bytes| {
-            mcap::read::ChunkFlattener::new(&bytes).is_ok_and(|records| {
-                records.map_while(Result::ok).any(
-                    |record| matches!(record, Record::Metadata(m) if m.name == SYSTEM_METADATA),
-                )
-            })
-        })
-    }
-
-    /// Reads `path` whole; a file cut off ends at its last whole row.
-    pub fn read(path: &Path) -> Result<SystemRecording, RecordingError> {
+    /// Reads `path` whole, if it is a system's recording (an MCAP file with a `system`
+    /// record); a file cut off ends at its last whole row. `None` for any other file, which is
+    /// the loop's reader's to judge.
+    pub fn read(path: &Path) -> Result<Option<SystemRecording>, RecordingError> {
         let shown = path.display().to_string();
         let corrupt = |reason: String| RecordingError::Foreign {
             path: shown.clone(),
             reason,
         };
-        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
-            path: shown.clone(),
-            source,
-        })?;
-        let records =
-            mcap::read::ChunkFlattener::new(&bytes).map_err(|e| corrupt(e.to_string()))?;
+        let Ok(bytes) = std::fs::read(path) else {
+            return Ok(None);
+        };
+        let Ok(records) = mcap::read::ChunkFlattener::new(&bytes) else {
+            return Ok(None);
+        };
         let mut metadata = None;
         let mut summary_json = None;
         let mut channels: BTreeMap<u16, String> = BTreeMap::new();
@@ -259,7 +250,9 @@ impl SystemRecording {
                 _ => {}
             }
         }
-        let mut metadata = metadata.ok_or_else(|| corrupt("it has no `system` record".into()))?;
+        let Some(mut metadata) = metadata else {
+            return Ok(None);
+        };
         let participants: Vec<RecordedParticipant> = metadata
             .remove("participants")
             .ok_or_else(|| corrupt("its `system` record lists no participants".into()))
@@ -314,12 +307,12 @@ impl SystemRecording {
             .take_while(|&&count| count == participants.len())
             .count();
         rows.truncate(whole);
-        Ok(SystemRecording {
+        Ok(Some(SystemRecording {
             metadata,
             participants,
             rows,
             summary_json,
-        })
+        }))
     }
 }
 

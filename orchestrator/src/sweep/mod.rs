@@ -269,7 +269,7 @@ fn run_case(case: &SweepCase, runner: &Runner, progress: &Progress) -> SweepRow 
 }
 
 /// One point of a system's sweep on the bus: each participant its own process, reading this
-/// point's scenario file; the rows the master writes are read back for the metrics.
+/// point's scenario file; the rows the master writes are kept for the metrics.
 fn run_system_case_on_bus(
     scenario: &Scenario,
     case: &SystemCase,
@@ -286,6 +286,7 @@ fn run_system_case_on_bus(
     let trace_path = dir.path().join("trace.csv");
     let mut rows = SystemTrace::create(&trace_path, &case.system)
         .map_err(|e| format!("{}: {e}", trace_path.display()))?;
+    rows.keep_rows();
     let bus = SystemBusOptions {
         wait: options.wait,
         bin_dir: options.bin_dir.clone(),
@@ -302,16 +303,9 @@ fn run_system_case_on_bus(
     );
     rows.finish()
         .map_err(|e| format!("{}: {e}", trace_path.display()))?;
-    let text = std::fs::read_to_string(&trace_path)
-        .map_err(|e| format!("{}: {e}", trace_path.display()))?;
-    for line in text.lines().skip(1) {
-        let cells: Vec<f64> = line
-            .split(',')
-            .map(|cell| cell.parse().unwrap_or(f64::NAN))
-            .collect();
-        let row = case.signals.row(cells[0] as u64, cells[1], &cells[2..]);
+    for row in rows.kept_rows() {
         trace
-            .push(row)
+            .push(case.signals.row(row.tick, row.t_s, &row.values))
             .map_err(|e| format!("the point's rows: {e}"))?;
     }
     ran.map(drop).map_err(|failure| failure.error.to_string())

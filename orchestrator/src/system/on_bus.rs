@@ -82,13 +82,9 @@ pub enum SeatLaunch {
     Recorded(RecordedSeat),
 }
 
-/// A participant's outputs as a recording has them: its values in every recorded row.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RecordedSeat {
-    pub rows: Arc<Vec<SystemRow>>,
-    /// Where its outputs start in a row.
-    pub offset: usize,
-}
+/// A recording's rows (every participant's outputs, as trace.csv has them): a recorded seat
+/// takes its own outputs from them, where its wiring puts them.
+pub type RecordedSeat = Arc<Vec<SystemRow>>;
 
 impl BusSchedule {
     /// The schedule of a system scenario: its step, length, pacing and external participants.
@@ -729,12 +725,12 @@ impl BusMaster {
     ) -> Result<(), BusRunError> {
         let seat = &mut self.seats[p];
         let row = |tick: u64| {
-            recorded.rows.get(tick as usize).ok_or_else(|| {
+            recorded.get(tick as usize).ok_or_else(|| {
                 BusRunError::Protocol(format!("the recording ends before tick {tick}"))
             })
         };
         let at = seat.wiring.outputs.start;
-        let values = &row(tick)?.values[recorded.offset..];
+        let values = &row(tick)?.values[at..];
         let now = match publish {
             true => &seat.wiring.state,
             false => &seat.wiring.feedthrough,
@@ -744,7 +740,7 @@ impl BusMaster {
         }
         if !publish {
             if let Ok(next) = row(tick + 1) {
-                let next = &next.values[recorded.offset..];
+                let next = &next.values[at..];
                 for slots in &seat.wiring.state {
                     seat.next[slots.clone()].copy_from_slice(&next[slots.clone()]);
                 }

@@ -4,16 +4,18 @@
 //! the recorded scenario or from another one; its outputs are compared with the recorded ones
 //! bit for bit.
 
-use std::path::Path;
+use std::ops::Range;
 use std::rc::Rc;
 use std::sync::Arc;
 
 use imp_plant::Plant;
 use imp_recording::{SystemRecording, SystemRow};
 use imp_replay::Comparison;
-use imp_system::{fingerprint, port_list, Executor, Model, PortKind, StepError, System};
+use imp_system::{
+    fingerprint, port_list, Executor, Model, Plan, PortKind, SeatWiring, StepError, System, Wiring,
+};
 
-use super::on_bus::{run_system_on_bus, BusSchedule, RecordedSeat, SeatLaunch, SystemBusOptions};
+use super::on_bus::{run_system_on_bus, BusSchedule, SeatLaunch, SystemBusOptions};
 use super::run::{model, SystemTrace};
 use crate::scenario::{Pacing, Scenario, ScenarioSource};
 
@@ -33,25 +35,28 @@ pub enum BusReplayError {
     Failed(String),
 }
 
-/// A recorded participant: its outputs of every tick, as the recording has them.
+/// A recorded participant: its outputs of every tick, as the recording has them, where its
+/// wiring puts them in a row.
 struct RecordedModel {
     rows: Rc<Vec<SystemRow>>,
-    /// Where its outputs start in a row.
-    offset: usize,
-    /// Its output slots with and without feedthrough.
-    feedthrough: Vec<bool>,
+    wiring: SeatWiring,
 }
 
 impl RecordedModel {
-    fn write(&self, tick: u64, outputs: &mut [f64], feedthrough: bool) -> Result<(), StepError> {
+    /// Its recorded outputs of `tick` in `slots` (its outputs with or without feedthrough).
+    fn write(
+        &self,
+        tick: u64,
+        outputs: &mut [f64],
+        slots: &[Range<usize>],
+    ) -> Result<(), StepError> {
         let row = self
             .rows
             .get(tick as usize)
             .ok_or_else(|| format!("the recording ends before tick {tick}"))?;
-        for (slot, output) in outputs.iter_mut().enumerate() {
-            if self.feedthrough[slot] == feedthrough {
-                *output = row.values[self.offset + slot];
-            }
+        let recorded = &row.values[self.wiring.outputs.start..];
+        for slot in slots {
+            outputs[slot.clone()].copy_from_slice(&recorded[slot.clone()]);
         }
         Ok(())
     }
@@ -59,11 +64,11 @@ impl RecordedModel {
 
 impl Model for RecordedModel {
     fn publish(&mut self, tick: u64, outputs: &mut [f64]) -> Result<(), StepError> {
-        self.write(tick, outputs, false)
+        self.write(tick, outputs, &self.wiring.state)
     }
 
     fn step(&mut self, tick: u64, _inputs: &[f64], outputs: &mut [f64]) -> Result<(), StepError> {
-        self.write(tick, outputs, true)
+        self.write(tick, outputs, &self.wiring.feedthrough)
     }
 }
 
@@ -103,14 +108,7 @@ pub fn replay_participant(
     trace: &mut SystemTrace,
 ) -> Result<Comparison, SystemReplayError> {
     let bad = |message: String| SystemReplayError(message);
-    let (system, plan) = recorded
-        .0
-        .planned_system(recorded.1)
-        .map_err(|e| bad(e.to_string()))?;
-    check_recorded_ports(recording, &system, &recorded.0.origin)?;
-    let Some(index) = system.participants.iter().position(|p| p.name == name) else {
-        return Err(bad(no_participant(recorded.0, &system, name)));
-    };
+    let (system, plan, index) = recorded_system(recording, recorded, name)?;
     let (live_system, _) = live
         .0
         .planned_system(live.1)
@@ -134,59 +132,76 @@ pub fn replay_participant(
         )));
     }
     let nominal = Plant::new(&live.1.plant_config(), live.1.dt_s());
-    let mut live_model = Some(
-        model(live.1, &live.1.participant_tables()[live_index], &nominal)
-            .map_err(|e| bad(e.to_string()))?,
-    );
+    let live_model = model(live.1, &live.1.participant_tables()[live_index], &nominal)
+        .map_err(|e| bad(e.to_string()))?;
     let rows = Rc::new(recording.rows.clone());
-    let mut offset = 0;
-    let mut models: Vec<Box<dyn Model>> = Vec::with_capacity(system.participants.len());
-    let mut own_slots = 0..0;
-    for (i, participant) in system.participants.iter().enumerate() {
-        let feedthrough: Vec<bool> = participant
-            .ports_of(PortKind::Output)
-            .flat_map(|port| std::iter::repeat_n(port.feedthrough, port.ty.len()))
-            .collect();
-        let width = feedthrough.len();
-        if i == index {
-            own_slots = offset..offset + width;
-            models.extend(live_model.take());
-        } else {
-            models.push(Box::new(RecordedModel {
-                rows: rows.clone(),
-                offset,
-                feedthrough,
-            }));
-        }
-        offset += width;
-    }
-    let signals = system.signal_names();
+    let seats = Wiring::new(&system, &plan).seats;
+    let own_slots = seats[index].outputs.clone();
+    let mut models: Vec<Box<dyn Model>> = seats
+        .into_iter()
+        .map(|wiring| {
+            let rows = rows.clone();
+            Box::new(RecordedModel { rows, wiring }) as Box<dyn Model>
+        })
+        .collect();
+    models[index] = live_model;
+    trace.keep_rows();
     let mut executor = Executor::new(&system, &plan, models);
-    let mut comparison = Comparison::default();
     for row in rows.iter() {
         executor
             .tick(row.tick)
             .map_err(|e| bad(format!("replay: {e}")))?;
-        let values = executor.outputs();
         trace
-            .push(row.tick, row.t_s, values)
+            .push(row.tick, row.t_s, executor.outputs())
             .map_err(|e| bad(format!("replay trace: {e}")))?;
-        let compared: Vec<(&str, f64, f64)> = own_slots
-            .clone()
-            .map(|at| (signals[at].as_str(), row.values[at], values[at]))
-            .collect();
-        comparison.tick(row.tick, &compared);
     }
-    Ok(comparison)
+    Ok(compare(&system, own_slots, &rows, trace.kept_rows()))
 }
 
-/// The message for a participant `name` that `system` (of `source`) does not have.
-fn no_participant(source: &ScenarioSource, system: &System, name: &str) -> String {
-    format!(
-        "{}: there is no participant `{name}` (participants: {})",
-        source.origin,
-        system.participant_names()
-    )
+/// `replayed` against `recorded`, tick by tick, in the output slots `slots` of `system`'s rows.
+fn compare(
+    system: &System,
+    slots: Range<usize>,
+    recorded: &[SystemRow],
+    replayed: &[SystemRow],
+) -> Comparison {
+    let signals = system.signal_names();
+    let mut comparison = Comparison::default();
+    for (recorded, replayed) in recorded.iter().zip(replayed) {
+        let values: Vec<(&str, f64, f64)> = slots
+            .clone()
+            .map(|at| {
+                (
+                    signals[at].as_str(),
+                    recorded.values[at],
+                    replayed.values[at],
+                )
+            })
+            .collect();
+        comparison.tick(recorded.tick, &values);
+    }
+    comparison
+}
+
+/// The recorded scenario's system and plan, checked against the recording's port lists, and
+/// the index of its participant `name`.
+fn recorded_system(
+    recording: &SystemRecording,
+    (source, scenario): (&ScenarioSource, &Scenario),
+    name: &str,
+) -> Result<(System, Plan, usize), SystemReplayError> {
+    let (system, plan) = source
+        .planned_system(scenario)
+        .map_err(|e| SystemReplayError(e.to_string()))?;
+    check_recorded_ports(recording, &system, &source.origin)?;
+    let Some(index) = system.participants.iter().position(|p| p.name == name) else {
+        return Err(SystemReplayError(format!(
+            "{}: there is no participant `{name}` (participants: {})",
+            source.origin,
+            system.participant_names()
+        )));
+    };
+    Ok((system, plan, index))
 }
 
 /// The recording's participants and output ports are the system's (names and lengths).
@@ -225,7 +240,7 @@ fn check_recorded_ports(
 /// Replays participant `name` of `recording` (made with `recorded`) on the bus, as fast as
 /// possible: `launch` starts it (its command, `orchestrator participant` with `options`'
 /// arguments, or by hand), the master gives every other participant's recorded outputs, and
-/// the rows go into `trace` (written to `trace_path`); `name`'s outputs in them are then
+/// the rows go into `trace`; `name`'s outputs in them are then
 /// compared with the recorded ones. A participant with other ports than the recorded one is
 /// refused at its join.
 pub fn replay_participant_on_bus(
@@ -234,43 +249,24 @@ pub fn replay_participant_on_bus(
     name: &str,
     launch: SeatLaunch,
     options: &SystemBusOptions,
-    (trace, trace_path): (&mut SystemTrace, &Path),
+    trace: &mut SystemTrace,
 ) -> Result<Comparison, BusReplayError> {
-    let bad = |message: String| BusReplayError::BadInput(message);
-    let (system, plan) = recorded
-        .0
-        .planned_system(recorded.1)
-        .map_err(|e| bad(e.to_string()))?;
-    check_recorded_ports(recording, &system, &recorded.0.origin).map_err(|e| bad(e.0))?;
+    let (system, plan, index) =
+        recorded_system(recording, recorded, name).map_err(|e| BusReplayError::BadInput(e.0))?;
     let rows = Arc::new(recording.rows.clone());
-    let mut offset = 0;
-    let mut own_slots = None;
-    let mut launches = Vec::with_capacity(system.participants.len());
-    for participant in &system.participants {
-        let width: usize = participant
-            .ports_of(PortKind::Output)
-            .map(|port| port.ty.len())
-            .sum();
-        if participant.name == name {
-            own_slots = Some(offset..offset + width);
-            launches.push(launch.clone());
-        } else {
-            launches.push(SeatLaunch::Recorded(RecordedSeat {
-                rows: rows.clone(),
-                offset,
-            }));
-        }
-        offset += width;
-    }
-    let Some(own_slots) = own_slots else {
-        return Err(bad(no_participant(recorded.0, &system, name)));
-    };
+    let launches = (0..system.participants.len())
+        .map(|i| match i == index {
+            true => launch.clone(),
+            false => SeatLaunch::Recorded(rows.clone()),
+        })
+        .collect();
     let schedule = BusSchedule {
         dt_s: recorded.1.dt_s(),
         steps: rows.len() as u64,
         pacing: Pacing::Afap,
         launch: launches,
     };
+    trace.keep_rows();
     let ran = run_system_on_bus(&schedule, &system, &plan, options, trace);
     trace
         .finish()
@@ -281,21 +277,6 @@ pub fn replay_participant_on_bus(
             false => BusReplayError::BadInput(failure.error.to_string()),
         });
     }
-    let text = std::fs::read_to_string(trace_path)
-        .map_err(|e| BusReplayError::Failed(format!("{}: {e}", trace_path.display())))?;
-    let signals = system.signal_names();
-    let mut comparison = Comparison::default();
-    for (line, row) in text.lines().skip(1).zip(rows.iter()) {
-        let replayed: Vec<f64> = line
-            .split(',')
-            .skip(2)
-            .map(|cell| cell.parse().unwrap_or(f64::NAN))
-            .collect();
-        let compared: Vec<(&str, f64, f64)> = own_slots
-            .clone()
-            .map(|at| (signals[at].as_str(), row.values[at], replayed[at]))
-            .collect();
-        comparison.tick(row.tick, &compared);
-    }
-    Ok(comparison)
+    let own_slots = Wiring::new(&system, &plan).seats[index].outputs.clone();
+    Ok(compare(&system, own_slots, &rows, trace.kept_rows()))
 }

@@ -7,7 +7,7 @@ use crate::inprocess::command_limits;
 use crate::row_file::RowFile;
 use crate::scenario::Scenario;
 use imp_plant::{Plant, StandaloneValve};
-use imp_recording::{RecordedParticipant, RecordedPort, RecordingError, SystemRecorder};
+use imp_recording::{RecordedParticipant, RecordedPort, RecordingError, SystemRecorder, SystemRow};
 use imp_system::{Executor, ExecutorError, Location, Model, Plan, PortKind, PortType, System};
 use std::collections::BTreeMap;
 use std::io::{self, Write};
@@ -34,6 +34,8 @@ pub enum SystemRunError {
 pub struct SystemTrace {
     file: RowFile,
     recorder: Option<SystemRecorder>,
+    /// Every row pushed, for a caller that compares or measures them ([`SystemTrace::keep_rows`]).
+    kept: Option<Vec<SystemRow>>,
     last_tick: Option<u64>,
 }
 
@@ -47,6 +49,7 @@ impl SystemTrace {
         Ok(SystemTrace {
             file: RowFile::create(path, &header)?,
             recorder: None,
+            kept: None,
             last_tick: None,
         })
     }
@@ -78,6 +81,16 @@ impl SystemTrace {
         Ok(())
     }
 
+    /// Also keeps every row pushed from now on in memory ([`SystemTrace::kept_rows`]).
+    pub fn keep_rows(&mut self) {
+        self.kept.get_or_insert_with(Vec::new);
+    }
+
+    /// The rows kept since [`SystemTrace::keep_rows`] (none without it).
+    pub fn kept_rows(&self) -> &[SystemRow] {
+        self.kept.as_deref().unwrap_or_default()
+    }
+
     /// Appends tick `tick` at `t_s` with `values` (f64 printed shortest round-trip, as in the
     /// loop's trace, so equal values give equal bytes), and records it.
     pub fn push(&mut self, tick: u64, t_s: f64, values: &[f64]) -> io::Result<()> {
@@ -92,6 +105,13 @@ impl SystemTrace {
             recorder
                 .row(tick, t_s, values)
                 .map_err(|e| io::Error::other(e.to_string()))?;
+        }
+        if let Some(kept) = &mut self.kept {
+            kept.push(SystemRow {
+                tick,
+                t_s,
+                values: values.to_vec(),
+            });
         }
         self.last_tick = Some(tick);
         Ok(())
