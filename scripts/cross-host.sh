@@ -330,6 +330,60 @@ else
   echo "skipped: the Python example across the link (no .venv; scripts/test.sh makes it)"
 fi
 
+# ---- 2c. a participant of a system on host B (docs/cross-host.md, "A system participant ...") -
+# system_run NAME SCENARIO PARTICIPANT COMMAND...: the orchestrator on A with --remote PARTICIPANT,
+# `imp-link far --participant PARTICIPANT` on B starting COMMAND (RUN in it: host B's run id);
+# the trace must equal the same system's on one host.
+system_run() {
+  local name=$1 scenario=$2 participant=$3 cmd=() word
+  shift 3
+  # shellcheck disable=SC2207 # placed prints nothing or three words
+  cmd=($(placed "taskset -c" "$PART_CPU"))
+  for word in "$@"; do cmd+=("${word/RUN/b-$name}"); done
+  # The reference on one host, from the repository root: an external participant's command
+  # names its script from there.
+  on_a timeout 120 env -C "$ROOT" PATH="$ROOT/.venv/bin:$BIN:$PATH" "$BIN/orchestrator" run "$(in_repo "$scenario")" \
+    --pacing afap --out "$OUT/local-$name" >"$OUT/local-$name.out" 2>&1 || fail "local $name"
+  RUN_BYTES_BEFORE=$(veth_bytes)
+  # shellcheck disable=SC2046 # tls_flags and placed print one or two words, or nothing
+  on_b timeout 120 "$BIN/imp-link" far --participant "$participant" --run-id "b-$name" \
+    --connect "$(endpoint)" $(tls_flags --tls b) $(placed --cpu "$LINK_CPU") -- "${cmd[@]}" \
+    >"$OUT/$name.far.out" 2>"$OUT/$name.far.err" &
+  FAR=$!
+  PIDS+=($FAR)
+  # shellcheck disable=SC2046
+  on_a $(placed "taskset -c" "$LINK_CPU") timeout 120 "$BIN/orchestrator" run "$(in_repo "$scenario")" --pacing afap \
+    --remote "$participant" --link-listen "$(endpoint)" $(tls_flags --link-tls a) $(placed --link-cpu "$LINK_CPU") \
+    --run-id "a-$name" --out "$OUT/$name" >"$OUT/$name.orchestrator.out" 2>"$OUT/$name.orchestrator.err" &
+  ORCH=$!
+  PIDS+=($ORCH)
+  CODE_ORCH=0; wait "$ORCH" || CODE_ORCH=$?
+  CODE_FAR=0; wait "$FAR" || CODE_FAR=$?
+  BYTES=$(($(veth_bytes) - RUN_BYTES_BEFORE))
+  echo "$name: orchestrator $CODE_ORCH, far $CODE_FAR, veth $BYTES bytes"
+  [ "$CODE_ORCH$CODE_FAR" = 00 ] || fail "$name exit codes"
+  cmp "$OUT/local-$name/trace.csv" "$OUT/$name/trace.csv" || fail "$name trace differs"
+  "$PY" - "$OUT" "$name" "$participant" "$BYTES" >"$OUT/system-$name.json" <<'PY' || fail "$name figures"
+import json, sys
+out, name, participant, veth = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+def seat(run):
+    s = json.load(open(f"{out}/{run}/summary.json"))
+    p = next(p for p in s["participants"] if p["name"] == participant)
+    return {"ticks": s["ticks"], "ticks_per_s": s["ticks_per_s"], "round_trip_ns": p["round_trip_ns"],
+            "step_ns": p["step_ns"], "remote": s.get("remote")}
+print(json.dumps({"participant": participant, "veth_bytes": veth, "local": seat(f"local-{name}"), "link": seat(name)}))
+PY
+}
+system_run system-sensor scenarios/systems/sensor.toml sensor \
+  "$BIN/orchestrator" participant --name sensor --run-id RUN --scenario "$ROOT/scenarios/systems/sensor.toml" --pacing afap
+system_run system-rust-pi scenarios/systems/rust-pi.toml controller "$BIN/sdk-pi" 0.12 0.8 0.0625
+if "$ROOT/.venv/bin/python" -c 'import imp_cosim' 2>/dev/null; then
+  system_run system-python-pi scenarios/systems/python-pi.toml controller \
+    "$ROOT/.venv/bin/python" "$ROOT/examples/python-sdk/pi.py" 0.12 0.8 0.0625
+else
+  echo "skipped: the Python SDK participant across the link (no imp_cosim in .venv; scripts/test.sh installs it)"
+fi
+
 # ---- 3. realtime 1 kHz across the link (default scenario, 3 s) --------------------------------
 # First the machine's own wake-up floor right now (`orchestrator bench`: one thread sleeping to
 # 1 kHz deadlines as a participant does), so the deadline misses below can be judged. The bench's

@@ -68,6 +68,21 @@ for name in ("rust", "python"):
         lines.append(row(run, "across the link", fig["link"], "byte-identical", over_floor=False))
 lines += [
     "",
+    "| system run afap, participant on host B | ticks | its round trip p50 / p99 [µs], one host | across the link | over the floor's p50 | ticks/s one host / link | trace |",
+    "|---|---:|---|---|---:|---|---|",
+]
+for name, what in (("sensor", "sensor.toml, built-in sensor"), ("rust-pi", "rust-pi.toml, Rust SDK PI"),
+                   ("python-pi", "python-pi.toml, Python SDK PI")):
+    if not (out / f"system-system-{name}.json").exists():
+        continue
+    fig = load(f"system-system-{name}.json")
+    here, there = fig["local"], fig["link"]
+    rt = lambda s: f"{us(s['round_trip_ns']['p50'])} / {us(s['round_trip_ns']['p99'])}"
+    lines.append(f"| {what} | {there['ticks']} | {rt(here)} | {rt(there)} | "
+                 f"{there['round_trip_ns']['p50'] / 1e3 - floor['p50_us']:+.1f} µs | "
+                 f"{here['ticks_per_s']:.0f} / {there['ticks_per_s']:.0f} | byte-identical |")
+lines += [
+    "",
     "| TLS against plain TCP, same script | loop latency p50 / p99 / p99.9 [µs], TLS | the same, plain TCP | p50 TLS − plain | ticks/s TLS / plain |",
     "|---|---|---|---:|---|",
 ]

@@ -190,6 +190,36 @@ pub enum Request<'a> {
     },
 }
 
+impl Request<'_> {
+    /// The flags of the inputs sample that asked it.
+    pub fn flags(&self) -> u32 {
+        match self {
+            Request::Publish { .. } => SYSTEM_FLAG_PUBLISH,
+            Request::Step { last: true, .. } => SYSTEM_FLAG_FINAL,
+            Request::Step { last: false, .. } => 0,
+        }
+    }
+
+    pub fn tick(&self) -> u64 {
+        match self {
+            Request::Publish { tick } | Request::Step { tick, .. } => *tick,
+        }
+    }
+}
+
+/// What a participant does with its requests ([`SystemParticipant::serve_with`]).
+pub trait Answer {
+    /// Writes the outputs for `request`. `Some(step_ns)`: the step took this long where it
+    /// ran (a relay reports its remote participant's); `None`: measured here.
+    fn answer(&mut self, request: Request, outputs: &mut [f64]) -> Result<Option<u64>, String>;
+
+    /// Called about once a millisecond while the next inputs are due: a relay keeps its link
+    /// alive and notices its loss here.
+    fn idle(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
 /// How a participant joins a system run.
 #[derive(Debug, Clone)]
 pub struct SeatOptions {
@@ -368,10 +398,26 @@ impl SystemParticipant {
     /// [`BusError::Step`].
     pub fn serve(
         &mut self,
-        mut answer: impl FnMut(Request, &mut [f64]) -> Result<(), String>,
+        answer: impl FnMut(Request, &mut [f64]) -> Result<(), String>,
     ) -> Result<(), BusError> {
+        struct Local<F>(F);
+        impl<F: FnMut(Request, &mut [f64]) -> Result<(), String>> Answer for Local<F> {
+            fn answer(
+                &mut self,
+                request: Request,
+                outputs: &mut [f64],
+            ) -> Result<Option<u64>, String> {
+                (self.0)(request, outputs).map(|()| None)
+            }
+        }
+        self.serve_with(&mut Local(answer))
+    }
+
+    /// As [`SystemParticipant::serve`], for an [`Answer`] that may report its own step time
+    /// and has more to watch while it waits.
+    pub fn serve_with(&mut self, answer: &mut impl Answer) -> Result<(), BusError> {
         loop {
-            let sample = self.next_inputs()?;
+            let sample = self.next_inputs(answer)?;
             let received_ns = monotonic_ns();
             let header = *sample.user_header();
             if header.has(SYSTEM_FLAG_STOP) {
@@ -385,11 +431,13 @@ impl SystemParticipant {
                     last: header.has(SYSTEM_FLAG_FINAL),
                 },
             };
-            answer(request, &mut self.values).map_err(BusError::Step)?;
+            let step_ns = answer
+                .answer(request, &mut self.values)
+                .map_err(BusError::Step)?;
             drop(sample);
             let reply = SystemHeader {
                 tick: header.tick,
-                step_ns: monotonic_ns() - received_ns,
+                step_ns: step_ns.unwrap_or_else(|| monotonic_ns() - received_ns),
                 ..SystemHeader::default()
             };
             send_values(&self.outputs, reply, &self.values)?;
@@ -404,6 +452,7 @@ impl SystemParticipant {
     /// overdue, for the orchestrator's death (see [`crate::orchestrator_watch`]).
     fn next_inputs(
         &mut self,
+        answer: &mut impl Answer,
     ) -> Result<iceoryx2::sample::Sample<ipc::Service, [f64], SystemHeader>, BusError> {
         let overdue_ns = monotonic_ns() + LIVENESS_CHECK_PERIOD.as_nanos() as u64;
         let mut next_housekeeping_ns = 0;
@@ -420,6 +469,7 @@ impl SystemParticipant {
             if now >= next_housekeeping_ns {
                 next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
                 terminated()?;
+                answer.idle().map_err(BusError::Step)?;
                 if now >= overdue_ns {
                     self.orchestrator.find_publisher(&self._services.inputs);
                     self.orchestrator.check_alive(now)?;

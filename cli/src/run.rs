@@ -16,8 +16,8 @@ use imp_orchestrator::scenario::{Pacing, Scenario, ScenarioError, ScenarioSource
 use imp_orchestrator::ssp_system::is_ssp_path;
 use imp_orchestrator::summary::Summary;
 use imp_orchestrator::system::{
-    run_system, run_system_on_bus, BusSchedule, SystemBusOptions, SystemBusReport, SystemTrace,
-    EXTERNAL_KIND,
+    run_system, run_system_on_bus, BusSchedule, RemoteSeat, SystemBusOptions, SystemBusReport,
+    SystemTrace, EXTERNAL_KIND,
 };
 use imp_orchestrator::trace::TraceWriter;
 use imp_participants::args::LaunchArgs;
@@ -107,9 +107,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub plot: bool,
     /// Run this participant on another host behind `imp-link far` (docs/cross-host.md):
-    /// spawn `imp-link near` in its place, which waits up to --attach-timeout-s for it.
-    #[arg(long, value_enum, conflicts_with = "external_controller")]
-    pub remote: Option<RemoteRole>,
+    /// spawn `imp-link near` in its place, which waits up to --attach-timeout-s for it. The
+    /// loop's `controller` or `plant`, or any participant of a system by its name.
+    #[arg(
+        long,
+        value_name = "PARTICIPANT",
+        conflicts_with = "external_controller"
+    )]
+    pub remote: Option<String>,
     /// zenoh endpoint the link listens on, e.g. tcp/192.0.2.10:7447 (with --remote; repeatable).
     #[arg(long, requires = "remote")]
     pub link_listen: Vec<String>,
@@ -146,19 +151,26 @@ pub fn positive_number(text: &str) -> Result<f64, String> {
     }
 }
 
-/// The participant that runs on another host.
-#[derive(clap::ValueEnum, Debug, Clone, Copy)]
-pub enum RemoteRole {
-    Controller,
-    Plant,
-}
-
 impl RunArgs {
+    /// `--remote` of a run of the loop: its role, if it names one.
+    fn remote_role(&self) -> Option<Role> {
+        match self.remote.as_deref()? {
+            "controller" => Some(Role::Controller),
+            "plant" => Some(Role::Plant),
+            _ => None,
+        }
+    }
+
     fn remote(&self) -> Option<RemoteParticipant> {
-        let role = match self.remote? {
-            RemoteRole::Controller => Role::Controller,
-            RemoteRole::Plant => Role::Plant,
-        };
+        Some(RemoteParticipant {
+            role: self.remote_role()?,
+            link_args: self.link_args(),
+            insecure: self.insecure_link,
+        })
+    }
+
+    /// The `imp-link near` flags of `--remote`: where the link is and how it is protected.
+    fn link_args(&self) -> Vec<String> {
         let flag = |name: &str, values: &[String]| -> Vec<String> {
             values
                 .iter()
@@ -181,19 +193,15 @@ impl RunArgs {
             .then(|| "--insecure-link".to_string())
             .into_iter()
             .collect();
-        Some(RemoteParticipant {
-            role,
-            link_args: [
-                flag("--listen", &self.link_listen),
-                flag("--connect", &self.link_connect),
-                flag("--zenoh-config", &config),
-                flag("--tls", &tls),
-                flag("--cpu", &cpu),
-                insecure,
-            ]
-            .concat(),
-            insecure: self.insecure_link,
-        })
+        [
+            flag("--listen", &self.link_listen),
+            flag("--connect", &self.link_connect),
+            flag("--zenoh-config", &config),
+            flag("--tls", &tls),
+            flag("--cpu", &cpu),
+            insecure,
+        ]
+        .concat()
     }
 }
 
@@ -248,7 +256,7 @@ fn load_scenario(args: &RunArgs) -> Result<(RecordedScenario, Scenario), CliErro
     }
     let source =
         ScenarioSource::read_or_default(args.scenario.as_deref()).map_err(CliError::bad_input)?;
-    let remote = args.remote().map(|r| r.role);
+    let remote = args.remote_role();
     let scenario =
         with_overrides(&source, &args.overrides(), remote).map_err(CliError::bad_input)?;
     let overrides = [
@@ -363,8 +371,18 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             recorded.source.origin
         )));
     }
+    if let Some(name) = args
+        .remote
+        .as_deref()
+        .filter(|_| args.remote_role().is_none())
+    {
+        return Err(CliError::bad_input(format!(
+            "{}: --remote {name}: a run of the loop has the participants controller and plant",
+            recorded.source.origin
+        )));
+    }
     if let Some(remote) = args.remote() {
-        check_link(&remote, args.launch.bin_dir.as_deref())?;
+        check_link(&remote.link_args, args.launch.bin_dir.as_deref())?;
     }
     if args.insecure_link {
         eprintln!(
@@ -541,10 +559,10 @@ fn run_system_scenario(
             source.origin
         ))
     };
-    if args.trace_every != 1 || args.external_controller || args.remote.is_some() {
+    if args.trace_every != 1 || args.external_controller {
         return Err(refuse(
             "its run writes trace.csv and summary.json (and plots with --plot), without \
-             --trace-every, --external-controller or --remote",
+             --trace-every or --external-controller",
         ));
     }
     if !(args.launch.plant().is_empty() && args.launch.controller().is_empty()) {
@@ -553,9 +571,9 @@ fn run_system_scenario(
              or --controller-cpu",
         ));
     }
-    if args.in_process && args.attach.is_some() {
+    if args.in_process && (args.attach.is_some() || args.remote.is_some()) {
         return Err(refuse(
-            "--attach needs a run on the bus (without --in-process)",
+            "--attach and --remote need a run on the bus (without --in-process)",
         ));
     }
     let (system, plan) = source
@@ -633,7 +651,31 @@ pub(crate) fn on_bus(
     (system, plan): (&System, &Plan),
     trace: &mut SystemTrace,
 ) -> Result<SystemRunOutcome, CliError> {
+    let remote = match &args.remote {
+        None => None,
+        Some(name) => {
+            if system.participant(name).is_none() {
+                return Err(CliError::bad_input(format!(
+                    "--remote {name}: there is no such participant ({})",
+                    system.participant_names()
+                )));
+            }
+            if args.attach.as_deref() == Some(name.as_str()) {
+                return Err(CliError::bad_input(format!(
+                    "--remote {name} and --attach {name}: a participant is on another host or \
+                     started by hand here, not both"
+                )));
+            }
+            let link_args = args.link_args();
+            check_link(&link_args, args.launch.bin_dir.as_deref())?;
+            Some(RemoteSeat {
+                name: name.clone(),
+                link_args,
+            })
+        }
+    };
     let options = SystemBusOptions {
+        remote,
         run_id: args.run_id.clone(),
         wait: WaitSettings {
             strategy: args.wait,
@@ -822,6 +864,9 @@ fn print_system_bus_report(report: &SystemBusReport) {
                 .map_or("n/a".to_string(), |s| format!("{s:.3} s"))
         );
     }
+    if let Some(remote) = &report.remote {
+        println!("  link: {remote}");
+    }
 }
 
 /// Locks `out_dir` for this run (exit 2 naming the run that holds it) and sets the files of an
@@ -844,12 +889,12 @@ pub(crate) fn claim_run_dir(out_dir: &Path) -> Result<RunDir, CliError> {
 
 /// `imp-link check` with the flags the near side will get: bad TLS material or endpoints are
 /// bad input of this run, refused before anything starts.
-fn check_link(remote: &RemoteParticipant, bin_dir: Option<&Path>) -> Result<(), CliError> {
+fn check_link(link_args: &[String], bin_dir: Option<&Path>) -> Result<(), CliError> {
     let binary =
         imp_orchestrator::cosim::locate_binary("imp-link", bin_dir).map_err(CliError::failed)?;
     let output = std::process::Command::new(&binary)
         .arg("check")
-        .args(&remote.link_args)
+        .args(link_args)
         .output()
         .map_err(|e| CliError::failed(format!("cannot run {}: {e}", binary.display())))?;
     let stderr = String::from_utf8_lossy(&output.stderr);

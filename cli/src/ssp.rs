@@ -58,7 +58,10 @@ pub fn run_ssp(args: &RunArgs, path: &Path) -> Result<(), CliError> {
         (args.rate_hz.is_some(), "--rate-hz"),
         (args.trace_every != 1, "--trace-every"),
         (args.external_controller, "--external-controller"),
-        (args.remote.is_some(), "--remote"),
+        (
+            args.in_process && args.remote.is_some(),
+            "--remote with --in-process",
+        ),
         (
             !(args.launch.plant().is_empty() && args.launch.controller().is_empty()),
             "the realtime flags (--realtime-priority, --lock-memory, --plant-cpu, \

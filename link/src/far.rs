@@ -11,7 +11,6 @@
 //! their meaning; loop latencies are differences on one clock and need no shift. The estimate
 //! must not be late: a controller sleeping until a tick's start would sleep past its state.
 
-use std::process::{Child, Command};
 use std::time::Duration;
 
 use iceoryx2::port::notifier::Notifier;
@@ -28,6 +27,7 @@ use imp_loop_wire::services::{
 use imp_loop_wire::{CommandSample, ControlKind, ControlSample, Hello, Role, StateSample};
 use imp_schemas::{StopReason, Verdict, HELLO_MAGIC};
 
+use crate::local::LocalParticipant;
 use crate::session::{link_wait, LinkSession, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
@@ -108,15 +108,6 @@ pub fn run(options: &FarOptions) -> Result<String, LinkError> {
     outcome
 }
 
-/// The real participant on this host.
-enum Local {
-    Spawned(Child),
-    /// Started separately; known by the pid in its hello.
-    Attached(u32),
-    /// Not yet admitted.
-    Unknown,
-}
-
 struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
     role: Role,
     /// The services, for who is connected to them.
@@ -127,7 +118,7 @@ struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
     output: Publisher<ipc::Service, ToLocal, ()>,
     output_ready: Notifier<ipc::Service>,
     input: Subscriber<ipc::Service, FromLocal, ()>,
-    local: Local,
+    local: LocalParticipant,
     /// Pid and name of the participant in the real participant's hello.
     admitted: Option<(u32, String)>,
     next_housekeeping_ns: u64,
@@ -161,15 +152,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             .map_err(ice("subscriber"))?;
         // Started only once every port exists: its handshake then finds the verdict's publisher,
         // the node it watches for a dead orchestrator, and a failed port leaves no orphan.
-        let local = match options.command.split_first() {
-            None => Local::Unknown,
-            Some((program, args)) => Local::Spawned(
-                Command::new(program)
-                    .args(args)
-                    .spawn()
-                    .map_err(|e| LinkError::BadInput(format!("cannot start {program}: {e}")))?,
-            ),
-        };
+        let local = LocalParticipant::start(options.role.as_str().into(), &options.command, &[])?;
         Ok(Host {
             role: options.role,
             control_service: &services.control,
@@ -202,7 +185,12 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             .ports
             .control
             .send_copy(ControlSample::stop(reason, monotonic_ns()));
-        let exited = self.await_exit(link, grace);
+        let (control, input) = (self.control_service, self.input_service);
+        let left = || {
+            control.dynamic_config().number_of_subscribers() == 0
+                && input.dynamic_config().number_of_publishers() == 0
+        };
+        let exited = self.local.await_exit(link, grace, left);
         let how = outcome?;
         let report = format!("{} on the far host: {exited}", self.role.as_str());
         link.send(&LinkMessage::Finished(report.clone()))?;
@@ -272,9 +260,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                                 hello.pid
                             );
                             self.admitted = Some((hello.pid, hello.name()));
-                            if matches!(self.local, Local::Unknown) {
-                                self.local = Local::Attached(hello.pid);
-                            }
+                            self.local.admitted(hello.pid);
                         }
                     }
                     other => self.control_message(link, other)?,
@@ -444,89 +430,12 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
         self.ports.heartbeat_if_due(now)?;
         link.keep_alive()?;
-        if let Some(why) = self.local_gone() {
+        if let Some(why) = self.local.gone() {
             return Err(LinkError::Participant(why));
         }
         match imp_bus::signals::termination_signal() {
             Some(signal) => Err(BusError::Terminated(signal).into()),
             None => Ok(()),
-        }
-    }
-
-    /// `Some(why)` once the real participant has ended.
-    fn local_gone(&mut self) -> Option<String> {
-        let role = self.role.as_str();
-        match &mut self.local {
-            Local::Spawned(child) => match child.try_wait() {
-                Ok(Some(status)) => Some(format!("{role} (pid {}) exited ({status})", child.id())),
-                Ok(None) => None,
-                Err(e) => Some(format!(
-                    "{role} (pid {}) cannot be watched: {e}",
-                    child.id()
-                )),
-            },
-            Local::Attached(pid) => {
-                (!process_exists(*pid)).then(|| format!("{role} (pid {pid}) is gone"))
-            }
-            Local::Unknown => None,
-        }
-    }
-
-    /// After Stop: until the real participant has exited (a spawned one is killed after
-    /// `grace`) or, when started separately, has dropped its ports.
-    /// The link stays alive meanwhile, so the near side can tell a slow exit from a lost link.
-    fn await_exit(&mut self, link: &mut LinkSession, grace: Duration) -> String {
-        let deadline_ns = monotonic_ns() + grace.as_nanos() as u64;
-        loop {
-            let now = monotonic_ns();
-            link.say_alive();
-            match &mut self.local {
-                Local::Spawned(child) => match child.try_wait() {
-                    Ok(Some(status)) => return format!("exited ({status})"),
-                    Ok(None) if now < deadline_ns => {}
-                    _ => {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                        return format!("did not exit within {grace:?} after Stop and was killed");
-                    }
-                },
-                Local::Attached(pid) => {
-                    let pid = *pid;
-                    if !process_exists(pid) {
-                        return format!("exited (pid {pid})");
-                    }
-                    if self.control_subscribers() == 0 && self.input_publishers() == 0 {
-                        return format!("left the run (pid {pid})");
-                    }
-                    if now >= deadline_ns {
-                        return format!("still attached {grace:?} after Stop (pid {pid})");
-                    }
-                }
-                Local::Unknown => return "never joined".into(),
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
-}
-
-/// The process exists on this host (kill with signal 0 only checks).
-fn process_exists(pid: u32) -> bool {
-    let Ok(pid) = libc::pid_t::try_from(pid) else {
-        return false;
-    };
-    // SAFETY: signal 0 sends nothing; kill has no memory-safety preconditions.
-    let alive = unsafe { libc::kill(pid, 0) } == 0;
-    alive || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-}
-
-impl<ToLocal: LoopSample, FromLocal: LoopSample> Drop for Host<'_, ToLocal, FromLocal> {
-    /// Never leave a spawned participant behind, whatever path ended the run.
-    fn drop(&mut self) {
-        if let Local::Spawned(child) = &mut self.local {
-            if let Ok(None) = child.try_wait() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
         }
     }
 }

@@ -4,6 +4,7 @@
 //!   the other host (its own pid and ports).
 //! * [`far`]: on the other host, creates the run's services with the bus's exact QoS, admits
 //!   the real, unchanged participant and watches it there.
+//! * [`system`]: both sides for one participant of a system run.
 //! * [`session`]: the zenoh session between the two: express puts, polled, alive messages.
 //! * [`tls`]: the TLS material: checked at start, made for a lab (`imp-link make-certs`).
 //! * [`wire`]: what crosses it: the bus payloads byte for byte, tagged.
@@ -12,8 +13,10 @@
 mod error;
 pub mod far;
 pub mod floor;
+mod local;
 pub mod near;
 pub mod session;
+pub mod system;
 pub mod tls;
 pub mod wire;
 

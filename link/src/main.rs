@@ -6,10 +6,12 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use imp_bus::realtime::RealtimeSettings;
+use imp_bus::system::SeatEnvironment;
 use imp_bus::wait::SpinMargin;
 use imp_bus::{RunId, WaitSettings, WaitStrategy};
 use imp_link::far::FarOptions;
 use imp_link::near::NearOptions;
+use imp_link::system::{SystemFarOptions, SystemNearOptions};
 use imp_link::tls::{LabHost, LabMaterial};
 use imp_link::{floor, LinkError, LinkSettings};
 use imp_loop_wire::JoinOptions;
@@ -40,7 +42,9 @@ enum Side {
         link: LinkArgs,
         #[command(flatten)]
         run: RunArgs,
-        /// Start the participant with this command line (otherwise start it separately).
+        /// Start the participant with this command line (otherwise start it separately); a
+        /// system participant gets its seat's environment (IMP_RUN_ID, IMP_PARTICIPANT,
+        /// IMP_STEP_S, IMP_PACING, ...).
         #[arg(last = true)]
         participant: Vec<String>,
     },
@@ -133,13 +137,22 @@ enum RoleArg {
 
 #[derive(clap::Args)]
 struct RunArgs {
-    /// Role of the participant on the far host.
-    #[arg(long, value_enum)]
-    role: RoleArg,
+    /// Role of the participant on the far host, in a run of the loop.
+    #[arg(
+        long,
+        value_enum,
+        required_unless_present = "participant_name",
+        conflicts_with = "participant_name"
+    )]
+    role: Option<RoleArg>,
+    /// Or its name, in a run of a system: the near side takes the bus step and pacing from
+    /// IMP_STEP_S and IMP_PACING, as the orchestrator sets them (docs/cross-host.md).
+    #[arg(long = "participant", id = "participant_name")]
+    participant: Option<String>,
     /// The run on this host.
     #[arg(long)]
     run_id: String,
-    /// How long to wait for the participant to say hello [s].
+    /// How long to wait for the participant to say hello (or join) [s].
     #[arg(long, default_value_t = 60.0)]
     attach_timeout_s: f64,
     /// Wait strategy: auto (sleep-spin in realtime, spin-yield in afap), spin, spin-yield,
@@ -199,11 +212,29 @@ impl LinkArgs {
 }
 
 impl RunArgs {
-    fn role(&self) -> Role {
-        match self.role {
-            RoleArg::Controller => Role::Controller,
-            RoleArg::Plant => Role::Plant,
+    /// The loop's role, or `Err(name)` of a system's participant.
+    fn seat(&self) -> Result<Role, &str> {
+        match (self.role, &self.participant) {
+            (Some(RoleArg::Controller), _) => Ok(Role::Controller),
+            (Some(RoleArg::Plant), _) => Ok(Role::Plant),
+            (None, Some(name)) => Err(name),
+            (None, None) => unreachable!("clap requires --role or --participant"),
         }
+    }
+
+    /// The seat of a system participant: this run's id, name and waits, and the bus step and
+    /// pacing from the environment.
+    fn seat_environment(&self, name: &str) -> Result<SeatEnvironment, LinkError> {
+        let environment = SeatEnvironment::from_vars(|key| match key {
+            SeatEnvironment::RUN_ID => Some(self.run_id.clone()),
+            SeatEnvironment::NAME => Some(name.to_string()),
+            _ => std::env::var(key).ok(),
+        })
+        .map_err(LinkError::BadInput)?;
+        Ok(SeatEnvironment {
+            wait: self.wait(),
+            ..environment
+        })
     }
 
     fn wait(&self) -> WaitSettings {
@@ -220,29 +251,46 @@ impl RunArgs {
 
 fn run(cli: Cli) -> Result<String, LinkError> {
     match cli.command {
-        Side::Near { link, run } => imp_link::near::run(&NearOptions {
-            role: run.role(),
-            join: JoinOptions {
-                run_id: RunId::new(&run.run_id)?,
-                name: "imp-link".into(),
-                join_timeout: run.attach_timeout(),
-                wait: run.wait(),
-            },
-            attach_timeout: run.attach_timeout(),
-            link: link.settings(run.attach_timeout()),
-        }),
+        Side::Near { link, run } => match run.seat() {
+            Err(name) => imp_link::system::run_near(&SystemNearOptions {
+                seat: run.seat_environment(name)?,
+                attach_timeout: run.attach_timeout(),
+                link: link.settings(run.attach_timeout()),
+            }),
+            Ok(role) => imp_link::near::run(&NearOptions {
+                role,
+                join: JoinOptions {
+                    run_id: RunId::new(&run.run_id)?,
+                    name: "imp-link".into(),
+                    join_timeout: run.attach_timeout(),
+                    wait: run.wait(),
+                },
+                attach_timeout: run.attach_timeout(),
+                link: link.settings(run.attach_timeout()),
+            }),
+        },
         Side::Far {
             link,
             run,
             participant,
-        } => imp_link::far::run(&FarOptions {
-            role: run.role(),
-            run_id: RunId::new(&run.run_id)?,
-            attach_timeout: run.attach_timeout(),
-            wait: run.wait(),
-            command: participant,
-            link: link.settings(run.attach_timeout()),
-        }),
+        } => match run.seat() {
+            Err(name) => imp_link::system::run_far(&SystemFarOptions {
+                run_id: RunId::new(&run.run_id)?,
+                name: name.to_string(),
+                attach_timeout: run.attach_timeout(),
+                wait: run.wait(),
+                command: participant,
+                link: link.settings(run.attach_timeout()),
+            }),
+            Ok(role) => imp_link::far::run(&FarOptions {
+                role,
+                run_id: RunId::new(&run.run_id)?,
+                attach_timeout: run.attach_timeout(),
+                wait: run.wait(),
+                command: participant,
+                link: link.settings(run.attach_timeout()),
+            }),
+        },
         Side::FloorAsk {
             link,
             round_trips,

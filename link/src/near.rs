@@ -24,7 +24,7 @@ use crate::{LinkError, LinkSettings};
 /// (it allows its participant 5 s after a completed run).
 const FINISH_WAIT: Duration = Duration::from_secs(7);
 /// Sleep between polls while nothing is time critical.
-const IDLE_POLL: Duration = Duration::from_micros(500);
+pub(crate) const IDLE_POLL: Duration = Duration::from_micros(500);
 
 #[derive(Debug, Clone)]
 pub struct NearOptions {
@@ -265,11 +265,16 @@ fn finish(link: &mut LinkSession, reason: StopReason) -> Result<String, LinkErro
         reason,
         monotonic_ns(),
     )))?;
+    await_finished(link, &format!("stopped ({reason:?})"))
+}
+
+/// After Stop went across: the far side's report on its participant's exit.
+pub(crate) fn await_finished(link: &mut LinkSession, stopped: &str) -> Result<String, LinkError> {
     let deadline_ns = monotonic_ns() + FINISH_WAIT.as_nanos() as u64;
     loop {
         while let Some(message) = link.try_receive()? {
             match message {
-                LinkMessage::Finished(how) => return Ok(format!("stopped ({reason:?}); {how}")),
+                LinkMessage::Finished(how) => return Ok(format!("{stopped}; {how}")),
                 LinkMessage::Lost(why) => return Err(remote_lost(link, why)),
                 // A sample still in flight when the orchestrator stopped early.
                 _ => {}
@@ -300,20 +305,20 @@ fn drain_idle(link: &mut LinkSession) -> Result<(), LinkError> {
     check_signals()
 }
 
-fn check_signals() -> Result<(), LinkError> {
+pub(crate) fn check_signals() -> Result<(), LinkError> {
     match imp_bus::signals::termination_signal() {
         Some(signal) => Err(BusError::Terminated(signal).into()),
         None => Ok(()),
     }
 }
 
-fn remote_lost(link: &LinkSession, why: String) -> LinkError {
+pub(crate) fn remote_lost(link: &LinkSession, why: String) -> LinkError {
     LinkError::RemoteLost {
         link: link.description().to_string(),
         why,
     }
 }
 
-fn unexpected(message: &LinkMessage, while_doing: &str) -> LinkError {
+pub(crate) fn unexpected(message: &LinkMessage, while_doing: &str) -> LinkError {
     LinkError::Protocol(format!("unexpected {message:?} while {while_doing}"))
 }

@@ -3,7 +3,7 @@
 //! other host exactly as it was published.
 
 use imp_loop_wire::{CommandSample, ControlSample, Hello, StateSample};
-use imp_schemas::Verdict;
+use imp_schemas::{SystemHeader, SystemJoin, Verdict};
 
 /// One message between the two link processes.
 #[derive(Debug, Clone)]
@@ -30,6 +30,15 @@ pub enum LinkMessage {
     Finished(String),
     /// To a session that is not the one this side is bound to: why it is not admitted.
     Refused(String),
+    /// Near → far, until the far participant's join arrives: the environment of the system
+    /// seat it stands in for (`KEY=VALUE` lines, `SeatEnvironment`'s variables).
+    Seat(String),
+    /// Far → near: the far participant's join of a system run.
+    Join(Box<SystemJoin>),
+    /// Near → far: one inputs sample of a system seat (a Stop among them).
+    Inputs(SystemHeader, Vec<f64>),
+    /// Far → near: the far participant's answer.
+    Outputs(SystemHeader, Vec<f64>),
 }
 
 /// The bus payloads, copied byte for byte.
@@ -53,13 +62,15 @@ unsafe trait PlainBytes: Copy {
     }
 }
 
-// SAFETY: see the trait; the five structs are the frozen or versioned wire layouts of
+// SAFETY: see the trait; the seven structs are the frozen or versioned wire layouts of
 // docs/protocol.md.
 unsafe impl PlainBytes for Hello {}
 unsafe impl PlainBytes for Verdict {}
 unsafe impl PlainBytes for ControlSample {}
 unsafe impl PlainBytes for StateSample {}
 unsafe impl PlainBytes for CommandSample {}
+unsafe impl PlainBytes for SystemJoin {}
+unsafe impl PlainBytes for SystemHeader {}
 unsafe impl PlainBytes for u64 {}
 
 const HELLO: u8 = 1;
@@ -72,10 +83,41 @@ const ALIVE: u8 = 7;
 const LOST: u8 = 8;
 const FINISHED: u8 = 9;
 const REFUSED: u8 = 10;
+const SEAT: u8 = 11;
+const JOIN: u8 = 12;
+const INPUTS: u8 = 13;
+const OUTPUTS: u8 = 14;
+
+/// A system sample: its header, then its values as little-endian f64.
+fn values_bytes(tag: u8, header: &SystemHeader, values: &[f64]) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(1 + size_of::<SystemHeader>() + 8 * values.len());
+    bytes.push(tag);
+    bytes.extend_from_slice(header.to_bytes());
+    for value in values {
+        bytes.extend_from_slice(&value.to_le_bytes());
+    }
+    bytes
+}
+
+fn values_from(body: &[u8]) -> Option<(SystemHeader, Vec<f64>)> {
+    let (header, values) = body.split_at_checked(size_of::<SystemHeader>())?;
+    if values.len() % 8 != 0 {
+        return None;
+    }
+    let values = values
+        .chunks_exact(8)
+        .map(|chunk| f64::from_le_bytes(chunk.try_into().expect("8 bytes")))
+        .collect();
+    Some((SystemHeader::from_bytes(header)?, values))
+}
 
 impl LinkMessage {
     pub fn encode(&self) -> Vec<u8> {
         let (tag, body): (u8, &[u8]) = match self {
+            LinkMessage::Inputs(header, values) => return values_bytes(INPUTS, header, values),
+            LinkMessage::Outputs(header, values) => return values_bytes(OUTPUTS, header, values),
+            LinkMessage::Seat(environment) => (SEAT, environment.as_bytes()),
+            LinkMessage::Join(join) => (JOIN, join.to_bytes()),
             LinkMessage::Hello(hello) => (HELLO, hello.to_bytes()),
             LinkMessage::Verdict(verdict) => (VERDICT, verdict.to_bytes()),
             LinkMessage::Ready => (READY, &[]),
@@ -110,6 +152,16 @@ impl LinkMessage {
             LOST => LinkMessage::Lost(text()),
             FINISHED => LinkMessage::Finished(text()),
             REFUSED => LinkMessage::Refused(text()),
+            SEAT => LinkMessage::Seat(text()),
+            JOIN => LinkMessage::Join(Box::new(SystemJoin::from_bytes(body)?)),
+            INPUTS => {
+                let (header, values) = values_from(body)?;
+                LinkMessage::Inputs(header, values)
+            }
+            OUTPUTS => {
+                let (header, values) = values_from(body)?;
+                LinkMessage::Outputs(header, values)
+            }
             _ => return None,
         })
     }
@@ -253,6 +305,24 @@ mod tests {
             LinkMessage::Lost("controller (pid 3) exited".into()),
             LinkMessage::Finished("exit status: 0".into()),
             LinkMessage::Refused("one far side per run".into()),
+            LinkMessage::Seat("IMP_STEP_S=0.001\nIMP_PACING=afap".into()),
+            LinkMessage::Join(Box::new(SystemJoin::new(
+                "sensor",
+                42,
+                7,
+                0xfeed,
+                (1, 1),
+                "input measured, output filtered",
+            ))),
+            LinkMessage::Inputs(
+                SystemHeader {
+                    tick: 3,
+                    flags: imp_schemas::SYSTEM_FLAG_FINAL,
+                    ..SystemHeader::default()
+                },
+                vec![0.25, f64::NAN, -0.0],
+            ),
+            LinkMessage::Outputs(SystemHeader::default(), Vec::new()),
         ];
         for message in messages {
             round_trips(message);
@@ -294,6 +364,27 @@ mod tests {
     }
 
     #[test]
+    fn system_values_arrive_bit_for_bit() {
+        let values = vec![1e-300, -2.5, f64::from_bits(0x7ff8_0000_dead_beef)];
+        let header = SystemHeader {
+            tick: 9,
+            step_ns: 1234,
+            ..SystemHeader::default()
+        };
+        let bytes = LinkMessage::Outputs(header, values.clone()).encode();
+        assert_eq!(
+            bytes.len(),
+            1 + size_of::<SystemHeader>() + 8 * values.len()
+        );
+        let Some(LinkMessage::Outputs(back, back_values)) = LinkMessage::decode(&bytes) else {
+            panic!("outputs did not decode");
+        };
+        assert_eq!(back, header);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back_values), bits(&values));
+    }
+
+    #[test]
     fn rejects_foreign_or_truncated_bytes() {
         let mut truncated = LinkMessage::State(state(1)).encode();
         truncated.pop();
@@ -303,6 +394,8 @@ mod tests {
             &truncated,
             &[READY, 0],
             &[ALIVE, 1, 2],
+            &[INPUTS, 1, 2],
+            &values_bytes(OUTPUTS, &SystemHeader::default(), &[1.0])[..30],
         ] {
             assert!(LinkMessage::decode(bytes).is_none(), "{bytes:?}");
         }

@@ -15,8 +15,8 @@ mod run;
 mod tests;
 
 pub use on_bus::{
-    run_system_on_bus, BusSchedule, SeatFigures, SeatLaunch, SystemBusFailure, SystemBusOptions,
-    SystemBusReport,
+    run_system_on_bus, BusSchedule, RemoteSeat, SeatFigures, SeatLaunch, SystemBusFailure,
+    SystemBusOptions, SystemBusReport,
 };
 pub use participant::{serve_participant, serve_ssp_participant, ParticipantError};
 pub use replay::{

@@ -136,6 +136,33 @@ pub struct SystemBusOptions {
     /// What follows `orchestrator participant --name NAME --run-id ID`: the system's file and
     /// the command-line overrides of this run.
     pub participant_args: Vec<String>,
+    /// A participant on another host (docs/cross-host.md): `imp-link near` takes its seat.
+    pub remote: Option<RemoteSeat>,
+}
+
+/// A participant on another host behind `imp-link far --participant NAME`: the run starts
+/// `imp-link near --participant NAME` in its seat, with the seat's environment, and watches
+/// it as it watches any participant process.
+#[derive(Debug, Clone)]
+pub struct RemoteSeat {
+    pub name: String,
+    /// `imp-link near` flags that say where the link is and how it is protected: `--listen`,
+    /// `--connect`, `--zenoh-config`, `--tls`, `--insecure-link`, `--cpu`.
+    pub link_args: Vec<String>,
+}
+
+impl RemoteSeat {
+    /// What `summary.json` says of it.
+    fn describe(&self) -> String {
+        let security = match self.link_args.iter().any(|arg| arg == "--insecure-link") {
+            true => "insecure (--insecure-link): plain TCP, unencrypted and unauthenticated",
+            false => "mutual TLS",
+        };
+        format!(
+            "participant `{}` on another host across the zenoh link, {security}",
+            self.name
+        )
+    }
 }
 
 impl Default for SystemBusOptions {
@@ -148,6 +175,7 @@ impl Default for SystemBusOptions {
             attach: None,
             attach_timeout: Duration::from_secs(60),
             participant_args: Vec::new(),
+            remote: None,
         }
     }
 }
@@ -177,6 +205,9 @@ pub struct SystemBusReport {
     pub late_ticks: u64,
     pub orchestrator_cpu_s: f64,
     pub participants: Vec<SeatFigures>,
+    /// The participant on another host, and how its link is protected.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remote: Option<String>,
 }
 
 /// A run that ended early.
@@ -273,7 +304,8 @@ pub fn run_system_on_bus(
     };
     let reaped = master.stop(stop_grace);
     imp_bus::cleanup::remove_dead_nodes();
-    let report = master.report(&run_id, process_cpu_s() - orchestrator_cpu_at_start, cpu);
+    let mut report = master.report(&run_id, process_cpu_s() - orchestrator_cpu_at_start, cpu);
+    report.remote = options.remote.as_ref().map(RemoteSeat::describe);
     match result.and(reaped) {
         Ok(()) => Ok(report),
         Err(error) => Err(SystemBusFailure {
@@ -282,6 +314,55 @@ pub fn run_system_on_bus(
             started: true,
         }),
     }
+}
+
+/// `imp-link near --participant NAME` in the seat of a participant on another host; says on
+/// stderr what to start there (`far_command`: the participant, empty when it is started by
+/// hand).
+fn remote_launch(
+    remote: &RemoteSeat,
+    environment: &SeatEnvironment,
+    far_command: &[String],
+    options: &SystemBusOptions,
+) -> Result<Launch, BusRunError> {
+    let name = &environment.name;
+    let program = locate_binary("imp-link", options.bin_dir.as_deref())?;
+    let seat_args = |side: &str| {
+        let mut args = vec![
+            side.to_string(),
+            "--participant".into(),
+            name.clone(),
+            "--run-id".into(),
+            environment.run_id.clone(),
+            "--wait".into(),
+            options
+                .wait
+                .strategy
+                .map_or("auto".into(), |s| s.to_string()),
+            "--spin-margin-us".into(),
+            options.wait.spin_margin.to_string(),
+            "--attach-timeout-s".into(),
+            options.attach_timeout.as_secs_f64().to_string(),
+        ];
+        args.extend(remote.link_args.iter().cloned());
+        args
+    };
+    let far = match far_command {
+        [] => String::new(),
+        command => format!(" -- {}", command.join(" ")),
+    };
+    eprintln!(
+        "orchestrator: run {}: participant `{name}` runs on another host; there, with the \
+         other side's link flags: imp-link {}{far}",
+        environment.run_id,
+        seat_args("far")[..5].join(" ")
+    );
+    Ok(Launch::Process(
+        format!("participant `{name}` (imp-link near, on another host)"),
+        program,
+        seat_args("near"),
+        environment.to_vars(),
+    ))
 }
 
 /// How one participant of a system run comes to the bus.
@@ -379,7 +460,7 @@ impl BusMaster {
                 if let SeatLaunch::Recorded(_) = launch {
                     return Ok(Launch::Recorded);
                 }
-                let SeatLaunch::External(command) = launch else {
+                let built_in_args = || {
                     let mut args = vec![
                         "participant".to_string(),
                         "--name".into(),
@@ -388,12 +469,7 @@ impl BusMaster {
                         run_id.to_string(),
                     ];
                     args.extend(options.participant_args.iter().cloned());
-                    return Ok(match attached {
-                        true => {
-                            Launch::ByHand(format!("{label} (orchestrator {})", args.join(" ")))
-                        }
-                        false => Launch::Process(label, binary.clone(), args, Vec::new()),
-                    });
+                    args
                 };
                 let environment = SeatEnvironment {
                     run_id: run_id.to_string(),
@@ -401,8 +477,25 @@ impl BusMaster {
                     step_s: schedule.dt_s,
                     pacing: schedule.pacing,
                     wait: options.wait,
+                };
+                if let Some(remote) = options.remote.as_ref().filter(|r| r.name == seat.name) {
+                    let far_command = match launch {
+                        SeatLaunch::External(Some(command)) => command.clone(),
+                        SeatLaunch::External(None) => Vec::new(),
+                        _ => [vec!["orchestrator".to_string()], built_in_args()].concat(),
+                    };
+                    return remote_launch(remote, &environment, &far_command, options);
                 }
-                .to_vars();
+                let SeatLaunch::External(command) = launch else {
+                    let args = built_in_args();
+                    return Ok(match attached {
+                        true => {
+                            Launch::ByHand(format!("{label} (orchestrator {})", args.join(" ")))
+                        }
+                        false => Launch::Process(label, binary.clone(), args, Vec::new()),
+                    });
+                };
+                let environment = environment.to_vars();
                 match command.as_deref() {
                     Some([program, args @ ..]) if !attached => {
                         let program = locate_program(program, options.bin_dir.as_deref())
@@ -843,6 +936,7 @@ impl BusMaster {
                     cpu_s,
                 })
                 .collect(),
+            remote: None,
         }
     }
 }

@@ -21,4 +21,5 @@ mod scheduling;
 mod sdk;
 mod ssp;
 mod support;
+mod system_link;
 mod systems;
