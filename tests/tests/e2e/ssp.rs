@@ -270,6 +270,60 @@ fn line_of(ssd: &str, needle: &str) -> usize {
 }
 
 #[test]
+fn the_ssp_examples_controller_fmu_on_another_host_gives_the_local_trace() {
+    let _one_at_a_time = crate::support::exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let (ssp, libpython) = build_example(dir.path());
+    let local = dir.path().join("local");
+    let run_here = run(&ssp, &local, &libpython, &[]);
+    assert!(
+        run_here.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run_here.stderr)
+    );
+
+    let endpoint = crate::system_link::free_endpoint();
+    let far_run_id = crate::support::unique_run_id("far-ssp");
+    let participant = binaries_dir().join("orchestrator");
+    let command = [
+        text(&participant),
+        "participant",
+        "--name",
+        "controller",
+        "--run-id",
+        &far_run_id,
+        "--ssp",
+        text(&ssp),
+        "--preload",
+        text(&libpython),
+        "--pacing",
+        "afap",
+    ];
+    let far = crate::system_link::far("controller", &far_run_id, &endpoint, &command);
+    let remote = dir.path().join("remote");
+    let link = [
+        "--remote",
+        "controller",
+        "--link-listen",
+        &endpoint,
+        "--insecure-link",
+    ];
+    let run_there = run(&ssp, &remote, &libpython, &link);
+    let (far_code, _, far_err) = crate::system_link::finished(far);
+    assert!(
+        run_there.status.success(),
+        "{}\nfar: {far_err}",
+        String::from_utf8_lossy(&run_there.stderr)
+    );
+    assert_eq!(far_code, Some(0), "{far_err}");
+    let read = |out: &Path| std::fs::read(out.join("trace.csv")).unwrap();
+    assert!(
+        read(&remote) == read(&local),
+        "the trace with the controller FMU across the link differs"
+    );
+}
+
+#[test]
 fn bad_ssp_input_is_refused_with_exit_2_and_nothing_written() {
     let dir = tempfile::tempdir().unwrap();
     let (_ssp, libpython) = build_example(dir.path());

@@ -4,7 +4,8 @@
 //! own (scripts/cross-host.sh runs the same across network namespaces with TLS). A built-in
 //! participant and both SDK programs give the trace of the run without the link, byte for
 //! byte; a participant killed on the far host ends the run naming it, with whole rows; a far
-//! participant with other ports is refused naming both lists.
+//! participant with other ports is refused naming both lists. (An SSP component on another
+//! host: `ssp::the_ssp_examples_controller_fmu_on_another_host_gives_the_local_trace`.)
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -14,18 +15,17 @@ use std::time::Duration;
 use crate::support::{binaries_dir, columns, exclusive, python, unique_run_id, workspace_root};
 
 /// A loopback endpoint nobody listens on yet.
-fn free_endpoint() -> String {
+pub fn free_endpoint() -> String {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     format!("tcp/{}", listener.local_addr().unwrap())
 }
 
-/// `imp-link far --participant NAME` on its own run, starting `command` (from the repository
-/// root, with the test interpreter first on PATH).
-fn far(name: &str, endpoint: &str, command: &[&str]) -> Child {
+/// `imp-link far --participant NAME` on run `run_id` of this "host", starting `command` (from
+/// the repository root, with the test interpreter first on PATH).
+pub fn far(name: &str, run_id: &str, endpoint: &str, command: &[&str]) -> Child {
     let mut far = Command::new(binaries_dir().join("imp-link"));
     far.current_dir(workspace_root())
-        .args(["far", "--participant", name, "--run-id"])
-        .arg(unique_run_id("far"))
+        .args(["far", "--participant", name, "--run-id", run_id])
         .args([
             "--connect",
             endpoint,
@@ -79,7 +79,7 @@ fn remote_run(scenario: &str, name: &str, endpoint: &str, out: &Path, extra: &[&
 }
 
 /// The far side's exit and what it printed.
-fn finished(far: Child) -> (Option<i32>, String, String) {
+pub fn finished(far: Child) -> (Option<i32>, String, String) {
     let output = far.wait_with_output().unwrap();
     (
         output.status.code(),
@@ -151,7 +151,7 @@ fn a_built_in_and_both_sdk_participants_on_another_host_give_the_local_trace_byt
         assert!(local_run.status.success(), "{}", stderr(&local_run));
 
         let endpoint = free_endpoint();
-        let far_run_id = unique_run_id("far-built-in");
+        let far_run_id = unique_run_id("far");
         // A built-in participant names its run: the far side's.
         let command: Vec<&str> = command
             .iter()
@@ -160,17 +160,7 @@ fn a_built_in_and_both_sdk_participants_on_another_host_give_the_local_trace_byt
                 arg => arg,
             })
             .collect();
-        let mut far_side = Command::new(binaries_dir().join("imp-link"));
-        far_side
-            .current_dir(workspace_root())
-            .args(["far", "--participant", name, "--run-id", &far_run_id])
-            .args(["--connect", &endpoint, "--insecure-link", "--"])
-            .args(&command)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
-        with_test_path(&mut far_side);
-        let far_side = far_side.spawn().unwrap();
+        let far_side = far(name, &far_run_id, &endpoint, &command);
         let remote = dir.path().join(format!("{i}-remote"));
         let run = remote_run(scenario, name, &endpoint, &remote, &["--pacing", "afap"])
             .output()
@@ -230,6 +220,7 @@ fn a_participant_killed_on_the_far_host_ends_the_run_naming_it_with_whole_rows()
     let endpoint = free_endpoint();
     let mut far_side = far(
         "controller",
+        &unique_run_id("far"),
         &endpoint,
         &["sdk-pi", "0.12", "0.8", "0.0625"],
     );
@@ -276,7 +267,12 @@ fn a_far_participant_with_other_ports_is_refused_naming_both_lists() {
     let dir = tempfile::tempdir().unwrap();
     let endpoint = free_endpoint();
     // The SDK sensor in the controller's seat: its ports are the sensor's.
-    let far_side = far("controller", &endpoint, &["sdk-sensor", "0.002", "0.001"]);
+    let far_side = far(
+        "controller",
+        &unique_run_id("far"),
+        &endpoint,
+        &["sdk-sensor", "0.002", "0.001"],
+    );
     let out = dir.path().join("refused");
     let run = remote_run(
         "scenarios/systems/rust-pi.toml",
