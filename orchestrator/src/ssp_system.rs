@@ -109,13 +109,18 @@ impl SspRun {
 }
 
 /// Whether `path` names an SSP system rather than a scenario: a folder (holding a
-/// `SystemStructure.ssd`), a file named `*.ssp` or `*.ssd`, or a zip archive.
+/// `SystemStructure.ssd`), a file named `*.ssp` or `*.ssd`, or a zip archive. Only a regular
+/// file is sniffed for the zip signature: reading a pipe (`/dev/stdin`) would take its first
+/// bytes from the scenario text.
 pub fn is_ssp_path(path: &Path) -> bool {
     let named = path
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd"));
     let zipped = || {
+        if !path.metadata().is_ok_and(|m| m.is_file()) {
+            return false;
+        }
         let mut signature = [0u8; 4];
         std::fs::File::open(path)
             .and_then(|mut file| std::io::Read::read_exact(&mut file, &mut signature))

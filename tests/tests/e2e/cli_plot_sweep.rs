@@ -238,3 +238,40 @@ fn a_system_sweeps_its_participants_keys_and_a_wire_of_a_sensor_sweeps_as_the_lo
     assert!(stderr.contains("`sensor.lag_s`"), "{stderr}");
     assert!(!out.exists());
 }
+
+/// A scenario given as `/dev/stdin` (a pipe) is read whole: telling an SSP archive from a
+/// scenario by its first bytes must not take them from the pipe.
+#[test]
+fn a_scenario_piped_through_dev_stdin_runs_as_its_file_does() {
+    let _bus = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |scenario: &str, out: &Path| {
+        let mut command = Command::new(binaries_dir().join("orchestrator"));
+        command
+            .current_dir(workspace_root())
+            .args([
+                "run",
+                scenario,
+                "--pacing",
+                "afap",
+                "--duration-s",
+                "0.2",
+                "--out",
+            ])
+            .arg(out)
+            .stdin(std::fs::File::open(workspace_root().join("scenarios/pi.toml")).unwrap());
+        let output = command.output().unwrap();
+        assert!(
+            output.status.success(),
+            "{scenario}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::fs::read(out.join("trace.csv")).unwrap()
+    };
+    let piped = run("/dev/stdin", &dir.path().join("piped"));
+    let file = run("scenarios/pi.toml", &dir.path().join("file"));
+    assert!(
+        piped == file,
+        "the piped scenario's trace differs from its file's"
+    );
+}
