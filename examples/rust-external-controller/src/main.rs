@@ -1,7 +1,7 @@
 //! A standalone external controller for the IMP co-simulation bus: a discrete PI at the bus step.
 //!
 //! It depends only on the wire structs (`imp-schemas`, and `imp-loop-wire` without its seats'
-//! runtime) and `iceoryx2`, and implements
+//! runtime), `iceoryx2` and `libc` (its SIGINT/SIGTERM handler), and implements
 //! docs/protocol.md directly: handshake on `hello`/`verdict`, Start on `control`, one command per
 //! state sample, orchestrator watchdog (heartbeat silence and iceoryx2 dead-node detection), Stop.
 //!
@@ -11,6 +11,7 @@
 //! ```
 
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicI32, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::identifiers::UniqueNodeId;
@@ -131,6 +132,32 @@ impl Pi {
 enum Ended {
     Stopped(StopReason),
     OrchestratorGone,
+    /// SIGINT or SIGTERM (Ctrl-C, `kill`).
+    Signal(i32),
+}
+
+/// The termination signal received, 0 before one. The node's own signal handling is off: it
+/// only sets a flag that iceoryx2 reads in `Node::wait`, which this loop never calls, so Ctrl-C
+/// would go unnoticed until the run ends.
+static TERMINATION: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_termination(signal: libc::c_int) {
+    TERMINATION.store(signal, Ordering::Relaxed);
+}
+
+fn install_termination_handlers() {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
+        unsafe { libc::signal(signal, on_termination as *const () as libc::sighandler_t) };
+    }
+}
+
+/// `Err(Ended::Signal)` once SIGINT or SIGTERM has arrived.
+fn terminated() -> Result<(), Ended> {
+    match TERMINATION.load(Ordering::Relaxed) {
+        0 => Ok(()),
+        signal => Err(Ended::Signal(signal)),
+    }
 }
 
 fn service_name(run_id: &str, channel: &str) -> Result<ServiceName, Error> {
@@ -138,7 +165,7 @@ fn service_name(run_id: &str, channel: &str) -> Result<ServiceName, Error> {
 }
 
 /// Handshake (protocol section 4): hello until the verdict for our nonce arrives.
-fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
+fn join(node: &Node<ipc::Service>, args: &Args) -> Result<Result<(), Ended>, Error> {
     let started = Instant::now();
     let open =
         |channel: &str| service_name(&args.run_id, channel).map(|name| node.service_builder(&name));
@@ -147,6 +174,7 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
         let verdict = open("verdict")?.publish_subscribe::<Verdict>().open();
         match (hello, verdict) {
             (Ok(hello), Ok(verdict)) => break (hello, verdict),
+            _ if terminated().is_err() => return Ok(terminated()),
             _ if started.elapsed() > args.join_timeout => {
                 return Err(format!(
                     "run {} did not appear within {:?}",
@@ -170,6 +198,9 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
     );
     let mut last_hello: Option<Instant> = None;
     while started.elapsed() < args.join_timeout {
+        if let Err(ended) = terminated() {
+            return Ok(Err(ended));
+        }
         if last_hello.is_none_or(|t| t.elapsed() > Duration::from_millis(200)) {
             hellos.send_copy(hello)?;
             last_hello = Some(Instant::now());
@@ -177,7 +208,7 @@ fn join(node: &Node<ipc::Service>, args: &Args) -> Result<(), Error> {
         while let Some(verdict) = verdicts.receive()? {
             if verdict.magic == HELLO_MAGIC && verdict.nonce == nonce {
                 return match verdict.is_accepted() {
-                    true => Ok(()),
+                    true => Ok(Ok(())),
                     false => {
                         Err(format!("refused by the orchestrator: {}", verdict.message()).into())
                     }
@@ -206,6 +237,9 @@ impl Control {
     /// Drains control messages: `Ok(Some(start))` on Start, `Err(ended)` on Stop, silence or
     /// (if `ask_liveness`: the check costs ~0.2 ms, so not while a state is due) a dead node.
     fn poll(&mut self, ask_liveness: bool) -> Result<Result<Option<StartParams>, Ended>, Error> {
+        if let Err(ended) = terminated() {
+            return Ok(Err(ended));
+        }
         let mut start = None;
         while let Some(message) = self.subscriber.receive()? {
             self.last_heard = Instant::now();
@@ -251,10 +285,14 @@ impl Control {
 
 fn run(args: &Args) -> Result<Ended, Error> {
     set_log_level_from_env_or(LogLevel::Error);
+    install_termination_handlers();
     let node = NodeBuilder::new()
         .name(&NodeName::new("imp-rust-external-pi")?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()?;
-    join(&node, args)?;
+    if let Err(ended) = join(&node, args)? {
+        return Ok(ended);
+    }
 
     // Every port right after admission, so the orchestrator can send Start.
     let open =
@@ -300,6 +338,14 @@ fn run(args: &Args) -> Result<Ended, Error> {
             Ok(None) => std::thread::sleep(Duration::from_millis(1)),
         }
     };
+    eprintln!(
+        "rust-external-controller: run {}: {} ticks of {} s, kp {}, ki {}",
+        args.run_id,
+        start.steps,
+        start.dt_s,
+        args.kp,
+        args.ki
+    );
     let mut pi = Pi::new(args.kp, args.ki, &start);
     for tick in 0..start.steps {
         let waiting_since = Instant::now();
@@ -359,6 +405,15 @@ fn main() -> ExitCode {
         Ok(Ended::Stopped(reason)) => {
             eprintln!("rust-external-controller: run stopped ({reason:?})");
             ExitCode::FAILURE
+        }
+        Ok(Ended::Signal(signal)) => {
+            let name = if signal == libc::SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            eprintln!("rust-external-controller: {name}: leaving the run");
+            ExitCode::from(128 + signal as u8)
         }
         Ok(Ended::OrchestratorGone) => {
             eprintln!("rust-external-controller: the orchestrator is gone (dead node or 2 s of silence); exiting");

@@ -215,23 +215,34 @@ fn no_external_controller_times_out_with_a_clear_message() {
     assert!(error.contains("no controller joined"), "{error}");
 }
 
-/// Ctrl-C and SIGTERM end the from-scratch Python client at once, through its normal exit path
+/// Ctrl-C and SIGTERM end either from-scratch client at once, through its normal exit path
 /// (exit 128 + the signal, as a shell reports it), and the run stops naming it.
 #[test]
-fn ctrl_c_and_sigterm_end_the_python_client_with_128_plus_the_signal() {
+fn ctrl_c_and_sigterm_end_the_python_and_rust_clients_with_128_plus_the_signal() {
     let _one_at_a_time = exclusive();
-    for (signal, code) in [("INT", 130), ("TERM", 143)] {
-        let run_id = unique_run_id("python-signal");
+    let clients = [
+        (
+            "python",
+            python(),
+            vec![workspace_root().join("examples/python/pi_controller.py")],
+        ),
+        (
+            "rust",
+            binaries_dir().join("rust-external-controller"),
+            vec![],
+        ),
+    ];
+    let cases = clients
+        .iter()
+        .flat_map(|client| [(client, "INT", 130), (client, "TERM", 143)]);
+    for ((client_name, program, args), signal, code) in cases {
+        let run_id = unique_run_id("client-signal");
         let dir = tempfile::tempdir().unwrap();
         let mut scenario = external_pi(Pacing::Realtime);
         scenario.duration_s = 30.0;
         let (options, run_dir) = (options(&run_id), dir.path().to_path_buf());
         let run = std::thread::spawn(move || run_bus(&scenario, &options, &run_dir));
-        let mut client = spawn(
-            Command::new(python())
-                .arg(workspace_root().join("examples/python/pi_controller.py"))
-                .args(["--run-id", &run_id]),
-        );
+        let mut client = spawn(Command::new(program).args(args).args(["--run-id", &run_id]));
         // Its line at Start: from then on it answers every tick.
         let mut stderr = std::io::BufReader::new(client.stderr.take().unwrap());
         let mut line = String::new();
@@ -246,8 +257,12 @@ fn ctrl_c_and_sigterm_end_the_python_client_with_128_plus_the_signal() {
         let took = sent.elapsed();
         let mut rest = String::new();
         std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
-        eprintln!("SIG{signal} -> the Python client exited after {took:?}");
-        assert_eq!(status.code(), Some(code), "SIG{signal}: {rest}");
+        eprintln!("SIG{signal} -> the {client_name} client exited after {took:?}");
+        assert_eq!(
+            status.code(),
+            Some(code),
+            "{client_name}, SIG{signal}: {rest}"
+        );
         assert!(
             rest.contains(&format!("SIG{signal}: leaving the run")),
             "{rest}"
