@@ -28,7 +28,7 @@ use imp_loop_wire::{CommandSample, ControlKind, ControlSample, Hello, Role, Stat
 use imp_schemas::{StopReason, Verdict, HELLO_MAGIC};
 
 use crate::local::LocalParticipant;
-use crate::session::{link_wait, LinkSession, Side, LINK_WAIT};
+use crate::session::{link_wait, LinkSession, Prepared, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
@@ -55,13 +55,7 @@ pub struct FarOptions {
 
 /// Runs the far side to the end of the run; returns how the real participant exited.
 pub fn run(options: &FarOptions) -> Result<String, LinkError> {
-    // Bad TLS material or endpoints end the run here, before any service exists.
-    let prepared = options.link.prepare()?;
-    eprintln!("imp-link far: {}", prepared.security);
-    imp_bus::init_iceoryx_logging();
-    imp_bus::clock::request_precise_sleep();
-    imp_bus::cleanup::remove_dead_nodes();
-    let node = imp_bus::signals::create_node("imp-link-far")?;
+    let (prepared, node) = start(&options.link)?;
     let handshake = HandshakeServices::new(&node, &options.run_id, Access::Create)?;
     let services = LoopServices::new(&node, &options.run_id, Access::Create)?;
     let mut link = LinkSession::open(Side::Far, &options.link, prepared.config, None)?;
@@ -90,7 +84,26 @@ pub fn run(options: &FarOptions) -> Result<String, LinkError> {
         )
         .and_then(|mut host| host.run(&mut link, options)),
     };
-    if let Err(e) = &outcome {
+    report_failure(&mut link, &outcome);
+    drop((services, handshake, node));
+    end(link, outcome)
+}
+
+/// What a far side does first: checks the link's material (bad TLS material or endpoints end
+/// the run here, before any service exists), then readies this host's bus.
+pub(crate) fn start(settings: &LinkSettings) -> Result<(Prepared, Node<ipc::Service>), LinkError> {
+    let prepared = settings.prepare()?;
+    eprintln!("imp-link far: {}", prepared.security);
+    imp_bus::init_iceoryx_logging();
+    imp_bus::clock::request_precise_sleep();
+    imp_bus::cleanup::remove_dead_nodes();
+    Ok((prepared, imp_bus::signals::create_node("imp-link-far")?))
+}
+
+/// Says a failure of this side across the link, unless the near side or the link is what
+/// failed.
+pub(crate) fn report_failure(link: &mut LinkSession, outcome: &Result<String, LinkError>) {
+    if let Err(e) = outcome {
         if !matches!(
             e,
             LinkError::Silent { .. } | LinkError::Closed { .. } | LinkError::NearLost { .. }
@@ -98,8 +111,14 @@ pub fn run(options: &FarOptions) -> Result<String, LinkError> {
             let _ = link.send(&LinkMessage::Lost(format!("far side: {e}")));
         }
     }
-    drop((services, handshake, node));
-    // A participant killed during the run left its node, and with it its ports, behind.
+}
+
+/// After the run's services are gone: removes what a participant killed during the run left
+/// behind (its node, and with it its ports), then ends the session.
+pub(crate) fn end(
+    link: LinkSession,
+    outcome: Result<String, LinkError>,
+) -> Result<String, LinkError> {
     imp_bus::cleanup::remove_dead_nodes();
     match outcome {
         Ok(_) => link.close(),
@@ -405,11 +424,6 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         message: LinkMessage,
     ) -> Result<(), LinkError> {
         match message {
-            LinkMessage::Alive { .. } | LinkMessage::Verdict(_) => Ok(()),
-            LinkMessage::Lost(why) => Err(LinkError::NearLost {
-                link: link.description().to_string(),
-                why,
-            }),
             LinkMessage::Control(control) if control.kind() == Some(ControlKind::Stop) => {
                 Err(LinkError::NearLost {
                     link: link.description().to_string(),
@@ -419,9 +433,7 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
                     ),
                 })
             }
-            other => Err(LinkError::Protocol(format!(
-                "unexpected {other:?} from the near side"
-            ))),
+            other => from_near(link, other),
         }
     }
 
@@ -437,5 +449,20 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
             Some(signal) => Err(BusError::Terminated(signal).into()),
             None => Ok(()),
         }
+    }
+}
+
+/// A message from the near side outside of what the far side waits for: alive messages and
+/// re-sent verdicts pass, a loss ends the run, anything else is a protocol error.
+pub(crate) fn from_near(link: &LinkSession, message: LinkMessage) -> Result<(), LinkError> {
+    match message {
+        LinkMessage::Alive { .. } | LinkMessage::Verdict(_) => Ok(()),
+        LinkMessage::Lost(why) => Err(LinkError::NearLost {
+            link: link.description().to_string(),
+            why,
+        }),
+        other => Err(LinkError::Protocol(format!(
+            "unexpected {other:?} from the near side"
+        ))),
     }
 }

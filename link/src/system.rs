@@ -31,6 +31,7 @@ use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, WaitStrategy, ORCHESTRATOR_SILENCE_LIMIT};
 use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JOIN_MAGIC};
 
+use crate::far::{self, from_near};
 use crate::local::LocalParticipant;
 use crate::near::{await_finished, check_signals, remote_lost, unexpected, IDLE_POLL};
 use crate::session::{link_wait, LinkSession, Side, ALIVE_PERIOD};
@@ -294,13 +295,7 @@ pub struct SystemFarOptions {
 
 /// Runs the far side to the end of the run; returns how the participant exited.
 pub fn run_far(options: &SystemFarOptions) -> Result<String, LinkError> {
-    // Bad TLS material or endpoints end the run here, before any service exists.
-    let prepared = options.link.prepare()?;
-    eprintln!("imp-link far: {}", prepared.security);
-    imp_bus::init_iceoryx_logging();
-    imp_bus::clock::request_precise_sleep();
-    imp_bus::cleanup::remove_dead_nodes();
-    let node = imp_bus::signals::create_node("imp-link-far")?;
+    let (prepared, node) = far::start(&options.link)?;
     // As the orchestrator: the join services last, so once they exist the seat's do too.
     let services = SeatServices::new(&node, &options.run_id, &options.name, Access::Create)?;
     let handshake = JoinServices::new(&node, &options.run_id, Access::Create)?;
@@ -318,22 +313,9 @@ pub fn run_far(options: &SystemFarOptions) -> Result<String, LinkError> {
         drop(host);
         outcome
     });
-    if let Err(e) = &outcome {
-        if !matches!(
-            e,
-            LinkError::Silent { .. } | LinkError::Closed { .. } | LinkError::NearLost { .. }
-        ) {
-            let _ = link.send(&LinkMessage::Lost(format!("far side: {e}")));
-        }
-    }
+    far::report_failure(&mut link, &outcome);
     drop((handshake, services, node));
-    // A participant killed during the run left its node, and with it its ports, behind.
-    imp_bus::cleanup::remove_dead_nodes();
-    match outcome {
-        Ok(_) => link.close(),
-        Err(_) => link.abandon(),
-    }
-    outcome
+    far::end(link, outcome)
 }
 
 /// The one seat this host serves.
@@ -466,7 +448,7 @@ impl<'a> SeatHost<'a> {
                     });
                 }
                 Some(LinkMessage::Alive { .. }) | None => {}
-                Some(other) => self.control_message(link, other)?,
+                Some(other) => from_near(link, other)?,
             }
             link.keep_alive()?;
             check_signals()?;
@@ -561,7 +543,7 @@ impl<'a> SeatHost<'a> {
                         link.send(&LinkMessage::Join(Box::new(*join)))?
                     }
                     (LinkMessage::Seat(_), None) => {}
-                    (other, _) => self.control_message(link, other)?,
+                    (other, _) => from_near(link, other)?,
                 }
             }
             self.housekeeping(link, monotonic_ns())?;
@@ -618,7 +600,7 @@ impl<'a> SeatHost<'a> {
                         passed = true;
                     }
                     LinkMessage::Seat(_) => {}
-                    other => self.control_message(link, other)?,
+                    other => from_near(link, other)?,
                 }
             }
             if let Some(sample) = self.outputs.receive().map_err(ice("receive outputs"))? {
@@ -640,24 +622,6 @@ impl<'a> SeatHost<'a> {
                     polls = polls.saturating_add(1);
                 }
             }
-        }
-    }
-
-    /// Messages that may come from the near side in any phase.
-    fn control_message(
-        &mut self,
-        link: &mut LinkSession,
-        message: LinkMessage,
-    ) -> Result<(), LinkError> {
-        match message {
-            LinkMessage::Alive { .. } | LinkMessage::Verdict(_) => Ok(()),
-            LinkMessage::Lost(why) => Err(LinkError::NearLost {
-                link: link.description().to_string(),
-                why,
-            }),
-            other => Err(LinkError::Protocol(format!(
-                "unexpected {other:?} from the near side"
-            ))),
         }
     }
 

@@ -340,11 +340,7 @@ fn run(args: &Args) -> Result<Ended, Error> {
     };
     eprintln!(
         "rust-external-controller: run {}: {} ticks of {} s, kp {}, ki {}",
-        args.run_id,
-        start.steps,
-        start.dt_s,
-        args.kp,
-        args.ki
+        args.run_id, start.steps, start.dt_s, args.kp, args.ki
     );
     let mut pi = Pi::new(args.kp, args.ki, &start);
     for tick in 0..start.steps {

@@ -103,6 +103,32 @@ impl RemoteParticipant {
     }
 }
 
+/// The command line of one side of `imp-link` (`side`: `near` or `far`) for a participant on
+/// another host: its seat (`--role controller`, `--participant sensor`), the run, the waits and
+/// the link's flags.
+pub(crate) fn link_side_args(
+    side: &str,
+    seat: [&str; 2],
+    run_id: &str,
+    wait: &WaitSettings,
+    attach_timeout: Duration,
+    link_args: &[String],
+) -> Vec<String> {
+    let mut args: Vec<String> = [side, seat[0], seat[1], "--run-id", run_id]
+        .map(String::from)
+        .to_vec();
+    args.extend([
+        "--wait".into(),
+        wait.strategy.map_or("auto".into(), |s| s.to_string()),
+        "--spin-margin-us".into(),
+        wait.spin_margin.to_string(),
+        "--attach-timeout-s".into(),
+        attach_timeout.as_secs_f64().to_string(),
+    ]);
+    args.extend(link_args.iter().cloned());
+    args
+}
+
 /// The per-tick watchdog's default: max(100 ms, 100 dt). A healthy tick takes µs (afap) or dt
 /// (realtime), and a descheduled process on a loaded 2-core machine loses a few scheduler
 /// periods (~10 ms each), so 100 ms never fires by accident but still ends a hung run within a

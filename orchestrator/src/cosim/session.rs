@@ -326,23 +326,14 @@ impl<'r> Session<'r> {
         options: &BusOptions,
     ) -> Result<Expect, BusRunError> {
         let binary = locate_binary("imp-link", options.bin_dir.as_deref())?;
-        let mut args = vec![
-            "near".to_string(),
-            "--role".into(),
-            link.role.as_str().into(),
-            "--run-id".into(),
-            self.run_id.to_string(),
-            "--wait".into(),
-            options
-                .wait
-                .strategy
-                .map_or("auto".into(), |s| s.to_string()),
-            "--spin-margin-us".into(),
-            options.wait.spin_margin.to_string(),
-            "--attach-timeout-s".into(),
-            options.attach_timeout.as_secs_f64().to_string(),
-        ];
-        args.extend(link.link_args.iter().cloned());
+        let args = super::link_side_args(
+            "near",
+            ["--role", link.role.as_str()],
+            self.run_id.as_str(),
+            &options.wait,
+            options.attach_timeout,
+            &link.link_args,
+        );
         let mut process = ParticipantProcess::spawn(link.role, &binary, &args)?;
         process.name = format!("{} link (imp-link near)", link.role.as_str());
         let pid = process.pid;

@@ -46,7 +46,9 @@ use crate::cosim::processes::{
     cpu_s, locate_program, pid_alive, ParticipantProcess, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE,
     EXIT_GRACE_AFTER_STALL,
 };
-use crate::cosim::{default_stall_timeout, locate_binary, BusRunError, Percentiles};
+use crate::cosim::{
+    default_stall_timeout, link_side_args, locate_binary, BusRunError, Percentiles,
+};
 use crate::scenario::Scenario;
 use crate::ssp_system::CheckedSsp;
 
@@ -328,24 +330,14 @@ fn remote_launch(
     let name = &environment.name;
     let program = locate_binary("imp-link", options.bin_dir.as_deref())?;
     let seat_args = |side: &str| {
-        let mut args = vec![
-            side.to_string(),
-            "--participant".into(),
-            name.clone(),
-            "--run-id".into(),
-            environment.run_id.clone(),
-            "--wait".into(),
-            options
-                .wait
-                .strategy
-                .map_or("auto".into(), |s| s.to_string()),
-            "--spin-margin-us".into(),
-            options.wait.spin_margin.to_string(),
-            "--attach-timeout-s".into(),
-            options.attach_timeout.as_secs_f64().to_string(),
-        ];
-        args.extend(remote.link_args.iter().cloned());
-        args
+        link_side_args(
+            side,
+            ["--participant", name],
+            &environment.run_id,
+            &options.wait,
+            options.attach_timeout,
+            &remote.link_args,
+        )
     };
     let far = match far_command {
         [] => String::new(),
