@@ -45,6 +45,12 @@ pub enum SspSystemError {
         name: String,
         reason: String,
     },
+    #[error("{file}: there is no component `{name}` (components: {known})")]
+    NoComponent {
+        file: String,
+        name: String,
+        known: String,
+    },
     #[error("{file}: cannot create a folder to extract the FMUs into: {source}")]
     ExtractFolder {
         file: String,
@@ -132,6 +138,24 @@ pub fn is_ssp_path(path: &Path) -> bool {
 /// Reads the SSP file at `path` and opens and checks every FMU against it, with the bound
 /// parameter values as start values (see the module documentation); nothing is instantiated.
 pub fn check_ssp(path: &Path, options: &SspOptions) -> Result<CheckedSsp, SspSystemError> {
+    check(path, options, None)
+}
+
+/// As [`check_ssp`] for the process of component `name` alone: only its FMU is opened, and
+/// the system holds it alone, without connections (the master has checked the whole file).
+pub fn check_ssp_component(
+    path: &Path,
+    options: &SspOptions,
+    name: &str,
+) -> Result<CheckedSsp, SspSystemError> {
+    check(path, options, Some(name))
+}
+
+fn check(
+    path: &Path,
+    options: &SspOptions,
+    only: Option<&str>,
+) -> Result<CheckedSsp, SspSystemError> {
     let shown = path.display().to_string();
     let extract = tempfile::Builder::new()
         .prefix("imp-ssp-")
@@ -142,8 +166,20 @@ pub fn check_ssp(path: &Path, options: &SspOptions) -> Result<CheckedSsp, SspSys
         })?;
     let ssp = imp_ssp::read(path, extract.path())?;
     let (step_size_s, stop_time_s) = timing(&ssp, options)?;
+    if let Some(name) = only.filter(|name| ssp.components.iter().all(|c| c.name != *name)) {
+        let known: Vec<&str> = ssp.components.iter().map(|c| c.name.as_str()).collect();
+        return Err(SspSystemError::NoComponent {
+            file: shown,
+            name: name.to_string(),
+            known: known.join(", "),
+        });
+    }
     let mut participants = Vec::with_capacity(ssp.components.len());
-    for component in &ssp.components {
+    let chosen = ssp
+        .components
+        .iter()
+        .filter(|c| only.is_none_or(|name| c.name == name));
+    for component in chosen {
         let location = Location::new(&ssp.ssd_file, Some(component.line as usize));
         let mut fmu = FmuParticipant::open(&component.name, &component.fmu_path, location)?;
         check_connectors(&ssp, component, &fmu)?;
@@ -164,7 +200,10 @@ pub fn check_ssp(path: &Path, options: &SspOptions) -> Result<CheckedSsp, SspSys
         }
         participants.push(fmu);
     }
-    let connections = connections(&ssp)?;
+    let connections = match only {
+        None => connections(&ssp)?,
+        Some(_) => Vec::new(),
+    };
     let system = System {
         participants: participants
             .iter()

@@ -15,7 +15,7 @@ use super::run::{model, SystemRunError};
 use super::ParticipantTable;
 use crate::fmu_model::FmuModelError;
 use crate::scenario::{Scenario, ScenarioError, ScenarioSource};
-use crate::ssp_system::{check_ssp, SspOptions};
+use crate::ssp_system::{check_ssp_component, SspOptions};
 
 /// Why a participant process could not serve its run.
 #[derive(Debug, thiserror::Error)]
@@ -89,19 +89,13 @@ pub fn serve_ssp_participant(
     wait: WaitSettings,
     join_timeout: Duration,
 ) -> Result<(), ParticipantError> {
-    let ssp = check_ssp(path, options).map_err(|e| ParticipantError::BadInput(e.to_string()))?;
+    let ssp = check_ssp_component(path, options, name)
+        .map_err(|e| ParticipantError::BadInput(e.to_string()))?;
     let dt_s = ssp.step_size_s;
-    let known = ssp.system.participant_names();
-    let participant = ssp.system.participant(name).cloned();
-    let (Some(participant), Some(model)) =
-        (participant, ssp.instantiate_one(name, &options.preload))
-    else {
-        return Err(ParticipantError::BadInput(format!(
-            "{}: there is no component `{name}` (components: {known})",
-            path.display(),
-        )));
-    };
-    let model = model?;
+    let participant = ssp.system.participants[0].clone();
+    let model = ssp
+        .instantiate_one(name, &options.preload)
+        .expect("the component checked")?;
     let seat = Seat {
         run_id,
         pacing,

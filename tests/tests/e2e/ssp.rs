@@ -408,6 +408,22 @@ fn bad_ssp_input_is_refused_with_exit_2_and_nothing_written() {
         "{stderr}"
     );
     assert!(!out.exists());
+    // A participant process for a component the file does not have.
+    let output = orchestrator(&[
+        "participant",
+        "--ssp",
+        text(&ssp),
+        "--name",
+        "observer",
+        "--run-id",
+        "never-started",
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("there is no component `observer` (components: plant, controller)"),
+        "{stderr}"
+    );
 }
 
 #[test]
