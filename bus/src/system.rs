@@ -400,8 +400,8 @@ impl SystemParticipant {
         &mut self,
         answer: impl FnMut(Request, &mut [f64]) -> Result<(), String>,
     ) -> Result<(), BusError> {
-        struct Local<F>(F);
-        impl<F: FnMut(Request, &mut [f64]) -> Result<(), String>> Answer for Local<F> {
+        struct Closure<F>(F);
+        impl<F: FnMut(Request, &mut [f64]) -> Result<(), String>> Answer for Closure<F> {
             fn answer(
                 &mut self,
                 request: Request,
@@ -410,7 +410,7 @@ impl SystemParticipant {
                 (self.0)(request, outputs).map(|()| None)
             }
         }
-        self.serve_with(&mut Local(answer))
+        self.serve_with(&mut Closure(answer))
     }
 
     /// As [`SystemParticipant::serve`], for an [`Answer`] that may report its own step time
