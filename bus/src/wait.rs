@@ -423,30 +423,24 @@ mod tests {
             let deadline = monotonic_ns() + 1_000_000;
             waiter.until(deadline);
             assert!(monotonic_ns() >= deadline);
-            // An input that never comes: 50 ms of polls cost a small part of that on a core
-            // (the spin alone would cost all of it).
-            let (cpu_before, began) = (process_thread_cpu_ns(), monotonic_ns());
-            let mut polls = 0;
+            // An input that never comes: after its spin, every poll sleeps at least
+            // REALTIME_POLL_SLEEP, so 50 ms hold at most that many polls (a spin or a yield
+            // would poll millions of times). A sleep only grows under load, so the bound holds
+            // on a busy machine too.
+            let began = monotonic_ns();
+            let mut polls: u32 = 0;
             while monotonic_ns() < began + 50_000_000 {
                 waiter.backoff(polls);
                 polls += 1;
             }
-            let on_core = process_thread_cpu_ns() - cpu_before;
-            assert!(on_core < 25_000_000, "{on_core} ns on a core in 50 ms");
+            let sleeping = (50_000_000 / REALTIME_POLL_SLEEP.as_nanos()) as u32 + 1;
+            assert!(
+                polls <= SPIN_POLLS + sleeping,
+                "{polls} polls in 50 ms: the wait spun instead of sleeping"
+            );
         })
         .join()
         .unwrap();
-    }
-
-    /// CPU time of the calling thread [ns].
-    fn process_thread_cpu_ns() -> u64 {
-        let mut now = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: valid timespec; CLOCK_THREAD_CPUTIME_ID always exists on Linux.
-        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
-        now.tv_sec as u64 * 1_000_000_000 + now.tv_nsec as u64
     }
 
     #[test]
