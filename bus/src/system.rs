@@ -262,6 +262,19 @@ impl SeatEnvironment {
     /// Optional: the spin margin [µs] (`auto` or a number).
     pub const SPIN_MARGIN_US: &'static str = "IMP_SPIN_MARGIN_US";
 
+    /// The bus step [ns].
+    pub fn step_ns(&self) -> u64 {
+        (self.step_s * 1e9).round() as u64
+    }
+
+    /// The variables as `NAME=value`, e.g. to print for a program started by hand.
+    pub fn assignments(&self) -> Vec<String> {
+        self.to_vars()
+            .iter()
+            .map(|(key, value)| format!("{key}={value}"))
+            .collect()
+    }
+
     /// The variables, as `(name, value)`; `f64` printed shortest round-trip.
     pub fn to_vars(&self) -> Vec<(&'static str, String)> {
         let mut vars = vec![

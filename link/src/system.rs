@@ -110,7 +110,7 @@ fn stand_in(
         join_timeout: options.attach_timeout,
         wait: seat.wait,
         pacing: seat.pacing,
-        dt_ns: (seat.step_s * 1e9).round() as u64,
+        dt_ns: seat.step_ns(),
     });
     let verdict = match &joined {
         Ok(_) => Verdict::new(remote.nonce, true, "welcome"),
@@ -128,7 +128,6 @@ fn stand_in(
                 .unwrap_or_else(|| WaitStrategy::default_for(seat.pacing)),
             seat.pacing,
         ),
-        ticking: false,
         error: None,
     };
     let served = participant.serve_with(&mut relay);
@@ -139,12 +138,16 @@ fn stand_in(
         (Err(_), Some(e)) => return Err(e),
         (Err(e), None) => return Err(e.into()),
     }
-    let stop = SystemHeader {
+    link.send(&LinkMessage::Inputs(stop_header(), Vec::new()))?;
+    await_finished(link, "stopped")
+}
+
+/// The header of a Stop: the run is over.
+fn stop_header() -> SystemHeader {
+    SystemHeader {
         flags: SYSTEM_FLAG_STOP,
         ..SystemHeader::default()
-    };
-    link.send(&LinkMessage::Inputs(stop, Vec::new()))?;
-    await_finished(link, "stopped")
+    }
 }
 
 /// Announces the seat until the far participant's join arrives.
@@ -152,14 +155,7 @@ fn await_join(
     link: &mut LinkSession,
     options: &SystemNearOptions,
 ) -> Result<SystemJoin, LinkError> {
-    let announcement = LinkMessage::Seat(
-        options
-            .seat
-            .to_vars()
-            .iter()
-            .map(|(key, value)| format!("{key}={value}\n"))
-            .collect(),
-    );
+    let announcement = LinkMessage::Seat(options.seat.assignments().join("\n"));
     let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
     let mut next_announcement_ns = 0;
     loop {
@@ -193,17 +189,14 @@ struct Relay<'a> {
     output_len: usize,
     /// How long to block on the link per pass while the answer is due ([`link_wait`]).
     blocking: Duration,
-    ticking: bool,
     /// What ended the relay (the bus runtime only carries its text).
     error: Option<LinkError>,
 }
 
 impl Relay<'_> {
     fn ask(&mut self, request: Request, outputs: &mut [f64]) -> Result<u64, LinkError> {
-        if !self.ticking {
-            self.ticking = true;
-            self.link.set_ticking(true);
-        }
+        // From the first request on, the ticks run.
+        self.link.set_ticking(true);
         let header = SystemHeader {
             tick: request.tick(),
             flags: request.flags(),
@@ -256,7 +249,7 @@ impl Relay<'_> {
         self.link.keep_alive()
     }
 
-    fn keep(&mut self, outcome: Result<(), LinkError>) -> Result<(), String> {
+    fn keep<T>(&mut self, outcome: Result<T, LinkError>) -> Result<T, String> {
         outcome.map_err(|e| {
             let message = e.to_string();
             self.error = Some(e);
@@ -267,9 +260,8 @@ impl Relay<'_> {
 
 impl Answer for Relay<'_> {
     fn answer(&mut self, request: Request, outputs: &mut [f64]) -> Result<Option<u64>, String> {
-        let mut step_ns = 0;
-        let asked = self.ask(request, outputs).map(|ns| step_ns = ns);
-        self.keep(asked).map(|()| Some(step_ns))
+        let asked = self.ask(request, outputs);
+        self.keep(asked).map(Some)
     }
 
     fn idle(&mut self) -> Result<(), String> {
@@ -308,11 +300,8 @@ pub fn run_far(options: &SystemFarOptions) -> Result<String, LinkError> {
         options.attach_timeout,
         options.name
     );
-    let outcome = SeatHost::new(&services, &handshake).and_then(|mut host| {
-        let outcome = host.run(&mut link, options);
-        drop(host);
-        outcome
-    });
+    let outcome =
+        SeatHost::new(&services, &handshake).and_then(|mut host| host.run(&mut link, options));
     far::report_failure(&mut link, &outcome);
     drop((handshake, services, node));
     far::end(link, outcome)
@@ -361,24 +350,19 @@ impl<'a> SeatHost<'a> {
         options: &SystemFarOptions,
     ) -> Result<String, LinkError> {
         let seat = self.await_seat(link, options)?;
-        let environment = seat.to_vars();
         if options.command.is_empty() {
-            let vars: Vec<String> = environment
-                .iter()
-                .map(|(key, value)| format!("{key}={value}"))
-                .collect();
             eprintln!(
                 "imp-link far: waiting up to {:?} for participant `{}`, started with this \
                  environment: {}",
                 options.attach_timeout,
                 options.name,
-                vars.join(" ")
+                seat.assignments().join(" ")
             );
         }
         self.local = Some(LocalParticipant::start(
             format!("participant `{}`", options.name),
             &options.command,
-            &environment,
+            &seat.to_vars(),
         )?);
         let outcome = self
             .admit(link, options)
@@ -390,11 +374,7 @@ impl<'a> SeatHost<'a> {
                 // The run is over for this host: say so to the participant, as the
                 // orchestrator would.
                 if let Some(inputs) = &self.inputs {
-                    let stop = SystemHeader {
-                        flags: SYSTEM_FLAG_STOP,
-                        ..SystemHeader::default()
-                    };
-                    let _ = send_values(inputs, stop, &[]);
+                    let _ = send_values(inputs, stop_header(), &[]);
                 }
                 EXIT_GRACE_AFTER_FAILURE
             }
@@ -574,7 +554,7 @@ impl<'a> SeatHost<'a> {
         link: &mut LinkSession,
         seat: &SeatEnvironment,
     ) -> Result<(), LinkError> {
-        let waiter = Waiter::new(seat.wait, seat.pacing, (seat.step_s * 1e9).round() as u64);
+        let waiter = Waiter::new(seat.wait, seat.pacing, seat.step_ns());
         let blocking = link_wait(waiter.strategy, seat.pacing);
         let mut awaiting_link = true;
         let mut polls = 0u32;

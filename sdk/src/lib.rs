@@ -157,7 +157,7 @@ pub fn run<P: Participant + ?Sized>(
         join_timeout: JOIN_TIMEOUT,
         wait: environment.wait,
         pacing: environment.pacing,
-        dt_ns: (environment.step_s * 1e9).round() as u64,
+        dt_ns: environment.step_ns(),
     };
     let mut seat = SystemParticipant::join(options)?;
     let mut failure = None;

@@ -89,6 +89,11 @@ pub enum SeatLaunch {
 pub type RecordedSeat = Arc<Vec<SystemRow>>;
 
 impl BusSchedule {
+    /// The bus step [ns].
+    fn dt_ns(&self) -> u64 {
+        (self.dt_s * 1e9).round() as u64
+    }
+
     /// The schedule of a system scenario: its step, length, pacing and external participants.
     pub fn of_scenario(scenario: &Scenario) -> BusSchedule {
         let launch = scenario
@@ -411,7 +416,7 @@ impl BusMaster {
                 seat.recorded = Some(recorded.clone());
             }
         }
-        let dt_ns = (schedule.dt_s * 1e9).round() as u64;
+        let dt_ns = schedule.dt_ns();
         // Every participant process and the orchestrator poll.
         let processes = seats.iter().filter(|seat| seat.recorded.is_none()).count();
         let waiter =
@@ -487,23 +492,21 @@ impl BusMaster {
                         false => Launch::Process(label, binary.clone(), args, Vec::new()),
                     });
                 };
-                let environment = environment.to_vars();
                 match command.as_deref() {
                     Some([program, args @ ..]) if !attached => {
                         let program = locate_program(program, options.bin_dir.as_deref())
                             .map_err(|e| BusRunError::Command(format!("{label}: command: {e}")))?;
-                        Ok(Launch::Process(label, program, args.to_vec(), environment))
+                        Ok(Launch::Process(
+                            label,
+                            program,
+                            args.to_vec(),
+                            environment.to_vars(),
+                        ))
                     }
-                    _ => {
-                        let vars: Vec<String> = environment
-                            .iter()
-                            .map(|(key, value)| format!("{key}={value}"))
-                            .collect();
-                        Ok(Launch::ByHand(format!(
-                            "external {label}, started with this environment: {}",
-                            vars.join(" ")
-                        )))
-                    }
+                    _ => Ok(Launch::ByHand(format!(
+                        "external {label}, started with this environment: {}",
+                        environment.assignments().join(" ")
+                    ))),
                 }
             })
             .collect::<Result<Vec<_>, BusRunError>>()?;
@@ -673,8 +676,7 @@ impl BusMaster {
     /// Every tick of the schedule, one trace row each.
     fn run(&mut self, schedule: &BusSchedule, trace: &mut SystemTrace) -> Result<(), BusRunError> {
         let steps = schedule.steps;
-        let dt_s = schedule.dt_s;
-        let dt_ns = (dt_s * 1e9).round() as u64;
+        let (dt_s, dt_ns) = (schedule.dt_s, schedule.dt_ns());
         let realtime = schedule.pacing == Pacing::Realtime;
         let epoch_ns = monotonic_ns() + if realtime { REALTIME_LEAD_NS } else { 0 };
         self.watchdog = Watchdog::new(self.stall_timeout, 0, monotonic_ns());
