@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use crate::support::{
-    binaries_dir, columns, exclusive, first_difference, python, unique_run_id, workspace_root,
+    assert_replay_diverges_at, assert_replays_identical, binaries_dir, columns, exclusive,
+    first_difference, python, unique_run_id, workspace_root,
 };
 
 /// The orchestrator as a user runs it: from the repository root (the Python example's
@@ -542,28 +543,8 @@ fn rust_and_python_sdk_participants_replay_their_recording_on_the_bus() {
         let scenario = workspace_root().join(format!("scenarios/systems/{name}.toml"));
         let out = dir.path().join(name);
         succeeded(&run_afap(&scenario, &out));
-        let recording = out.join("run.mcap");
-        let recording = recording.to_str().unwrap();
         let replay = out.join("replay");
-        let output = orchestrator(&[
-            "replay",
-            recording,
-            "--participant",
-            "sensor",
-            "--out",
-            replay.to_str().unwrap(),
-        ]);
-        let stdout = String::from_utf8_lossy(&output.stdout);
-        succeeded(&output);
-        assert!(
-            stdout.contains("identical: 625 ticks, every value bit for bit"),
-            "{name}: {stdout}"
-        );
-        assert_eq!(
-            std::fs::read_to_string(replay.join("trace.csv")).unwrap(),
-            std::fs::read_to_string(out.join("trace.csv")).unwrap(),
-            "{name}"
-        );
+        assert_replays_identical(orchestrator, &out, "sensor", &replay);
 
         let slower = shipped_with(dir.path(), name, |text| {
             text.replace("\"0.002\"", "\"0.003\"")
@@ -571,21 +552,12 @@ fn rust_and_python_sdk_participants_replay_their_recording_on_the_bus() {
         let closed = dir.path().join(format!("{name}-slower"));
         succeeded(&run_afap(&slower, &closed));
         let first = first_difference(&out, &closed, "sensor.filtered");
-        let output = orchestrator(&[
-            "replay",
-            recording,
-            "--participant",
-            "sensor",
-            "--from",
-            slower.to_str().unwrap(),
-            "--out",
-            replay.to_str().unwrap(),
-        ]);
-        let stdout = String::from_utf8_lossy(&output.stdout);
-        assert_eq!(output.status.code(), Some(1), "{name}: {stdout}");
-        assert!(
-            stdout.contains(&format!("diverges at tick {first} (sensor.filtered:")),
-            "{name}: first divergence at tick {first}: {stdout}"
+        let recording = out.join("run.mcap");
+        assert_replay_diverges_at(
+            orchestrator,
+            (&recording, "sensor", &slower, &replay),
+            "sensor.filtered",
+            first,
         );
     }
 }

@@ -189,3 +189,71 @@ pub fn columns(trace: &str) -> (Vec<String>, Vec<Vec<f64>>) {
         .collect();
     (header, rows)
 }
+
+/// `orchestrator replay RECORDING --participant NAME [--from FROM] --out OUT`, run by
+/// `orchestrator` (each test module starts the binary as its participants need).
+fn replay(
+    orchestrator: impl Fn(&[&str]) -> std::process::Output,
+    recording: &Path,
+    participant: &str,
+    from: Option<&Path>,
+    out: &Path,
+) -> std::process::Output {
+    let mut args = vec![
+        "replay",
+        recording.to_str().unwrap(),
+        "--participant",
+        participant,
+    ];
+    if let Some(from) = from {
+        args.extend(["--from", from.to_str().unwrap()]);
+    }
+    args.extend(["--out", out.to_str().unwrap()]);
+    orchestrator(&args)
+}
+
+/// Replaying `participant` against the recording of the run in `run` (its run.mcap) into
+/// `out` is identical, every tick, and the replay's own trace is the run's.
+pub fn assert_replays_identical(
+    orchestrator: impl Fn(&[&str]) -> std::process::Output,
+    run: &Path,
+    participant: &str,
+    out: &Path,
+) {
+    let output = replay(orchestrator, &run.join("run.mcap"), participant, None, out);
+    let what = format!("{participant} of {}", run.display());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{what}: {stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains("identical: 625 ticks, every value bit for bit"),
+        "{what}: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("trace.csv")).unwrap(),
+        std::fs::read_to_string(run.join("trace.csv")).unwrap(),
+        "{what}"
+    );
+}
+
+/// Replaying `participant` from the scenario `from` against `recording` into `out` diverges
+/// first at tick `first` in `column` (exit 1); its stdout.
+pub fn assert_replay_diverges_at(
+    orchestrator: impl Fn(&[&str]) -> std::process::Output,
+    (recording, participant, from, out): (&Path, &str, &Path, &Path),
+    column: &str,
+    first: usize,
+) -> String {
+    let output = replay(orchestrator, recording, participant, Some(from), out);
+    let what = format!("{participant} of {}", recording.display());
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert_eq!(output.status.code(), Some(1), "{what}: {stdout}");
+    assert!(
+        stdout.contains(&format!("diverges at tick {first} ({column}:")),
+        "{what}: first divergence at tick {first}: {stdout}"
+    );
+    stdout
+}

@@ -9,7 +9,8 @@ use std::process::{Command, Output, Stdio};
 
 use crate::fault_support::{children, random_between, send, wait_gone, OrchestratorRun, PATIENCE};
 use crate::support::{
-    binaries_dir, columns, exclusive, first_difference, python, unique_run_id, workspace_root,
+    assert_replay_diverges_at, assert_replays_identical, binaries_dir, columns, exclusive,
+    first_difference, python, unique_run_id, workspace_root,
 };
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -724,28 +725,11 @@ fn each_participant_of_a_system_replays_its_recording_and_a_changed_one_diverges
         "--out",
         run.to_str().unwrap(),
     ]);
-    let recording = run.join("run.mcap");
-    let recording = recording.to_str().unwrap();
+    let recording_path = run.join("run.mcap");
+    let recording = recording_path.to_str().unwrap();
     for name in ["plant", "sensor", "controller"] {
         let out = dir.path().join(format!("replay-{name}"));
-        let stdout = run_ok(&[
-            "replay",
-            recording,
-            "--participant",
-            name,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(
-            stdout.contains("identical: 625 ticks, every value bit for bit"),
-            "{name}: {stdout}"
-        );
-        // The replay's own trace is the recorded run's.
-        assert_eq!(
-            std::fs::read_to_string(out.join("trace.csv")).unwrap(),
-            std::fs::read_to_string(run.join("trace.csv")).unwrap(),
-            "{name}"
-        );
+        assert_replays_identical(orchestrator, &run, name, &out);
     }
 
     // A slower sensor: the replay diverges at the first tick where the closed loop with that
@@ -767,21 +751,11 @@ fn each_participant_of_a_system_replays_its_recording_and_a_changed_one_diverges
     ]);
     let first = first_difference(&run, &closed, "sensor.output");
     let out = dir.path().join("replay-slower");
-    let output = orchestrator(&[
-        "replay",
-        recording,
-        "--participant",
-        "sensor",
-        "--from",
-        slower.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert_eq!(output.status.code(), Some(1), "{stdout}");
-    assert!(
-        stdout.contains(&format!("diverges at tick {first} (sensor.output:")),
-        "first divergence at tick {first}: {stdout}"
+    assert_replay_diverges_at(
+        orchestrator,
+        (&recording_path, "sensor", &slower, &out),
+        "sensor.output",
+        first,
     );
     let diff = std::fs::read_to_string(out.join("diff.csv")).unwrap();
     assert!(
