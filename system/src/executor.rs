@@ -10,7 +10,7 @@
 //!
 //! After the tick, [`Executor::outputs`] holds every output of tick k.
 
-use crate::model::{Master, PortKind, System};
+use crate::model::{Master, PortKind, PortRef, PortType, System};
 use crate::plan::Plan;
 use std::ops::Range;
 
@@ -37,12 +37,44 @@ pub struct ExecutorError {
     pub source: StepError,
 }
 
-/// Copy `len` values from the output buffer at `from` into a participant's inputs at `to`.
-#[derive(Debug, Clone, Copy)]
+/// Copy `len` values from the output buffer at `from` into a participant's inputs at `to`:
+/// one connection, whose ends name it when it carries a value the bus does not take.
+#[derive(Debug, Clone)]
 struct Copy {
     from: usize,
     to: usize,
     len: usize,
+    /// Whether the ports are arrays, whose elements are named `port[i]`.
+    array: bool,
+    output: PortRef,
+    input: PortRef,
+}
+
+/// A NaN or an infinity on a connection. Both masters stop the run with it: a value that is
+/// not a number would otherwise reach the participants downstream and the trace unnoticed.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error(
+    "output `{}{}` is {value}, read by `{input}`: the bus takes finite values only",
+    output.port,
+    element.map_or(String::new(), |i| format!("[{i}]"))
+)]
+pub struct NonFiniteValue {
+    pub output: PortRef,
+    /// The element of an array port.
+    pub element: Option<usize>,
+    pub input: PortRef,
+    pub value: f64,
+}
+
+impl NonFiniteValue {
+    /// The run's error: the participant that wrote the value, at the tick that read it.
+    pub fn at(self, tick: u64) -> ExecutorError {
+        ExecutorError {
+            participant: self.output.participant.clone(),
+            tick,
+            source: Box::new(self),
+        }
+    }
 }
 
 /// Where one participant's values live: its slots in the system's output buffer, its inputs'
@@ -61,12 +93,22 @@ pub struct SeatWiring {
 }
 
 impl SeatWiring {
-    /// Copies every connected input from `outputs` (the system's output buffer) into `inputs`.
-    pub fn read(&self, outputs: &[f64], inputs: &mut [f64]) {
+    /// Copies every connected input from `outputs` (the system's output buffer) into `inputs`;
+    /// a connection that carries a non-finite value is the error.
+    pub fn read(&self, outputs: &[f64], inputs: &mut [f64]) -> Result<(), NonFiniteValue> {
         for copy in &self.copies {
-            inputs[copy.to..copy.to + copy.len]
-                .copy_from_slice(&outputs[copy.from..copy.from + copy.len]);
+            let values = &outputs[copy.from..copy.from + copy.len];
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(NonFiniteValue {
+                    output: copy.output.clone(),
+                    element: copy.array.then_some(i),
+                    input: copy.input.clone(),
+                    value: values[i],
+                });
+            }
+            inputs[copy.to..copy.to + copy.len].copy_from_slice(values);
         }
+        Ok(())
     }
 }
 
@@ -104,10 +146,17 @@ impl Wiring {
                 match port.kind {
                     PortKind::Input => {
                         if let Some(source) = plan.sources[p][i] {
+                            let producer = &system.participants[source.participant];
                             copies.push(Copy {
                                 from: output_at[source.participant][source.port],
                                 to: inputs_start.len(),
                                 len: port.ty.len(),
+                                array: matches!(port.ty, PortType::Array(_)),
+                                output: PortRef::new(
+                                    &producer.name,
+                                    &producer.ports[source.port].name,
+                                ),
+                                input: PortRef::new(&participant.name, &port.name),
                             });
                         }
                         inputs_start.extend_from_slice(&port.start);
@@ -205,12 +254,14 @@ impl Executor {
             result.map_err(|source| failed(seat, tick, source))?;
         }
         if *master == Master::Jacobi {
-            seats.iter_mut().for_each(|seat| seat.read(outputs));
+            for seat in seats.iter_mut() {
+                seat.read(outputs).map_err(|e| e.at(tick))?;
+            }
         }
         for &p in order.iter() {
             let seat = &mut seats[p];
             if *master == Master::GaussSeidel {
-                seat.read(outputs);
+                seat.read(outputs).map_err(|e| e.at(tick))?;
             }
             let result = seat.model.step(
                 tick,
@@ -229,8 +280,8 @@ impl Executor {
 }
 
 impl Seat {
-    fn read(&mut self, outputs: &[f64]) {
-        self.wiring.read(outputs, &mut self.inputs);
+    fn read(&mut self, outputs: &[f64]) -> Result<(), NonFiniteValue> {
+        self.wiring.read(outputs, &mut self.inputs)
     }
 }
 

@@ -17,7 +17,7 @@ pub mod fingerprint;
 pub mod model;
 pub mod plan;
 
-pub use executor::{Executor, ExecutorError, Model, SeatWiring, StepError, Wiring};
+pub use executor::{Executor, ExecutorError, Model, NonFiniteValue, SeatWiring, StepError, Wiring};
 pub use fingerprint::{fingerprint, port_list};
 pub use model::{
     Connection, Location, Master, Participant, Port, PortKind, PortRef, PortType, System,

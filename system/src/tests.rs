@@ -390,10 +390,10 @@ fn wiring_splits_each_participants_outputs_by_feedthrough() {
     // plant.command reads controller.command; controller.velocity reads plant.velocity.
     let outputs = [0.5, 1.0, 2.0, 7.0];
     let mut inputs = plant.inputs_start.clone();
-    plant.read(&outputs, &mut inputs);
+    plant.read(&outputs, &mut inputs).unwrap();
     assert_eq!(inputs, [7.0]);
     let mut inputs = controller.inputs_start.clone();
-    controller.read(&outputs, &mut inputs);
+    controller.read(&outputs, &mut inputs).unwrap();
     assert_eq!(inputs, [0.5]);
 }
 
@@ -408,4 +408,56 @@ fn the_port_list_names_kind_name_and_array_length() {
         port_list(&ports),
         "input command, output pressure: [f64; 3], parameter gain"
     );
+}
+
+#[test]
+fn a_non_finite_value_stops_the_run_on_a_connection_only() {
+    for master in [Master::GaussSeidel, Master::Jacobi] {
+        let system = System {
+            master,
+            ..imp_loop()
+        };
+        let plan = system.plan().unwrap();
+        let models: Vec<Box<dyn Model>> = vec![Box::new(Accumulator(f64::NAN)), Box::new(Law)];
+        let mut executor = Executor::new(&system, &plan, models);
+        let error = executor.tick(0).unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "participant `plant` at tick 0: output `velocity` is NaN, read by \
+             `controller.velocity`: the bus takes finite values only",
+            "{master}"
+        );
+
+        // Unconnected, the same output is traced as it is.
+        let mut unconnected = system.clone();
+        unconnected.connections.remove(0);
+        let plan = unconnected.plan().unwrap();
+        let models: Vec<Box<dyn Model>> = vec![Box::new(Accumulator(f64::NAN)), Box::new(Law)];
+        let mut executor = Executor::new(&unconnected, &plan, models);
+        executor.tick(0).unwrap();
+        assert!(executor.outputs()[0].is_nan(), "{master}");
+    }
+}
+
+#[test]
+fn the_element_of_an_array_port_is_named() {
+    let system = System {
+        participants: vec![
+            participant("source", vec![Port::state_output("x", None).array(3)], 1),
+            participant("sink", vec![Port::input("u", None, 0.0).array(3)], 2),
+        ],
+        connections: vec![connect("source.x", &["sink.u"], 3)],
+        master: Master::GaussSeidel,
+    };
+    let wiring = Wiring::new(&system, &system.plan().unwrap());
+    let mut inputs = [0.0; 3];
+    let error = wiring.seats[1]
+        .read(&[1.0, 2.0, f64::NEG_INFINITY], &mut inputs)
+        .unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "output `x[2]` is -inf, read by `sink.u`: the bus takes finite values only"
+    );
+    wiring.seats[1].read(&[1.0, 2.0, 3.0], &mut inputs).unwrap();
+    assert_eq!(inputs, [1.0, 2.0, 3.0]);
 }

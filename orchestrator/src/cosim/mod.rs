@@ -190,6 +190,9 @@ pub enum BusRunError {
     Protocol(String),
     #[error("bad command: {0}")]
     BadCommand(#[from] imp_loop_wire::CommandRejected),
+    /// A connection of a system carried a NaN or an infinity.
+    #[error("{0}")]
+    NonFinite(imp_system::ExecutorError),
     #[error("output file: {0}")]
     Trace(#[from] std::io::Error),
     #[error("recording: {0}")]

@@ -737,7 +737,9 @@ impl BusMaster {
         if seat.recorded.is_some() {
             return Ok(());
         }
-        seat.wiring.read(&self.outputs, &mut seat.inputs);
+        seat.wiring
+            .read(&self.outputs, &mut seat.inputs)
+            .map_err(|e| BusRunError::NonFinite(e.at(tick)))?;
         let header = SystemHeader {
             tick,
             flags,

@@ -511,6 +511,51 @@ fn an_fmu_failing_mid_run_keeps_the_rows_done_and_names_participant_and_tick() {
     assert!(!out.exists(), "{}", out.display());
 }
 
+/// The linear plant FMU's shaft torque is NaN (not modelled): connected to the controller's
+/// input, it stops the run under both masters at the first tick that reads it, naming the output,
+/// the input and the tick, with the trace's header written whole.
+#[test]
+fn a_nan_on_a_connection_stops_the_run_naming_output_input_and_tick() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_ssp, libpython) = build_example(dir.path());
+    let folder = bare_example(dir.path(), &dir.path().join("torque"), |s| {
+        s.replace(
+            r#"<ssd:Connector name="velocity" kind="output"><ssc:Real/></ssd:Connector>"#,
+            r#"<ssd:Connector name="velocity" kind="output"><ssc:Real/></ssd:Connector><ssd:Connector name="shaft_torque_nm" kind="output"><ssc:Real/></ssd:Connector>"#,
+        )
+        .replace(
+            r#"startConnector="velocity""#,
+            r#"startConnector="shaft_torque_nm""#,
+        )
+    });
+    let named = "participant `plant` at tick 0: output `shaft_torque_nm` is NaN, read by \
+                 `controller.velocity`: the bus takes finite values only";
+    for (how, flags) in [("in process", &["--in-process"][..]), ("on the bus", &[])] {
+        let out = dir.path().join(format!("out {how}"));
+        let output = run(&folder, &out, &libpython, flags);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{how}: {stderr}");
+        assert!(stderr.contains(named), "{how}: {stderr}");
+        let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+        assert!(
+            trace.starts_with("tick,t_s,") && trace.lines().count() == 1 && trace.ends_with('\n'),
+            "{how}: {trace}"
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["status"], "failed", "{how}: {summary}");
+        assert_eq!(summary["last_completed_tick"], serde_json::Value::Null);
+        assert!(
+            summary["reason"]
+                .as_str()
+                .unwrap_or_default()
+                .contains(named),
+            "{how}: {summary}"
+        );
+    }
+}
+
 /// The example's system written as a scenario of two `fmu` participants (docs/systems.md): the
 /// .ssp's trace byte for byte, in process and on the bus; a bad start value is bad input naming
 /// the table key and its line.
