@@ -24,6 +24,9 @@ pub enum LinkError {
     },
     #[error("{link}: the far side reports: {why}")]
     RemoteLost { link: String, why: String },
+    /// The far side, or the participant it started, refused its own input before joining.
+    #[error("{link}: the far side refuses its input: {why}")]
+    RemoteBadInput { link: String, why: String },
     #[error("{link}: the near side ended the run: {why}")]
     NearLost { link: String, why: String },
     #[error("{0}")]
@@ -40,7 +43,9 @@ impl LinkError {
     /// The process exit code: 2 bad input, 128 + signal after SIGINT/SIGTERM, 1 otherwise.
     pub fn exit_code(&self) -> i32 {
         match self {
-            LinkError::BadInput(_) | LinkError::Bus(BusError::InvalidRunId(_)) => 2,
+            LinkError::BadInput(_)
+            | LinkError::RemoteBadInput { .. }
+            | LinkError::Bus(BusError::InvalidRunId(_)) => 2,
             LinkError::Bus(BusError::Terminated(signal)) => 128 + signal,
             _ => 1,
         }

@@ -101,16 +101,17 @@ pub(crate) fn start(settings: &LinkSettings) -> Result<(Prepared, Node<ipc::Serv
 }
 
 /// Says a failure of this side across the link, unless the near side or the link is what
-/// failed.
+/// failed; bad input as such, so the near side exits as the participant would have.
 pub(crate) fn report_failure(link: &mut LinkSession, outcome: &Result<String, LinkError>) {
-    if let Err(e) = outcome {
-        if !matches!(
-            e,
-            LinkError::Silent { .. } | LinkError::Closed { .. } | LinkError::NearLost { .. }
-        ) {
-            let _ = link.send(&LinkMessage::Lost(format!("far side: {e}")));
+    let message = match outcome {
+        Ok(_)
+        | Err(LinkError::Silent { .. } | LinkError::Closed { .. } | LinkError::NearLost { .. }) => {
+            return
         }
-    }
+        Err(e @ LinkError::BadInput(_)) => LinkMessage::BadInput(format!("far side: {e}")),
+        Err(e) => LinkMessage::Lost(format!("far side: {e}")),
+    };
+    let _ = link.send(&message);
 }
 
 /// After the run's services are gone: removes what a participant killed during the run left
@@ -442,8 +443,8 @@ impl<'a, ToLocal: LoopSample, FromLocal: LoopSample> Host<'a, ToLocal, FromLocal
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
         self.ports.heartbeat_if_due(now)?;
         link.keep_alive()?;
-        if let Some(why) = self.local.gone() {
-            return Err(LinkError::Participant(why));
+        if let Some(gone) = self.local.gone() {
+            return Err(gone);
         }
         match imp_bus::signals::termination_signal() {
             Some(signal) => Err(BusError::Terminated(signal).into()),

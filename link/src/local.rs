@@ -7,6 +7,9 @@ use std::time::Duration;
 use imp_bus::clock::monotonic_ns;
 
 use crate::session::LinkSession;
+
+/// The exit status of a participant that refused its own input.
+const BAD_INPUT_STATUS: i32 = 2;
 use crate::LinkError;
 
 enum Process {
@@ -21,6 +24,8 @@ pub(crate) struct LocalParticipant {
     /// What messages call it: its role or its name in the system.
     label: String,
     process: Process,
+    /// The orchestrator admitted it.
+    joined: bool,
 }
 
 impl LocalParticipant {
@@ -41,31 +46,44 @@ impl LocalParticipant {
                     .map_err(|e| LinkError::BadInput(format!("cannot start {program}: {e}")))?,
             ),
         };
-        Ok(LocalParticipant { label, process })
+        Ok(LocalParticipant {
+            label,
+            process,
+            joined: false,
+        })
     }
 
     /// The orchestrator admitted the participant that joined with `pid`.
     pub(crate) fn admitted(&mut self, pid: u32) {
+        self.joined = true;
         if matches!(self.process, Process::Unknown) {
             self.process = Process::Attached(pid);
         }
     }
 
-    /// `Some(why)` once the participant has ended.
-    pub(crate) fn gone(&mut self) -> Option<String> {
+    /// The error once the participant has ended: bad input when one this side started exited
+    /// with status 2 before it joined (it refused its own input, as on one host).
+    pub(crate) fn gone(&mut self) -> Option<LinkError> {
         let label = &self.label;
         match &mut self.process {
             Process::Spawned(child) => match child.try_wait() {
-                Ok(Some(status)) => Some(format!("{label} (pid {}) exited ({status})", child.id())),
+                Ok(Some(status)) => {
+                    let why = format!("{label} (pid {}) exited ({status})", child.id());
+                    Some(
+                        match status.code() == Some(BAD_INPUT_STATUS) && !self.joined {
+                            true => LinkError::BadInput(why),
+                            false => LinkError::Participant(why),
+                        },
+                    )
+                }
                 Ok(None) => None,
-                Err(e) => Some(format!(
+                Err(e) => Some(LinkError::Participant(format!(
                     "{label} (pid {}) cannot be watched: {e}",
                     child.id()
-                )),
+                ))),
             },
-            Process::Attached(pid) => {
-                (!process_exists(*pid)).then(|| format!("{label} (pid {pid}) is gone"))
-            }
+            Process::Attached(pid) => (!process_exists(*pid))
+                .then(|| LinkError::Participant(format!("{label} (pid {pid}) is gone"))),
             Process::Unknown => None,
         }
     }

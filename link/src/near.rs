@@ -134,6 +134,7 @@ fn first_hello(link: &mut LinkSession, options: &NearOptions) -> Result<Hello, L
             Some(LinkMessage::Hello(hello)) => return Ok(hello),
             Some(LinkMessage::Alive { .. }) | None => {}
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+            Some(LinkMessage::BadInput(why)) => return Err(remote_bad_input(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for a hello")),
         }
         link.keep_alive()?;
@@ -314,6 +315,13 @@ pub(crate) fn check_signals() -> Result<(), LinkError> {
 
 pub(crate) fn remote_lost(link: &LinkSession, why: String) -> LinkError {
     LinkError::RemoteLost {
+        link: link.description().to_string(),
+        why,
+    }
+}
+
+pub(crate) fn remote_bad_input(link: &LinkSession, why: String) -> LinkError {
+    LinkError::RemoteBadInput {
         link: link.description().to_string(),
         why,
     }

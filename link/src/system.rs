@@ -33,7 +33,9 @@ use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JO
 
 use crate::far::{self, from_near};
 use crate::local::LocalParticipant;
-use crate::near::{await_finished, check_signals, remote_lost, unexpected, IDLE_POLL};
+use crate::near::{
+    await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
+};
 use crate::session::{link_wait, LinkSession, Side, ALIVE_PERIOD};
 use crate::wire::LinkMessage;
 use crate::{LinkError, LinkSettings};
@@ -167,6 +169,7 @@ fn await_join(
             Some(LinkMessage::Join(join)) => return Ok(*join),
             Some(LinkMessage::Alive { .. }) | None => {}
             Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+            Some(LinkMessage::BadInput(why)) => return Err(remote_bad_input(link, why)),
             Some(other) => return Err(unexpected(&other, "waiting for a join")),
         }
         link.keep_alive()?;
@@ -609,8 +612,8 @@ impl<'a> SeatHost<'a> {
     fn housekeeping(&mut self, link: &mut LinkSession, now: u64) -> Result<(), LinkError> {
         self.next_housekeeping_ns = now + HOUSEKEEPING_PERIOD_NS;
         link.keep_alive()?;
-        if let Some(why) = self.local.as_mut().and_then(LocalParticipant::gone) {
-            return Err(LinkError::Participant(why));
+        if let Some(gone) = self.local.as_mut().and_then(LocalParticipant::gone) {
+            return Err(gone);
         }
         check_signals()
     }

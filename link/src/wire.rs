@@ -30,6 +30,9 @@ pub enum LinkMessage {
     Finished(String),
     /// To a session that is not the one this side is bound to: why it is not admitted.
     Refused(String),
+    /// Far → near, before the participant joined: the far side or the participant it started
+    /// refused its own input (exit status 2 there); nothing ran.
+    BadInput(String),
     /// Near → far, until the far participant's join arrives: the environment of the system
     /// seat it stands in for (`KEY=VALUE` lines, `SeatEnvironment`'s variables).
     Seat(String),
@@ -87,6 +90,7 @@ const SEAT: u8 = 11;
 const JOIN: u8 = 12;
 const INPUTS: u8 = 13;
 const OUTPUTS: u8 = 14;
+const BAD_INPUT: u8 = 15;
 
 /// A system sample: its header, then its values as little-endian f64.
 fn values_bytes(tag: u8, header: &SystemHeader, values: &[f64]) -> Vec<u8> {
@@ -128,6 +132,7 @@ impl LinkMessage {
             LinkMessage::Lost(why) => (LOST, why.as_bytes()),
             LinkMessage::Finished(how) => (FINISHED, how.as_bytes()),
             LinkMessage::Refused(why) => (REFUSED, why.as_bytes()),
+            LinkMessage::BadInput(why) => (BAD_INPUT, why.as_bytes()),
         };
         let mut bytes = Vec::with_capacity(1 + body.len());
         bytes.push(tag);
@@ -152,6 +157,7 @@ impl LinkMessage {
             LOST => LinkMessage::Lost(text()),
             FINISHED => LinkMessage::Finished(text()),
             REFUSED => LinkMessage::Refused(text()),
+            BAD_INPUT => LinkMessage::BadInput(text()),
             SEAT => LinkMessage::Seat(text()),
             JOIN => LinkMessage::Join(Box::new(SystemJoin::from_bytes(body)?)),
             INPUTS => {
@@ -305,6 +311,7 @@ mod tests {
             LinkMessage::Lost("controller (pid 3) exited".into()),
             LinkMessage::Finished("exit status: 0".into()),
             LinkMessage::Refused("one far side per run".into()),
+            LinkMessage::BadInput("far side: sdk-pi (pid 4) exited (exit status: 2)".into()),
             LinkMessage::Seat("IMP_STEP_S=0.001\nIMP_PACING=afap".into()),
             LinkMessage::Join(Box::new(SystemJoin::new(
                 "sensor",

@@ -300,6 +300,67 @@ fn a_far_participant_with_other_ports_is_refused_naming_both_lists() {
     assert!(!out.join("trace.csv").exists(), "nothing runs");
 }
 
+/// A participant that refuses its own input on host B (exit status 2 before it joins) is bad
+/// input on both hosts, as on one host: exit 2, nothing run.
+#[test]
+fn a_far_participant_refusing_its_input_is_bad_input_on_both_hosts() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let endpoint = free_endpoint();
+    let far_side = far(
+        "controller",
+        &unique_run_id("far"),
+        &endpoint,
+        &["sdk-pi", "0.12"],
+    );
+    let out = dir.path().join("bad-input");
+    let run = remote_run(
+        "scenarios/systems/rust-pi.toml",
+        "controller",
+        &endpoint,
+        &out,
+        &["--pacing", "afap"],
+    )
+    .output()
+    .unwrap();
+    let (far_code, _, far_err) = finished(far_side);
+    let message = stderr(&run);
+    assert_eq!(run.status.code(), Some(2), "{message}");
+    for text in [
+        "the far side refuses its input",
+        "(exit status: 2) before it joined",
+        "nothing was run",
+    ] {
+        assert!(message.contains(text), "{text:?} in {message}");
+    }
+    assert_eq!(far_code, Some(2), "{far_err}");
+    assert!(far_err.contains("usage: sdk-pi KP KI TAU_S"), "{far_err}");
+    assert!(!out.join("trace.csv").exists(), "nothing runs");
+
+    // On one host, the same program with the same arguments.
+    let text = std::fs::read_to_string(workspace_root().join("scenarios/systems/rust-pi.toml"))
+        .unwrap()
+        .replace(
+            r#"["sdk-pi", "0.12", "0.8", "0.0625"]"#,
+            r#"["sdk-pi", "0.12"]"#,
+        );
+    let scenario = dir.path().join("bad-arguments.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.path().join("bad-input-here");
+    let run = orchestrator(scenario.to_str().unwrap(), &out, &["--pacing", "afap"])
+        .output()
+        .unwrap();
+    let message = stderr(&run);
+    assert_eq!(run.status.code(), Some(2), "{message}");
+    for text in [
+        "usage: sdk-pi KP KI TAU_S",
+        "before it joined; nothing was run",
+    ] {
+        assert!(message.contains(text), "{text:?} in {message}");
+    }
+    assert!(!out.join("trace.csv").exists(), "nothing runs");
+}
+
 #[test]
 fn a_remote_seat_that_is_no_participant_or_an_unprotected_link_is_refused_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
