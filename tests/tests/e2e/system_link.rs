@@ -261,29 +261,32 @@ fn a_participant_killed_on_the_far_host_ends_the_run_naming_it_with_whole_rows()
     );
 }
 
-#[test]
-fn a_far_participant_with_other_ports_is_refused_naming_both_lists() {
-    let _one_at_a_time = exclusive();
-    let dir = tempfile::tempdir().unwrap();
+/// `scenarios/systems/rust-pi.toml` afap into `out` with its controller `command` on the far
+/// side: the run's output, the far side's exit code and stderr.
+fn far_controller_of_rust_pi(command: &[&str], out: &Path) -> (Output, Option<i32>, String) {
     let endpoint = free_endpoint();
-    // The SDK sensor in the controller's seat: its ports are the sensor's.
-    let far_side = far(
-        "controller",
-        &unique_run_id("far"),
-        &endpoint,
-        &["sdk-sensor", "0.002", "0.001"],
-    );
-    let out = dir.path().join("refused");
+    let far_side = far("controller", &unique_run_id("far"), &endpoint, command);
     let run = remote_run(
         "scenarios/systems/rust-pi.toml",
         "controller",
         &endpoint,
-        &out,
+        out,
         &["--pacing", "afap"],
     )
     .output()
     .unwrap();
     let (far_code, _, far_err) = finished(far_side);
+    (run, far_code, far_err)
+}
+
+#[test]
+fn a_far_participant_with_other_ports_is_refused_naming_both_lists() {
+    let _one_at_a_time = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    // The SDK sensor in the controller's seat: its ports are the sensor's.
+    let out = dir.path().join("refused");
+    let (run, far_code, far_err) =
+        far_controller_of_rust_pi(&["sdk-sensor", "0.002", "0.001"], &out);
     let message = stderr(&run);
     assert_eq!(run.status.code(), Some(2), "{message}");
     for text in [
@@ -306,24 +309,8 @@ fn a_far_participant_with_other_ports_is_refused_naming_both_lists() {
 fn a_far_participant_refusing_its_input_is_bad_input_on_both_hosts() {
     let _one_at_a_time = exclusive();
     let dir = tempfile::tempdir().unwrap();
-    let endpoint = free_endpoint();
-    let far_side = far(
-        "controller",
-        &unique_run_id("far"),
-        &endpoint,
-        &["sdk-pi", "0.12"],
-    );
     let out = dir.path().join("bad-input");
-    let run = remote_run(
-        "scenarios/systems/rust-pi.toml",
-        "controller",
-        &endpoint,
-        &out,
-        &["--pacing", "afap"],
-    )
-    .output()
-    .unwrap();
-    let (far_code, _, far_err) = finished(far_side);
+    let (run, far_code, far_err) = far_controller_of_rust_pi(&["sdk-pi", "0.12"], &out);
     let message = stderr(&run);
     assert_eq!(run.status.code(), Some(2), "{message}");
     for text in [
