@@ -7,6 +7,9 @@ import numpy as np
 import numpy.typing as npt
 
 Values = npt.NDArray[np.float64]
+ValuesByName = dict[str, Union[float, npt.NDArray[np.float64]]]
+"""What `step` of a participant with `by_name = True` reads and writes: port name → float (an
+array port: a float64 array of its `len` values)."""
 
 class Port:
     """One port, made by `input` or `output`."""
@@ -53,23 +56,29 @@ class Participant(Protocol):
     """What `run` serves: any object with these (setup is optional)."""
 
     ports: Sequence[Port]
+    by_name: bool
+    """Optional: True has `step` read and write `ValuesByName` dicts instead of arrays."""
     def setup(self, run: Run) -> None: ...
     def step(self, t: float, inputs: Values, outputs: Values) -> None:
         """Tick k at t = k * step_s [s]: read `inputs`, write into `outputs` (the same two
-        float64 arrays every tick, one slot per value, an array port taking `len` slots):
-        outputs with feedthrough of tick k, the others (the state) of tick k+1."""
+        float64 arrays every tick, one slot per value, an array port taking `len` slots; with
+        `by_name`, two dicts by port name): outputs with feedthrough of tick k, the others (the
+        state) of tick k+1."""
 
 class FunctionParticipant:
     """A step function with its ports, made by `@participant(ports)`; still callable."""
 
     ports: Sequence[Port]
-    def step(self, t: float, inputs: Values, outputs: Values) -> None: ...
+    by_name: bool
+    def step(self, t: float, inputs: Any, outputs: Any) -> None: ...
     def __call__(self, *args: Any, **kwargs: Any) -> Any: ...
 
 def participant(
     ports: Sequence[Port],
-) -> Callable[[Callable[[float, Values, Values], None]], FunctionParticipant]:
-    """Decorates `def step(t, inputs, outputs)` into a participant with these ports."""
+    by_name: bool = False,
+) -> Callable[[Callable[[float, Any, Any], None]], FunctionParticipant]:
+    """Decorates `def step(t, inputs, outputs)` into a participant with these ports; with
+    `by_name`, `inputs` and `outputs` are `ValuesByName` dicts instead of arrays."""
 
 class Error(Exception):
     """What ended a run early, other than the step's own exception."""
@@ -81,7 +90,8 @@ class BusError(Error):
     """The run failed on the bus: orchestrator gone, time-out, shared-memory error."""
 
 class OutputError(Error):
-    """The step wrote an output the bus cannot carry: NaN or infinite."""
+    """The step wrote an output the bus cannot carry: NaN or infinite; by name, also one taken
+    out, one of another name, a non-number, or an array of another length."""
 
 class Terminated(Error):
     """SIGTERM ended the participant; SIGINT raises KeyboardInterrupt instead."""

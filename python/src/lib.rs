@@ -8,17 +8,21 @@
 //! after tick their values are replaced in place, so the SDK allocates nothing per tick. The
 //! values are copied in and out (a memcpy of the slots) rather than lent as a view of the
 //! loaned sample, because an array kept past its tick (appended to a list, say) would then
-//! read the next tick's sample or memory given back to the bus.
+//! read the next tick's sample or memory given back to the bus. A participant with
+//! `by_name = True` gets two dicts instead, port name → float (an array port: a numpy array),
+//! built each tick; what it leaves in the outputs dict is checked and sent.
 
 mod scenario;
 
 use std::collections::HashMap;
+use std::ops::Range;
 
 use imp_sdk::{Participant, Port, PortKind, PortType, SdkError, SeatEnvironment, StepError};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PySystemExit, PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyFloat, PyString};
 
 create_exception!(
     imp_cosim,
@@ -42,7 +46,7 @@ create_exception!(
     imp_cosim,
     OutputError,
     Error,
-    "The step wrote an output the bus cannot carry: NaN or infinite."
+    "The step wrote an output the bus cannot carry: NaN or infinite; by name, also one taken out, one of another name, a non-number, or an array of another length."
 );
 create_exception!(
     imp_cosim,
@@ -158,6 +162,9 @@ fn output(
 struct FunctionParticipant {
     #[pyo3(get)]
     ports: Py<PyAny>,
+    /// Whether `step` reads and writes dicts by port name instead of arrays.
+    #[pyo3(get)]
+    by_name: bool,
     function: Py<PyAny>,
 }
 
@@ -190,6 +197,7 @@ impl FunctionParticipant {
 #[pyclass(frozen, name = "ParticipantDecorator", module = "imp_cosim")]
 struct ParticipantDecorator {
     ports: Py<PyAny>,
+    by_name: bool,
 }
 
 #[pymethods]
@@ -206,17 +214,21 @@ impl ParticipantDecorator {
         }
         Ok(FunctionParticipant {
             ports: self.ports.clone_ref(py),
+            by_name: self.by_name,
             function: function.unbind(),
         })
     }
 }
 
-/// Makes a participant of a step function: `@imp_cosim.participant([input(...), output(...)])`.
+/// Makes a participant of a step function: `@imp_cosim.participant([input(...), output(...)])`;
+/// with `by_name=True` the function gets dicts by port name instead of arrays.
 #[pyfunction]
-fn participant(ports: Bound<'_, PyAny>) -> PyResult<ParticipantDecorator> {
+#[pyo3(signature = (ports, by_name = false))]
+fn participant(ports: Bound<'_, PyAny>, by_name: bool) -> PyResult<ParticipantDecorator> {
     port_list(&ports)?;
     Ok(ParticipantDecorator {
         ports: ports.unbind(),
+        by_name,
     })
 }
 
@@ -241,26 +253,133 @@ struct PyRun {
 struct Bridge {
     object: Py<PyAny>,
     ports: Vec<Port>,
-    inputs: Py<PyArray1<f64>>,
-    outputs: Py<PyArray1<f64>>,
+    values: Values,
     raised: Option<PyErr>,
 }
 
-impl Bridge {
-    fn keep(&mut self, py: Python<'_>, error: PyErr) -> StepError {
-        let name = error
-            .get_type(py)
-            .name()
-            .map_or_else(|_| "exception".to_string(), |name| name.to_string());
-        let text = match error.value(py).str() {
-            Ok(message) if !message.to_string_lossy().is_empty() => {
-                format!("{name}: {}", message.to_string_lossy())
+/// How `step` sees the tick's values.
+enum Values {
+    /// Two float64 arrays, one slot per value, replaced in place every tick.
+    Arrays {
+        inputs: Py<PyArray1<f64>>,
+        outputs: Py<PyArray1<f64>>,
+    },
+    /// Two dicts by port name, built every tick.
+    ByName {
+        inputs: Vec<NamedSlots>,
+        outputs: Vec<NamedSlots>,
+    },
+}
+
+/// One port's slots among the inputs or the outputs.
+struct NamedSlots {
+    name: Py<PyString>,
+    slots: Range<usize>,
+    array: bool,
+}
+
+/// Every port of `kind` with its slots, in declared order.
+fn named_slots(py: Python<'_>, ports: &[Port], kind: PortKind) -> Vec<NamedSlots> {
+    let mut at = 0;
+    ports
+        .iter()
+        .filter(|port| port.kind == kind)
+        .map(|port| {
+            let slots = at..at + port.ty.len();
+            at = slots.end;
+            NamedSlots {
+                name: PyString::new(py, &port.name).unbind(),
+                slots,
+                array: matches!(port.ty, PortType::Array(_)),
             }
-            _ => name,
-        };
-        self.raised = Some(error);
-        text.into()
+        })
+        .collect()
+}
+
+/// A dict of `named`'s values: floats, numpy arrays for array ports.
+fn values_by_name<'py>(
+    py: Python<'py>,
+    named: &[NamedSlots],
+    values: &[f64],
+) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    for port in named {
+        let slots = &values[port.slots.clone()];
+        match port.array {
+            true => dict.set_item(port.name.bind(py), PyArray1::from_slice(py, slots))?,
+            false => dict.set_item(port.name.bind(py), PyFloat::new(py, slots[0]))?,
+        }
     }
+    Ok(dict)
+}
+
+/// Reads the outputs back from the dict the step wrote: every output present, a number for a
+/// scalar, as many numbers as the port has for an array, no other key.
+fn outputs_by_name(
+    py: Python<'_>,
+    named: &[NamedSlots],
+    dict: &Bound<'_, PyDict>,
+    outputs: &mut [f64],
+) -> Result<(), String> {
+    for port in named {
+        let name = port.name.bind(py);
+        let value = dict
+            .get_item(name)
+            .map_err(|e| e.to_string())?
+            .ok_or_else(|| format!("output `{name}` was taken out of the outputs"))?;
+        let slots = &mut outputs[port.slots.clone()];
+        if port.array {
+            let values: Vec<f64> = value.extract().map_err(|_| {
+                format!(
+                    "output `{name}` must be {} numbers, got {value:?}",
+                    slots.len()
+                )
+            })?;
+            if values.len() != slots.len() {
+                return Err(format!(
+                    "output `{name}` has {} values; the port has {}",
+                    values.len(),
+                    slots.len()
+                ));
+            }
+            slots.copy_from_slice(&values);
+        } else {
+            slots[0] = value
+                .extract()
+                .map_err(|_| format!("output `{name}` must be a number, got {value:?}"))?;
+        }
+    }
+    if dict.len() != named.len() {
+        let known: Vec<String> = named.iter().map(|p| p.name.to_string()).collect();
+        let stranger = dict
+            .keys()
+            .iter()
+            .map(|key| key.to_string())
+            .find(|key| !known.contains(key))
+            .unwrap_or_default();
+        return Err(format!(
+            "`{stranger}` is no output of this participant (outputs: {})",
+            known.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+/// Keeps the participant's exception in `raised`, to be raised again when the run has ended;
+/// returns its text for the bus's message.
+fn keep(py: Python<'_>, raised: &mut Option<PyErr>, error: PyErr) -> StepError {
+    let name = error
+        .get_type(py)
+        .name()
+        .map_or_else(|_| "exception".to_string(), |name| name.to_string());
+    let text = match error.value(py).str() {
+        Ok(message) if !message.to_string_lossy().is_empty() => {
+            format!("{name}: {}", message.to_string_lossy())
+        }
+        _ => name,
+    };
+    *raised = Some(error);
+    text.into()
 }
 
 impl Participant for Bridge {
@@ -283,34 +402,58 @@ impl Participant for Bridge {
                 .and_then(|run| object.call_method1("setup", (run,))),
                 Err(error) => Err(error),
             };
-            outcome.map(drop).map_err(|error| self.keep(py, error))
+            outcome
+                .map(drop)
+                .map_err(|error| keep(py, &mut self.raised, error))
         })
     }
 
     fn step(&mut self, t_s: f64, inputs: &[f64], outputs: &mut [f64]) -> Result<(), StepError> {
         Python::attach(|py| {
-            let (input_array, output_array) = (self.inputs.bind(py), self.outputs.bind(py));
-            input_array
-                .try_readwrite()
-                .map_err(|e| format!("the inputs array is in use: {e}"))?
-                .as_slice_mut()
-                .map_err(|e| e.to_string())?
-                .copy_from_slice(inputs);
-            let called = self
-                .object
-                .bind(py)
-                .call_method1("step", (t_s, input_array, output_array));
-            if let Err(error) = called {
-                return Err(self.keep(py, error));
+            let Bridge {
+                object,
+                values,
+                raised,
+                ..
+            } = self;
+            let object = object.bind(py);
+            match values {
+                Values::Arrays {
+                    inputs: input_array,
+                    outputs: output_array,
+                } => {
+                    let (input_array, output_array) = (input_array.bind(py), output_array.bind(py));
+                    input_array
+                        .try_readwrite()
+                        .map_err(|e| format!("the inputs array is in use: {e}"))?
+                        .as_slice_mut()
+                        .map_err(|e| e.to_string())?
+                        .copy_from_slice(inputs);
+                    object
+                        .call_method1("step", (t_s, input_array, output_array))
+                        .map_err(|error| keep(py, raised, error))?;
+                    outputs.copy_from_slice(
+                        output_array
+                            .try_readonly()
+                            .map_err(|e| format!("the outputs array is in use: {e}"))?
+                            .as_slice()
+                            .map_err(|e| e.to_string())?,
+                    );
+                    Ok(())
+                }
+                Values::ByName {
+                    inputs: input_ports,
+                    outputs: output_ports,
+                } => {
+                    let called = values_by_name(py, input_ports, inputs).and_then(|ins| {
+                        let outs = values_by_name(py, output_ports, outputs)?;
+                        object.call_method1("step", (t_s, ins, &outs))?;
+                        Ok(outs)
+                    });
+                    let outs = called.map_err(|error| keep(py, raised, error))?;
+                    Ok(outputs_by_name(py, output_ports, &outs, outputs)?)
+                }
             }
-            outputs.copy_from_slice(
-                output_array
-                    .try_readonly()
-                    .map_err(|e| format!("the outputs array is in use: {e}"))?
-                    .as_slice()
-                    .map_err(|e| e.to_string())?,
-            );
-            Ok(())
         })
     }
 }
@@ -392,12 +535,24 @@ fn run(
             .flat_map(|p| p.start.iter().copied())
             .collect::<Vec<f64>>()
     };
-    let (inputs, outputs) = (starts(PortKind::Input), starts(PortKind::Output));
+    let by_name = match participant.getattr("by_name") {
+        Ok(flag) => flag.is_truthy()?,
+        Err(_) => false,
+    };
+    let values = match by_name {
+        true => Values::ByName {
+            inputs: named_slots(py, &ports, PortKind::Input),
+            outputs: named_slots(py, &ports, PortKind::Output),
+        },
+        false => Values::Arrays {
+            inputs: PyArray1::from_vec(py, starts(PortKind::Input)).unbind(),
+            outputs: PyArray1::from_vec(py, starts(PortKind::Output)).unbind(),
+        },
+    };
     let mut bridge = Bridge {
         object: participant.unbind(),
         ports,
-        inputs: PyArray1::from_vec(py, inputs).unbind(),
-        outputs: PyArray1::from_vec(py, outputs).unbind(),
+        values,
         raised: None,
     };
     let outcome = py.detach(|| imp_sdk::run(&mut bridge, &environment));

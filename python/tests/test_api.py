@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import unittest
 from pathlib import Path
@@ -175,6 +176,99 @@ class RunScenario(unittest.TestCase):
         with self.assertRaisesRegex(imp_cosim.RefusedError, "must be"):
             self.run_pi({"duration_s": -1.0})
         self.assertEqual(set(os.listdir(ROOT / "scenarios")), before)
+
+
+def by_name(program):
+    """examples/python-sdk/pi.py with its values read and written by port name."""
+    edits = [
+        ("class PI:\n", "class PI:\n    by_name = True\n"),
+        ("float(inputs[0]), float(inputs[1])", 'inputs["reference"], inputs["velocity"]'),
+        ("outputs[0] = ", 'outputs["command"] = '),
+    ]
+    for old, new in edits:
+        assert old in program, old
+        program = program.replace(old, new)
+    return program
+
+
+BAD_OUTPUT = """
+import sys
+
+import imp_cosim
+
+
+@imp_cosim.participant(
+    [
+        imp_cosim.input("reference"),
+        imp_cosim.input("velocity"),
+        imp_cosim.output("command", feedthrough=True),
+        imp_cosim.output("spread", len=2),
+    ],
+    by_name=True,
+)
+def step(t, inputs, outputs):
+    outputs["command"] = 0.0
+    WRITE
+
+
+imp_cosim.main(step)
+"""
+
+
+class ByName(unittest.TestCase):
+    """A participant with `by_name = True` reads and writes dicts by port name (runs on the bus:
+    the orchestrator binary and the Python of this test)."""
+
+    def system_with(self, directory, script, outputs=None):
+        program = Path(directory, "participant.py")
+        program.write_text(script)
+        text = (ROOT / "scenarios/systems/python-pi.toml").read_text()
+        command = '["python3", "examples/python-sdk/pi.py", "0.12", "0.8", "0.0625"]'
+        self.assertIn(command, text)
+        text = text.replace(command, f'["{sys.executable}", "{program}", "0.12", "0.8", "0.0625"]')
+        if outputs is not None:
+            declared = 'outputs = [{ name = "command", unit = "1", feedthrough = true }]'
+            self.assertIn(declared, text)
+            text = text.replace(declared, outputs)
+        scenario = Path(directory, "system.toml")
+        scenario.write_text(text)
+        return scenario
+
+    def run_system(self, scenario):
+        return imp_cosim.run_scenario(
+            scenario, args=["--pacing", "afap"], orchestrator=ORCHESTRATOR
+        )
+
+    def test_a_pi_by_name_gives_the_trace_of_the_pi_on_arrays(self):
+        with tempfile.TemporaryDirectory() as directory:
+            example = (ROOT / "examples/python-sdk/pi.py").read_text()
+            arrays = self.run_system(self.system_with(directory, example))
+            by_name_run = self.run_system(self.system_with(directory, by_name(example)))
+        self.assertEqual(by_name_run["summary"]["status"], "completed")
+        self.assertEqual(len(by_name_run["trace"]["controller.command"]), 625)
+        for column in ["controller.command", "plant.velocity"]:
+            self.assertTrue(
+                np.array_equal(by_name_run["trace"][column], arrays["trace"][column]), column
+            )
+
+    def test_a_missing_extra_or_ill_sized_output_stops_the_run_naming_it(self):
+        outputs = (
+            'outputs = [{ name = "command", unit = "1", feedthrough = true }, '
+            '{ name = "spread", len = 2 }]'
+        )
+        for write, message in [
+            ('outputs["spread"] = [1.0, 2.0, 3.0]', "output `spread` has 3 values; the port has 2"),
+            ('outputs["comand"] = 1.0', "`comand` is no output of this participant (outputs: command, spread)"),
+            ('outputs["command"] = "fast"', "output `command` must be a number, got 'fast'"),
+            ('del outputs["spread"]', "output `spread` was taken out of the outputs"),
+        ]:
+            with tempfile.TemporaryDirectory() as directory:
+                script = BAD_OUTPUT.replace("WRITE", write)
+                scenario = self.system_with(directory, script, outputs)
+                with self.assertRaises(imp_cosim.Error) as raised:
+                    self.run_system(scenario)
+                text = str(raised.exception)
+                self.assertIn("participant `controller` at tick 0: " + message, text)
 
 
 class Signals(unittest.TestCase):
