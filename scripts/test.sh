@@ -39,9 +39,23 @@ cargo build --workspace --release
 # built (rebuilt each time: the version does not change with the code; its one dependency, numpy,
 # came with scripts/requirements.txt); its own tests, then the e2e tests run it on the bus
 # (tests/tests/e2e/sdk.rs).
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
+rm -rf target/sdk-wheel
+.venv/bin/python -m pip wheel --quiet --disable-pip-version-check --no-deps -w target/sdk-wheel ./python
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps target/sdk-wheel/imp_cosim-*.whl
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r python/tests/requirements.txt
 .venv/bin/python -m pytest --quiet python/tests
+# The same wheel (abi3, CPython 3.9 and later) and tests on the oldest CPython it supports, in a
+# venv of its own, where the machine has a CPython 3.9 (pyenv's); otherwise a line says so.
+python39=$(ls /root/.pyenv/versions/3.9*/bin/python 2>/dev/null | head -n 1 || true)
+if [ -n "$python39" ]; then
+  rm -rf target/venv-py39
+  "$python39" -m venv target/venv-py39
+  target/venv-py39/bin/python -m pip install --quiet --disable-pip-version-check \
+    -r python/tests/requirements-py39.txt target/sdk-wheel/imp_cosim-*.whl
+  target/venv-py39/bin/python -m pytest --quiet -p no:cacheprovider python/tests
+else
+  echo "scripts/test.sh: no CPython 3.9 on this machine: the Python SDK was tested on $(.venv/bin/python --version) only"
+fi
 cargo test --workspace --release
 
 # Two hosts on one machine over zenoh (network namespaces, root): docs/cross-host.md.
