@@ -7,10 +7,10 @@ use std::time::Duration;
 use imp_bus::clock::monotonic_ns;
 
 use crate::session::LinkSession;
+use crate::LinkError;
 
 /// The exit status of a participant that refused its own input.
 const BAD_INPUT_STATUS: i32 = 2;
-use crate::LinkError;
 
 enum Process {
     Spawned(Child),
