@@ -18,7 +18,7 @@ use std::collections::HashMap;
 use std::ops::Range;
 
 use imp_sdk::{Participant, Port, PortKind, PortType, SdkError, SeatEnvironment, StepError};
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PySystemExit, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -329,12 +329,14 @@ fn outputs_by_name(
             .ok_or_else(|| format!("output `{name}` was taken out of the outputs"))?;
         let slots = &mut outputs[port.slots.clone()];
         if port.array {
-            let values: Vec<f64> = value.extract().map_err(|_| {
+            // The array it was given (written in place), another array, or a sequence.
+            let values: PyArrayLike1<f64, AllowTypeChange> = value.extract().map_err(|_| {
                 format!(
                     "output `{name}` must be {} numbers, got {value:?}",
                     slots.len()
                 )
             })?;
+            let values = values.as_array();
             if values.len() != slots.len() {
                 return Err(format!(
                     "output `{name}` has {} values; the port has {}",
@@ -342,7 +344,10 @@ fn outputs_by_name(
                     slots.len()
                 ));
             }
-            slots.copy_from_slice(&values);
+            slots
+                .iter_mut()
+                .zip(values)
+                .for_each(|(slot, v)| *slot = *v);
         } else {
             slots[0] = value
                 .extract()

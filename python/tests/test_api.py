@@ -251,6 +251,28 @@ class ByName(unittest.TestCase):
                 np.array_equal(by_name_run["trace"][column], arrays["trace"][column]), column
             )
 
+    def test_an_array_output_is_written_in_place_or_replaced_by_any_numbers(self):
+        outputs = (
+            'outputs = [{ name = "command", unit = "1", feedthrough = true }, '
+            '{ name = "spread", len = 2 }]'
+        )
+        for write, expected in [
+            ('outputs["spread"][0] = t', None),
+            ('outputs["spread"] = __import__("numpy").arange(2)', [0.0, 1.0]),
+            ('outputs["spread"] = (3, 4.5)', [3.0, 4.5]),
+        ]:
+            with tempfile.TemporaryDirectory() as directory:
+                scenario = self.system_with(directory, BAD_OUTPUT.replace("WRITE", write), outputs)
+                trace = self.run_system(scenario)["trace"]
+            first, second = trace["controller.spread[0]"], trace["controller.spread[1]"]
+            if expected is None:
+                # A state output: what step k wrote is the value of tick k + 1.
+                self.assertTrue(np.array_equal(first[1:], trace["t_s"][:-1]), write)
+                self.assertTrue(np.all(second == 0.0), write)
+            else:
+                self.assertTrue(np.all(first[1:] == expected[0]), write)
+                self.assertTrue(np.all(second[1:] == expected[1]), write)
+
     def test_a_missing_extra_or_ill_sized_output_stops_the_run_naming_it(self):
         outputs = (
             'outputs = [{ name = "command", unit = "1", feedthrough = true }, '
