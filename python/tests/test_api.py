@@ -1,5 +1,6 @@
-"""The imp_cosim module's checks that need no run: ports, settings, and what a bad participant
-is told before it joins. The runs on the bus are tested end to end in tests/tests/e2e/sdk.rs."""
+"""The imp_cosim module's own checks: ports, settings, what a bad participant is told before it
+joins, signals, values by name and run_scenario (these two with runs of the orchestrator binary).
+The SDK examples' runs on the bus are tested end to end in tests/tests/e2e/sdk.rs."""
 
 import math
 import os
