@@ -165,7 +165,6 @@ impl RunArgs {
         Some(RemoteParticipant {
             role: self.remote_role()?,
             link_args: self.link_args(),
-            insecure: self.insecure_link,
         })
     }
 

@@ -88,18 +88,22 @@ pub struct RemoteParticipant {
     /// `imp-link near` flags that say where the link is and how it is protected: `--listen`,
     /// `--connect`, `--zenoh-config`, `--tls`, `--insecure-link`, `--cpu`.
     pub link_args: Vec<String>,
-    /// Plain TCP (`--insecure-link`); otherwise `imp-link near` refuses to start without TLS
-    /// material.
-    pub insecure: bool,
 }
 
 impl RemoteParticipant {
     /// What `summary.json` says of the link.
     pub fn security(&self) -> String {
-        match self.insecure {
-            true => "insecure (--insecure-link): plain TCP, unencrypted and unauthenticated".into(),
-            false => "mutual TLS".into(),
-        }
+        link_security(&self.link_args).into()
+    }
+}
+
+/// How a link with these `imp-link near` flags is protected: plain TCP with
+/// `--insecure-link`, mutual TLS otherwise (`imp-link near` refuses to start without its
+/// material).
+pub(crate) fn link_security(link_args: &[String]) -> &'static str {
+    match link_args.iter().any(|arg| arg == "--insecure-link") {
+        true => "insecure (--insecure-link): plain TCP, unencrypted and unauthenticated",
+        false => "mutual TLS",
     }
 }
 

@@ -47,7 +47,7 @@ use crate::cosim::processes::{
     EXIT_GRACE_AFTER_STALL,
 };
 use crate::cosim::{
-    default_stall_timeout, link_side_args, locate_binary, BusRunError, Percentiles,
+    default_stall_timeout, link_security, link_side_args, locate_binary, BusRunError, Percentiles,
 };
 use crate::scenario::Scenario;
 use crate::ssp_system::CheckedSsp;
@@ -161,13 +161,10 @@ pub struct RemoteSeat {
 impl RemoteSeat {
     /// What `summary.json` says of it.
     fn describe(&self) -> String {
-        let security = match self.link_args.iter().any(|arg| arg == "--insecure-link") {
-            true => "insecure (--insecure-link): plain TCP, unencrypted and unauthenticated",
-            false => "mutual TLS",
-        };
         format!(
-            "participant `{}` on another host across the zenoh link, {security}",
-            self.name
+            "participant `{}` on another host across the zenoh link, {}",
+            self.name,
+            link_security(&self.link_args)
         )
     }
 }
