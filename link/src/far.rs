@@ -18,6 +18,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::monotonic_ns;
+use imp_bus::join::HOUSEKEEPING_PERIOD_NS;
 use imp_bus::services::{publisher_blocking_on_full_buffer, Access, EventService, PubSub};
 use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, ORCHESTRATOR_SILENCE_LIMIT};
@@ -35,8 +36,6 @@ use crate::{LinkError, LinkSettings};
 /// How long the real participant may take to exit after Stop (docs/protocol.md, section 7).
 const EXIT_GRACE: Duration = Duration::from_secs(5);
 const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
-/// Housekeeping (heartbeats, participant watch, signals) at most this often while relaying.
-const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 const IDLE_POLL: Duration = Duration::from_micros(500);
 
 #[derive(Debug, Clone)]

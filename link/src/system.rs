@@ -22,6 +22,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use imp_bus::clock::monotonic_ns;
+use imp_bus::join::HOUSEKEEPING_PERIOD_NS;
 use imp_bus::services::Access;
 use imp_bus::system::{
     seat_publisher, seat_subscriber, send_values, Answer, JoinServices, Request, SeatEnvironment,
@@ -45,7 +46,6 @@ const EXIT_GRACE: Duration = Duration::from_secs(5);
 const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
 /// A refused participant has this long to read its verdict before the services go.
 const REFUSAL_LINGER: Duration = Duration::from_millis(300);
-const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 
 #[derive(Debug, Clone)]
 pub struct SystemNearOptions {

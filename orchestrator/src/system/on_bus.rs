@@ -25,6 +25,7 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 use imp_bus::clock::{monotonic_ns, process_cpu_s};
+use imp_bus::join::HOUSEKEEPING_PERIOD_NS;
 use imp_bus::services::Access;
 use imp_bus::system::{
     seat_publisher, seat_subscriber, send_values, JoinServices, SeatEnvironment, SeatPublisher,
@@ -52,8 +53,6 @@ use crate::cosim::{
 use crate::scenario::Scenario;
 use crate::ssp_system::CheckedSsp;
 
-/// Watch the participants and signals this often while waiting for an answer.
-const HOUSEKEEPING_PERIOD_NS: u64 = 1_000_000;
 /// A refused participant has this long to read its verdict (and exit) before the run's
 /// services go.
 const REFUSAL_LINGER: Duration = Duration::from_secs(2);
