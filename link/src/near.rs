@@ -39,15 +39,7 @@ pub struct NearOptions {
 
 /// Runs the near side to the end of the run; returns how the remote participant finished.
 pub fn run(options: &NearOptions) -> Result<String, LinkError> {
-    let prepared = options.link.prepare()?;
-    eprintln!("imp-link near: {}", prepared.security);
-    imp_bus::signals::install();
-    let mut link = LinkSession::open(
-        Side::Near,
-        &options.link,
-        prepared.config,
-        Some(options.join.run_id.as_str()),
-    )?;
+    let mut link = open(&options.link, options.join.run_id.as_str())?;
     eprintln!(
         "imp-link near: {} waiting up to {:?} for the remote {}",
         link.description(),
@@ -62,10 +54,29 @@ pub fn run(options: &NearOptions) -> Result<String, LinkError> {
             PlantParticipant::join_on_behalf(o, h, f)
         }),
     };
+    end(link, outcome, |_| false)
+}
+
+/// The near side's session on run `run_id`, after saying how the link is protected.
+pub(crate) fn open(settings: &LinkSettings, run_id: &str) -> Result<LinkSession, LinkError> {
+    let prepared = settings.prepare()?;
+    eprintln!("imp-link near: {}", prepared.security);
+    imp_bus::signals::install();
+    LinkSession::open(Side::Near, settings, prepared.config, Some(run_id))
+}
+
+/// Ends the session after `outcome`: closed in order after a success, or after an error
+/// that is `unhurried` (the far side still has to read what was sent); otherwise the far side
+/// is told at once instead of waiting for the silence limit.
+pub(crate) fn end(
+    mut link: LinkSession,
+    outcome: Result<String, LinkError>,
+    unhurried: impl Fn(&LinkError) -> bool,
+) -> Result<String, LinkError> {
     match &outcome {
         Ok(_) => link.close(),
+        Err(e) if unhurried(e) => link.close(),
         Err(e) => {
-            // Tell the far side at once instead of letting it wait for the silence limit.
             let _ = link.send(&LinkMessage::Lost(format!("near side: {e}")));
             link.abandon();
         }

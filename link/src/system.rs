@@ -35,7 +35,7 @@ use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JO
 use crate::far::{self, from_near};
 use crate::local::LocalParticipant;
 use crate::near::{
-    await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
+    self, await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
 };
 use crate::session::{link_wait, LinkSession, Side, ALIVE_PERIOD};
 use crate::wire::LinkMessage;
@@ -58,16 +58,8 @@ pub struct SystemNearOptions {
 
 /// Runs the near side to the end of the run; returns how the far participant finished.
 pub fn run_near(options: &SystemNearOptions) -> Result<String, LinkError> {
-    let prepared = options.link.prepare()?;
-    eprintln!("imp-link near: {}", prepared.security);
-    imp_bus::signals::install();
     let run_id = RunId::new(&options.seat.run_id)?;
-    let mut link = LinkSession::open(
-        Side::Near,
-        &options.link,
-        prepared.config,
-        Some(run_id.as_str()),
-    )?;
+    let mut link = near::open(&options.link, run_id.as_str())?;
     eprintln!(
         "imp-link near: {} waiting up to {:?} for participant `{}` on the far side",
         link.description(),
@@ -75,16 +67,10 @@ pub fn run_near(options: &SystemNearOptions) -> Result<String, LinkError> {
         options.seat.name
     );
     let outcome = stand_in(&mut link, options, run_id);
-    match &outcome {
-        // A refusal is no hurry: the far side must read the verdict before the session ends.
-        Ok(_) | Err(LinkError::Bus(BusError::Refused(_))) => link.close(),
-        Err(e) => {
-            // Tell the far side at once instead of letting it wait for the silence limit.
-            let _ = link.send(&LinkMessage::Lost(format!("near side: {e}")));
-            link.abandon();
-        }
-    }
-    outcome
+    // A refusal is no hurry: the far side must read the verdict before the session ends.
+    near::end(link, outcome, |e| {
+        matches!(e, LinkError::Bus(BusError::Refused(_)))
+    })
 }
 
 fn stand_in(
