@@ -145,7 +145,8 @@ struct Host<'a, ToLocal: LoopSample, FromLocal: LoopSample> {
     clock_offset_ns: i64,
 }
 
-fn ice<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkError {
+/// An iceoryx2 error of `what`, as the link's error.
+pub(crate) fn ice<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkError {
     move |e| BusError::iceoryx(what, e).into()
 }
 

@@ -32,7 +32,7 @@ use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, WaitStrategy, ORCHESTRATOR_SILENCE_LIMIT};
 use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JOIN_MAGIC};
 
-use crate::far::{self, from_near};
+use crate::far::{self, from_near, ice};
 use crate::local::LocalParticipant;
 use crate::near::{
     self, await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
@@ -306,10 +306,6 @@ struct SeatHost<'a> {
     outputs: SeatSubscriber,
     local: Option<LocalParticipant>,
     next_housekeeping_ns: u64,
-}
-
-fn ice<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> LinkError {
-    move |e| BusError::iceoryx(what, e).into()
 }
 
 impl<'a> SeatHost<'a> {
