@@ -29,14 +29,15 @@ use imp_loop_wire::{CommandSample, ControlKind, ControlSample, Hello, Role, Stat
 use imp_schemas::{StopReason, Verdict, HELLO_MAGIC};
 
 use crate::local::LocalParticipant;
+use crate::near::IDLE_POLL;
 use crate::session::{link_wait, LinkSession, Prepared, Side, LINK_WAIT};
 use crate::wire::{LinkMessage, LoopSample};
 use crate::{LinkError, LinkSettings};
 
-/// How long the real participant may take to exit after Stop (docs/protocol.md, section 7).
-const EXIT_GRACE: Duration = Duration::from_secs(5);
-const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
-const IDLE_POLL: Duration = Duration::from_micros(500);
+/// How long the real participant may take to exit after Stop (docs/protocol.md, section 7),
+/// as the orchestrator allows.
+pub(crate) const EXIT_GRACE: Duration = Duration::from_secs(5);
+pub(crate) const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
 
 #[derive(Debug, Clone)]
 pub struct FarOptions {

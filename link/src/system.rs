@@ -32,7 +32,7 @@ use imp_bus::wait::{WaitSettings, Waiter};
 use imp_bus::{BusError, RunId, WaitStrategy, ORCHESTRATOR_SILENCE_LIMIT};
 use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JOIN_MAGIC};
 
-use crate::far::{self, from_near, ice};
+use crate::far::{self, from_near, ice, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE};
 use crate::local::LocalParticipant;
 use crate::near::{
     self, await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
@@ -41,9 +41,6 @@ use crate::session::{link_wait, LinkSession, Side, ALIVE_PERIOD};
 use crate::wire::LinkMessage;
 use crate::{LinkError, LinkSettings};
 
-/// How long the participant may take to exit after Stop (as the orchestrator allows).
-const EXIT_GRACE: Duration = Duration::from_secs(5);
-const EXIT_GRACE_AFTER_FAILURE: Duration = Duration::from_secs(1);
 /// A refused participant has this long to read its verdict before the services go.
 const REFUSAL_LINGER: Duration = Duration::from_millis(300);
 
