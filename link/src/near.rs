@@ -139,23 +139,47 @@ fn stand_in<Out: LoopSample, In: LoopSample>(
 
 /// The far side's participant's hello (it re-sends until it has a verdict).
 fn first_hello(link: &mut LinkSession, options: &NearOptions) -> Result<Hello, LinkError> {
-    let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
+    let role = options.role.as_str();
+    await_message(
+        link,
+        options.attach_timeout,
+        |link| {
+            format!(
+                "{}: no {role} said hello on the far side",
+                link.description()
+            )
+        },
+        |link, message| match message {
+            Some(LinkMessage::Hello(hello)) => Ok(Some(hello)),
+            Some(LinkMessage::Alive { .. }) | None => Ok(None),
+            Some(LinkMessage::Lost(why)) => Err(remote_lost(link, why)),
+            Some(LinkMessage::BadInput(why)) => Err(remote_bad_input(link, why)),
+            Some(other) => Err(unexpected(&other, "waiting for a hello")),
+        },
+    )
+}
+
+/// Polls the link every [`IDLE_POLL`] until `take` makes something of what arrived (`None`:
+/// nothing did), keeping the link alive and watching for signals; after `timeout` the error
+/// is `late`'s text (what did not come) and how long it was waited for.
+pub(crate) fn await_message<T>(
+    link: &mut LinkSession,
+    timeout: Duration,
+    late: impl FnOnce(&LinkSession) -> String,
+    mut take: impl FnMut(&mut LinkSession, Option<LinkMessage>) -> Result<Option<T>, LinkError>,
+) -> Result<T, LinkError> {
+    let deadline_ns = monotonic_ns() + timeout.as_nanos() as u64;
     loop {
-        match link.try_receive()? {
-            Some(LinkMessage::Hello(hello)) => return Ok(hello),
-            Some(LinkMessage::Alive { .. }) | None => {}
-            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
-            Some(LinkMessage::BadInput(why)) => return Err(remote_bad_input(link, why)),
-            Some(other) => return Err(unexpected(&other, "waiting for a hello")),
+        let message = link.try_receive()?;
+        if let Some(taken) = take(link, message)? {
+            return Ok(taken);
         }
         link.keep_alive()?;
         check_signals()?;
         if monotonic_ns() > deadline_ns {
             return Err(LinkError::Timeout(format!(
-                "{}: no {} said hello on the far side within {:?}",
-                link.description(),
-                options.role.as_str(),
-                options.attach_timeout
+                "{} within {timeout:?}",
+                late(link)
             )));
         }
         std::thread::sleep(IDLE_POLL);
@@ -173,30 +197,27 @@ fn forward_verdict(
     if !verdict.is_accepted() {
         return Ok(());
     }
-    let deadline_ns = monotonic_ns() + options.join.join_timeout.as_nanos() as u64;
-    loop {
-        match link.try_receive()? {
-            Some(LinkMessage::Ready) => return Ok(()),
+    let role = options.role.as_str();
+    await_message(
+        link,
+        options.join.join_timeout,
+        |link| {
+            format!(
+                "{}: the remote {role} was admitted but its ports did not appear",
+                link.description()
+            )
+        },
+        |link, message| match message {
+            Some(LinkMessage::Ready) => Ok(Some(())),
             // The verdict crossed a re-sent hello: answer it again.
             Some(LinkMessage::Hello(hello)) if hello.nonce == remote.nonce => {
-                link.send(&LinkMessage::Verdict(*verdict))?
+                link.send(&LinkMessage::Verdict(*verdict)).map(|()| None)
             }
-            Some(LinkMessage::Alive { .. }) | None => {}
-            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
-            Some(other) => return Err(unexpected(&other, "waiting for ready")),
-        }
-        link.keep_alive()?;
-        check_signals()?;
-        if monotonic_ns() > deadline_ns {
-            return Err(LinkError::Timeout(format!(
-                "{}: the remote {} was admitted but its ports did not appear within {:?}",
-                link.description(),
-                options.role.as_str(),
-                options.join.join_timeout
-            )));
-        }
-        std::thread::sleep(IDLE_POLL);
-    }
+            Some(LinkMessage::Alive { .. }) | None => Ok(None),
+            Some(LinkMessage::Lost(why)) => Err(remote_lost(link, why)),
+            Some(other) => Err(unexpected(&other, "waiting for ready")),
+        },
+    )
 }
 
 fn wait_for_start<Out: LoopSample, In: LoopSample>(

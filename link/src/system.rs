@@ -35,7 +35,8 @@ use imp_schemas::{SystemHeader, SystemJoin, Verdict, SYSTEM_FLAG_STOP, SYSTEM_JO
 use crate::far::{self, from_near, ice, EXIT_GRACE, EXIT_GRACE_AFTER_FAILURE};
 use crate::local::LocalParticipant;
 use crate::near::{
-    self, await_finished, check_signals, remote_bad_input, remote_lost, unexpected, IDLE_POLL,
+    self, await_finished, await_message, check_signals, remote_bad_input, remote_lost, unexpected,
+    IDLE_POLL,
 };
 use crate::session::{link_wait, LinkSession, Side, ALIVE_PERIOD};
 use crate::wire::LinkMessage;
@@ -141,32 +142,33 @@ fn await_join(
     options: &SystemNearOptions,
 ) -> Result<SystemJoin, LinkError> {
     let announcement = LinkMessage::Seat(options.seat.assignments().join("\n"));
-    let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
-    let mut next_announcement_ns = 0;
-    loop {
-        if monotonic_ns() >= next_announcement_ns {
-            link.send(&announcement)?;
-            next_announcement_ns = monotonic_ns() + ALIVE_PERIOD.as_nanos() as u64;
-        }
-        match link.try_receive()? {
-            Some(LinkMessage::Join(join)) => return Ok(*join),
-            Some(LinkMessage::Alive { .. }) | None => {}
-            Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
-            Some(LinkMessage::BadInput(why)) => return Err(remote_bad_input(link, why)),
-            Some(other) => return Err(unexpected(&other, "waiting for a join")),
-        }
-        link.keep_alive()?;
-        check_signals()?;
-        if monotonic_ns() > deadline_ns {
-            return Err(LinkError::Timeout(format!(
-                "{}: participant `{}` did not join on the far side within {:?}",
-                link.description(),
-                options.seat.name,
-                options.attach_timeout
-            )));
-        }
-        std::thread::sleep(IDLE_POLL);
-    }
+    let name = &options.seat.name;
+    link.send(&announcement)?;
+    let mut next_announcement_ns = monotonic_ns() + ALIVE_PERIOD.as_nanos() as u64;
+    await_message(
+        link,
+        options.attach_timeout,
+        |link| {
+            format!(
+                "{}: participant `{name}` did not join on the far side",
+                link.description()
+            )
+        },
+        |link, message| {
+            let taken = match message {
+                Some(LinkMessage::Join(join)) => return Ok(Some(*join)),
+                Some(LinkMessage::Alive { .. }) | None => None,
+                Some(LinkMessage::Lost(why)) => return Err(remote_lost(link, why)),
+                Some(LinkMessage::BadInput(why)) => return Err(remote_bad_input(link, why)),
+                Some(other) => return Err(unexpected(&other, "waiting for a join")),
+            };
+            if monotonic_ns() >= next_announcement_ns {
+                link.send(&announcement)?;
+                next_announcement_ns = monotonic_ns() + ALIVE_PERIOD.as_nanos() as u64;
+            }
+            Ok(taken)
+        },
+    )
 }
 
 /// The near side's answer to every request: the far participant's.
@@ -382,9 +384,17 @@ impl<'a> SeatHost<'a> {
         link: &mut LinkSession,
         options: &SystemFarOptions,
     ) -> Result<SeatEnvironment, LinkError> {
-        let deadline_ns = monotonic_ns() + options.attach_timeout.as_nanos() as u64;
-        loop {
-            match link.try_receive()? {
+        let name = &options.name;
+        await_message(
+            link,
+            options.attach_timeout,
+            |link| {
+                format!(
+                    "{}: no near side announced the seat of `{name}`",
+                    link.description()
+                )
+            },
+            |link, message| match message {
                 Some(LinkMessage::Seat(text)) => {
                     let var = |key: &str| {
                         text.lines().find_map(|line| {
@@ -394,36 +404,24 @@ impl<'a> SeatHost<'a> {
                     };
                     let seat = SeatEnvironment::from_vars(var)
                         .map_err(|e| LinkError::Protocol(format!("the near side's seat: {e}")))?;
-                    if seat.name != options.name {
+                    if seat.name != *name {
                         return Err(LinkError::BadInput(format!(
                             "{}: the near side stands in for participant `{}`, this far side \
-                             hosts `{}` (--participant)",
+                             hosts `{name}` (--participant)",
                             link.description(),
                             seat.name,
-                            options.name
                         )));
                     }
-                    return Ok(SeatEnvironment {
+                    Ok(Some(SeatEnvironment {
                         run_id: options.run_id.to_string(),
                         wait: options.wait,
                         ..seat
-                    });
+                    }))
                 }
-                Some(LinkMessage::Alive { .. }) | None => {}
-                Some(other) => from_near(link, other)?,
-            }
-            link.keep_alive()?;
-            check_signals()?;
-            if monotonic_ns() > deadline_ns {
-                return Err(LinkError::Timeout(format!(
-                    "{}: no near side announced the seat of `{}` within {:?}",
-                    link.description(),
-                    options.name,
-                    options.attach_timeout
-                )));
-            }
-            std::thread::sleep(IDLE_POLL);
-        }
+                Some(LinkMessage::Alive { .. }) | None => Ok(None),
+                Some(other) => from_near(link, other).map(|()| None),
+            },
+        )
     }
 
     /// Until the orchestrator, across the link, has admitted the participant.
