@@ -94,7 +94,7 @@ fn run_afap(scenario: &Path, out: &Path) -> Output {
 }
 
 /// [`run_afap`] of a run that must exit with `code`, its stderr saying each of `expected`.
-fn run_afap_ending(scenario: &Path, out: &Path, code: i32, expected: &[&str]) {
+pub fn run_afap_ending(scenario: &Path, out: &Path, code: i32, expected: &[&str]) {
     let run = run_afap(scenario, out);
     let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
     assert_eq!(run.status.code(), Some(code), "{stderr}");

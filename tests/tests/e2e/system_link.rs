@@ -334,17 +334,15 @@ fn a_far_participant_refusing_its_input_is_bad_input_on_both_hosts() {
     let scenario = dir.path().join("bad-arguments.toml");
     std::fs::write(&scenario, text).unwrap();
     let out = dir.path().join("bad-input-here");
-    let run = orchestrator(scenario.to_str().unwrap(), &out, &["--pacing", "afap"])
-        .output()
-        .unwrap();
-    let message = stderr(&run);
-    assert_eq!(run.status.code(), Some(2), "{message}");
-    for text in [
-        "usage: sdk-pi KP KI TAU_S",
-        "before it joined; nothing was run",
-    ] {
-        assert!(message.contains(text), "{text:?} in {message}");
-    }
+    crate::sdk::run_afap_ending(
+        &scenario,
+        &out,
+        2,
+        &[
+            "usage: sdk-pi KP KI TAU_S",
+            "before it joined; nothing was run",
+        ],
+    );
     assert!(!out.join("trace.csv").exists(), "nothing runs");
 }
 
